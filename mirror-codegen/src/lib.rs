@@ -1,0 +1,1 @@
+//! Device specs, design derivation, checks, module emission and the build.rs Builder.

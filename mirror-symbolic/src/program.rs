@@ -1,0 +1,283 @@
+//! The straight-line program: the one IR that both back ends consume.
+//!
+//! A [`Program`] maps named `f64` inputs to named outputs. Its body is a [`Block`] of SSA
+//! [`Let`]s in a deterministic order; each register is written once, by the `Let` whose `dst`
+//! names it, and registers are numbered `0..n` in the order they are defined. A program may
+//! carry [`Variant`]s: blocks that replace the fallback block when one input lies within a
+//! radius of a centre (the series branches at removable singularities). The first variant
+//! whose guard holds is taken; otherwise the fallback block runs.
+
+use std::collections::BTreeMap;
+
+/// Unary functions of the expression language (and the accuracy-keeping forms lowering uses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Func {
+    /// sin x
+    Sin,
+    /// cos x
+    Cos,
+    /// tan x
+    Tan,
+    /// asin x
+    Asin,
+    /// acos x
+    Acos,
+    /// atan x
+    Atan,
+    /// sinh x
+    Sinh,
+    /// cosh x
+    Cosh,
+    /// tanh x
+    Tanh,
+    /// e^x
+    Exp,
+    /// e^x − 1, accurate near 0
+    ExpM1,
+    /// natural logarithm
+    Ln,
+    /// ln(1 + x), accurate near 0
+    Ln1p,
+    /// base-10 logarithm
+    Log10,
+    /// square root
+    Sqrt,
+    /// absolute value
+    Abs,
+}
+
+impl Func {
+    /// Every function, in a fixed order.
+    pub const ALL: [Func; 16] = [
+        Func::Sin,
+        Func::Cos,
+        Func::Tan,
+        Func::Asin,
+        Func::Acos,
+        Func::Atan,
+        Func::Sinh,
+        Func::Cosh,
+        Func::Tanh,
+        Func::Exp,
+        Func::ExpM1,
+        Func::Ln,
+        Func::Ln1p,
+        Func::Log10,
+        Func::Sqrt,
+        Func::Abs,
+    ];
+
+    /// The name in the expression language and the Rust `f64` method name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Func::Sin => "sin",
+            Func::Cos => "cos",
+            Func::Tan => "tan",
+            Func::Asin => "asin",
+            Func::Acos => "acos",
+            Func::Atan => "atan",
+            Func::Sinh => "sinh",
+            Func::Cosh => "cosh",
+            Func::Tanh => "tanh",
+            Func::Exp => "exp",
+            Func::ExpM1 => "exp_m1",
+            Func::Ln => "ln",
+            Func::Ln1p => "ln_1p",
+            Func::Log10 => "log10",
+            Func::Sqrt => "sqrt",
+            Func::Abs => "abs",
+        }
+    }
+
+    /// The `libm` function name for `f64` (append `f` for `f32`).
+    pub fn libm_name(self) -> &'static str {
+        match self {
+            Func::ExpM1 => "expm1",
+            Func::Ln => "log",
+            Func::Ln1p => "log1p",
+            Func::Abs => "fabs",
+            other => other.name(),
+        }
+    }
+
+    /// Looks a function up by its language name.
+    pub fn from_name(name: &str) -> Option<Func> {
+        Func::ALL.iter().copied().find(|f| f.name() == name)
+    }
+
+    /// Applies the function at `f64`.
+    pub fn apply(self, x: f64) -> f64 {
+        match self {
+            Func::Sin => x.sin(),
+            Func::Cos => x.cos(),
+            Func::Tan => x.tan(),
+            Func::Asin => x.asin(),
+            Func::Acos => x.acos(),
+            Func::Atan => x.atan(),
+            Func::Sinh => x.sinh(),
+            Func::Cosh => x.cosh(),
+            Func::Tanh => x.tanh(),
+            Func::Exp => x.exp(),
+            Func::ExpM1 => x.exp_m1(),
+            Func::Ln => x.ln(),
+            Func::Ln1p => x.ln_1p(),
+            Func::Log10 => x.log10(),
+            Func::Sqrt => x.sqrt(),
+            Func::Abs => x.abs(),
+        }
+    }
+
+    /// Whether the op counts file this function under transcendental calls (all but `abs`).
+    pub fn is_transcendental(self) -> bool {
+        !matches!(self, Func::Abs)
+    }
+}
+
+/// An instruction operand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Operand {
+    /// A register written by an earlier `Let` of the same block.
+    Reg(u32),
+    /// The program input with this index.
+    Input(u32),
+    /// A literal constant.
+    Const(f64),
+}
+
+/// One operation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Op {
+    /// a + b
+    Add(Operand, Operand),
+    /// a − b
+    Sub(Operand, Operand),
+    /// a × b
+    Mul(Operand, Operand),
+    /// a ÷ b
+    Div(Operand, Operand),
+    /// −a
+    Neg(Operand),
+    /// a^n for an integer n (n ∉ {0, 1}).
+    Powi(Operand, i32),
+    /// a^b for a real b.
+    Powf(Operand, Operand),
+    /// f(a)
+    Call(Func, Operand),
+    /// Σ coeffs[k]·a^k, evaluated by Horner's rule (coeffs.len() ≥ 1).
+    Poly(Operand, Vec<f64>),
+}
+
+/// `let r{dst} = op;`
+#[derive(Clone, Debug, PartialEq)]
+pub struct Let {
+    /// The register written.
+    pub dst: u32,
+    /// The operation computing it.
+    pub op: Op,
+}
+
+/// A straight-line block: lets in order, then one operand per program output.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Block {
+    /// SSA lets in evaluation order.
+    pub lets: Vec<Let>,
+    /// The value of each program output, in `Program::outputs` order.
+    pub outputs: Vec<Operand>,
+}
+
+/// A condition `|inputs[input] − center| < radius` selecting a variant block.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guard {
+    /// Index of the guarded input.
+    pub input: u32,
+    /// Centre of the neighbourhood (the singular point).
+    pub center: f64,
+    /// Radius of the neighbourhood.
+    pub radius: f64,
+}
+
+/// A block taken instead of the fallback while its guard holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variant {
+    /// When this block applies.
+    pub guard: Guard,
+    /// What it computes.
+    pub block: Block,
+}
+
+/// A lowered set of named outputs over named inputs.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Program {
+    /// Input names, valid Rust identifiers, in parameter order.
+    pub inputs: Vec<String>,
+    /// Output names, valid Rust identifiers, in result order.
+    pub outputs: Vec<String>,
+    /// Series (or other) variants, tried in order.
+    pub variants: Vec<Variant>,
+    /// The closed-form block, taken when no variant's guard holds.
+    pub fallback: Block,
+}
+
+/// Operation counts of a block.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct OpCounts {
+    /// Additions.
+    pub add: usize,
+    /// Subtractions.
+    pub sub: usize,
+    /// Multiplications.
+    pub mul: usize,
+    /// Divisions.
+    pub div: usize,
+    /// Negations.
+    pub neg: usize,
+    /// Integer powers.
+    pub powi: usize,
+    /// Real powers.
+    pub powf: usize,
+    /// Function calls by name.
+    pub calls: BTreeMap<&'static str, usize>,
+}
+
+impl OpCounts {
+    /// + − × ÷, negation and integer powers: the arithmetic ops.
+    pub fn arithmetic(&self) -> usize {
+        self.add + self.sub + self.mul + self.div + self.neg + self.powi
+    }
+
+    /// Calls of transcendental functions (every call but `abs`), plus real powers.
+    pub fn transcendental(&self) -> usize {
+        self.powf
+            + self
+                .calls
+                .iter()
+                .filter(|(n, _)| **n != "abs")
+                .map(|(_, c)| c)
+                .sum::<usize>()
+    }
+}
+
+impl Block {
+    /// Counts the operations of this block; a `Poly` of n coefficients counts n−1 × and +.
+    pub fn op_counts(&self) -> OpCounts {
+        let mut c = OpCounts::default();
+        for l in &self.lets {
+            match &l.op {
+                Op::Add(..) => c.add += 1,
+                Op::Sub(..) => c.sub += 1,
+                Op::Mul(..) => c.mul += 1,
+                Op::Div(..) => c.div += 1,
+                Op::Neg(..) => c.neg += 1,
+                Op::Powi(..) => c.powi += 1,
+                Op::Powf(..) => c.powf += 1,
+                Op::Call(f, _) => *c.calls.entry(f.name()).or_insert(0) += 1,
+                Op::Poly(_, k) => {
+                    let n = k.len().saturating_sub(1);
+                    c.mul += n;
+                    c.add += n;
+                }
+            }
+        }
+        c
+    }
+}

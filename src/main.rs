@@ -1,0 +1,4 @@
+//! The `mirror` command-line tool.
+fn main() {
+    println!("mirror: work in progress");
+}
