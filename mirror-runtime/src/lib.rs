@@ -3,9 +3,23 @@
 //! `no_std` and allocation-free by default: the traits that generated code implements,
 //! reference trajectories, integrators and the closed-loop simulation core. The `std`
 //! feature adds traces (CSV/JSON) and SVG plots.
-#![cfg_attr(not(feature = "std"), no_std)]
+#![cfg_attr(not(any(feature = "std", test)), no_std)]
 #![deny(missing_docs)]
 
+pub mod integrate;
+pub mod reference;
+pub mod sim;
 pub mod traits;
 
+#[cfg(feature = "std")]
+pub mod plot;
+#[cfg(feature = "std")]
+pub mod trace;
+
+pub use integrate::{Dp45, Dp45Options, IntegrateError, Stats};
+pub use reference::{quintic, Scan, Setpoint, SetpointError};
+pub use sim::{
+    initial_state, inside_barrier, simulate, BarrierPolicy, Metrics, Mode, NoObserver, Observer,
+    Range, Sample, SampledMethod, SimError, SimOptions, SimResult, Start, StopReason,
+};
 pub use traits::{ControlOutput, Controller, Plant, Reference};

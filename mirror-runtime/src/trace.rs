@@ -1,0 +1,84 @@
+//! `std` only: a `Vec`-backed trace recorder, a CSV writer and the JSON run summary.
+
+use crate::sim::{Observer, Sample, SimResult};
+use std::io::{self, Write};
+
+/// CSV header of [`Trace::write_csv`].
+pub const CSV_HEADER: &str = "t,theta,omega,vap,yd,u,z1,z2,z3";
+
+/// Records every sample it observes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trace {
+    /// The samples, in time order.
+    pub samples: Vec<Sample>,
+}
+
+impl Observer for Trace {
+    fn on_sample(&mut self, sample: &Sample) {
+        self.samples.push(*sample);
+    }
+}
+
+impl Trace {
+    /// An empty trace.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Whether no sample was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// `(x(s), y(s))` for every sample, e.g. `trace.series(|s| s.t * 1e3, |s| s.theta)`.
+    pub fn series(
+        &self,
+        x: impl Fn(&Sample) -> f64,
+        y: impl Fn(&Sample) -> f64,
+    ) -> Vec<(f64, f64)> {
+        self.samples.iter().map(|s| (x(s), y(s))).collect()
+    }
+
+    /// Writes the trace as CSV in SI units with header [`CSV_HEADER`].
+    pub fn write_csv<W: Write>(&self, mut w: W) -> io::Result<()> {
+        writeln!(w, "{CSV_HEADER}")?;
+        for s in &self.samples {
+            writeln!(
+                w,
+                "{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                s.t, s.theta, s.omega, s.vap, s.yd, s.u, s.z1, s.z2, s.z3
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The CSV text of [`Trace::write_csv`].
+    pub fn to_csv_string(&self) -> String {
+        let mut buf = Vec::new();
+        self.write_csv(&mut buf)
+            .expect("writing to a Vec cannot fail");
+        String::from_utf8(buf).expect("CSV is UTF-8")
+    }
+
+    /// Writes the CSV to a file.
+    pub fn write_csv_file(&self, path: impl AsRef<std::path::Path>) -> io::Result<()> {
+        let f = std::fs::File::create(path)?;
+        self.write_csv(io::BufWriter::new(f))
+    }
+}
+
+/// The run summary as a JSON value: `stop_reason`, `t_final`, `x0`, `x_final`, `z0`,
+/// `z0_inside`, `alpha2_0`, `kappa` and `metrics` (non-finite numbers become `null`).
+pub fn summary_value(result: &SimResult) -> serde_json::Value {
+    serde_json::to_value(result).expect("SimResult serialises")
+}
+
+/// The run summary as pretty-printed JSON text (see [`summary_value`]).
+pub fn summary_json(result: &SimResult) -> String {
+    serde_json::to_string_pretty(&summary_value(result)).expect("JSON value prints")
+}
