@@ -374,6 +374,7 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
         src: source,
         lines: LineIndex::new(source),
         errors: Vec::new(),
+        suggested: Vec::new(),
     };
     let root: Raw = match toml::from_str(source) {
         Ok(r) => r,
@@ -842,6 +843,9 @@ struct Cx<'a> {
     src: &'a str,
     lines: LineIndex,
     errors: Vec<SpecError>,
+    /// Key paths an unknown key was suggested as ("did you mean"); their absence is not
+    /// reported again.
+    suggested: Vec<String>,
 }
 
 /// A table being validated: its key path, the span to blame for missing keys, its entries.
@@ -933,7 +937,13 @@ impl<'a> Cx<'a> {
 
     fn toml_error(&mut self, e: &toml::de::Error) {
         let span = e.span().unwrap_or(0..0);
-        let msg = e.message().trim().to_owned();
+        let msg = e
+            .message()
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+            .join("; ");
         let key = duplicate_key_path(&msg).unwrap_or_default();
         let message = if msg.starts_with("duplicate key") {
             format!("{msg} (each key may appear only once)")
@@ -949,7 +959,10 @@ impl<'a> Cx<'a> {
                 continue;
             }
             let hint = match did_you_mean(&k.name, known) {
-                Some(s) => format!("did you mean `{s}`?"),
+                Some(s) => {
+                    self.suggested.push(t.key_path(s));
+                    format!("did you mean `{s}`?")
+                }
                 None => format!(
                     "known keys: {}",
                     known
@@ -973,7 +986,7 @@ impl<'a> Cx<'a> {
         let path = t.key_path(name);
         match t.get(name) {
             None => {
-                if required {
+                if required && !self.suggested.contains(&path) {
                     self.err(
                         &path,
                         t.span.clone(),
@@ -1009,6 +1022,9 @@ impl<'a> Cx<'a> {
 
     fn missing(&mut self, t: &Tbl<'_>, name: &str, what: &str) {
         let path = t.key_path(name);
+        if self.suggested.contains(&path) {
+            return;
+        }
         self.err(
             &path,
             t.span.clone(),
@@ -1054,7 +1070,7 @@ impl<'a> Cx<'a> {
             Bound::Any => (true, ""),
         };
         if !ok {
-            self.err(path, span, format!("`{path}` {want}, found {v}"));
+            self.err(path, span, format!("`{path}` {want}, found {}", num(v)));
         }
         ok
     }
@@ -1112,6 +1128,11 @@ impl<'a> Cx<'a> {
                 None
             }
             (None, None) => {
+                if self.suggested.contains(&t.key_path(a))
+                    || self.suggested.contains(&t.key_path(b))
+                {
+                    return None;
+                }
                 self.err(
                     &t.key_path(a),
                     t.span.clone(),
@@ -1571,7 +1592,8 @@ impl<'a> Cx<'a> {
     /// An angle given in rad under `name` or in degrees under `name_deg`, exactly one.
     fn angle(&mut self, t: &Tbl<'_>, name: &str) -> Option<(f64, String, Range<usize>)> {
         let deg = format!("{name}_deg");
-        let (is_deg, v) = self.one_of(t, name, &deg, Bound::Any, Bound::Any, name)?;
+        let what = format!("the angle {name}");
+        let (is_deg, v) = self.one_of(t, name, &deg, Bound::Any, Bound::Any, &what)?;
         let used = if is_deg { deg.as_str() } else { name };
         let (k, n) = t.get(used)?;
         let span = node_span(k, n);
@@ -1666,6 +1688,15 @@ impl<'a> Cx<'a> {
             sigma: sigma?,
             c: c?,
         })
+    }
+}
+
+/// A number for a message: plain for moderate magnitudes, scientific otherwise.
+fn num(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
     }
 }
 
