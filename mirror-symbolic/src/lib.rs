@@ -5,6 +5,22 @@
 //! into one CSE'd straight-line [`Program`] that is either evaluated or printed as Rust.
 #![deny(missing_docs)]
 
+pub mod diff;
+pub mod emit;
+pub mod family;
+pub mod eval;
+pub mod graph;
+pub mod lower;
+pub mod parse;
+pub mod print;
 pub mod program;
+pub mod series;
 
+pub use emit::{emit_expr, emit_fn, format_items, EmitOptions, FloatTy, MathLib};
+pub use eval::Evaluator;
+pub use family::{design_kernel, family_program, KernelDesign};
+pub use graph::{FnId, Graph, Node, NodeId, SymbolId};
+pub use lower::{lower, KernelBranches, LowerError, LowerOptions};
+pub use parse::{parse_expr, parse_str, ExprError, Scope};
 pub use program::{Block, Func, Guard, Let, Op, OpCounts, Operand, Program, Variant};
+pub use series::{breakdown_points, design_branch, taylor, Breakdown, BreakdownKind, Series, SeriesBranch, SeriesError};

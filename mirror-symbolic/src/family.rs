@@ -1,0 +1,80 @@
+//! Kernels: a one-variable function such as γ(θ), its derivative family and its series
+//! branches, designed once and reused by every program that applies the kernel.
+
+use crate::graph::{FnId, Graph, NodeId, SymbolId};
+use crate::lower::{lower, KernelBranches, LowerError, LowerOptions};
+use crate::program::Program;
+use crate::series::{breakdown_points, design_branch, Breakdown, SeriesBranch, SeriesError};
+
+/// The analysis of a kernel over an interval: where it breaks down and its series branches.
+#[derive(Clone, Debug)]
+pub struct KernelDesign {
+    /// The kernel.
+    pub function: FnId,
+    /// The interval analysed.
+    pub interval: (f64, f64),
+    /// Every breakdown point of the closed form in the interval, removable or not.
+    pub breakdowns: Vec<Breakdown>,
+    /// One series branch per removable point.
+    pub branches: Vec<SeriesBranch>,
+}
+
+impl KernelDesign {
+    /// The breakdown points that are not removable (the kernel is undefined there).
+    pub fn genuine_singularities(&self) -> Vec<&Breakdown> {
+        self.breakdowns.iter().filter(|b| !b.removable).collect()
+    }
+
+    /// The branches in the form the lowering takes.
+    pub fn lowering_branches(&self) -> KernelBranches {
+        KernelBranches {
+            function: self.function,
+            branches: self.branches.clone(),
+        }
+    }
+}
+
+/// Finds the breakdown points of kernel `f` in `[lo, hi]` and designs a series branch at each
+/// removable one, for derivatives up to `max_order` at unit roundoff `eps`.
+pub fn design_kernel(
+    graph: &mut Graph,
+    f: FnId,
+    lo: f64,
+    hi: f64,
+    max_order: usize,
+    eps: f64,
+) -> Result<KernelDesign, SeriesError> {
+    let def = graph.function(f).clone();
+    let breakdowns = breakdown_points(graph, def.body, def.var, lo, hi);
+    let scale = (hi - lo).abs().max(1e-300);
+    let mut branches = Vec::new();
+    for b in breakdowns.iter().filter(|b| b.removable) {
+        branches.push(design_branch(graph, def.body, def.var, b.x, max_order, eps, scale)?);
+    }
+    Ok(KernelDesign {
+        function: f,
+        interval: (lo, hi),
+        breakdowns,
+        branches,
+    })
+}
+
+/// The program `x ↦ [f(x), f′(x), …, f⁽ᵐ⁾(x)]` with outputs `{name}`, `d1{name}`, ….
+pub fn family_program(
+    graph: &mut Graph,
+    design: &KernelDesign,
+    input: &str,
+    max_order: u8,
+    opts: &LowerOptions,
+) -> Result<Program, LowerError> {
+    let def = graph.function(design.function).clone();
+    let var: SymbolId = graph.symbol(input);
+    let x: NodeId = graph.sym(var);
+    let outputs: Vec<(String, NodeId)> = (0..=max_order)
+        .map(|n| {
+            let name = if n == 0 { def.name.clone() } else { format!("d{n}{}", def.name) };
+            (name, graph.apply(design.function, n, x))
+        })
+        .collect();
+    lower(graph, &[(input.to_string(), var)], &outputs, &[design.lowering_branches()], opts)
+}

@@ -1,0 +1,495 @@
+//! Lowering named outputs into one CSE'd straight-line [`Program`].
+//!
+//! Sharing comes from two levels: the graph is hash-consed, so equal subexpressions are one
+//! node and lower to one register; and the lowering value-numbers every binary operation,
+//! so equal partial products and sums inside n-ary nodes are computed once too. Kernel
+//! applications (γ⁽ⁿ⁾(a)) are expanded into closed forms for the fallback block and into
+//! Taylor polynomials for the series variants at their removable singularities.
+
+use std::collections::{BTreeMap, HashMap};
+
+use crate::graph::{FnId, Graph, Node, NodeId, SymbolId};
+use crate::program::{Block, Func, Guard, Let, Op, Operand, Program, Variant};
+use crate::series::SeriesBranch;
+
+/// Why lowering failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LowerError {
+    /// An output depends on a symbol that is not an input.
+    FreeSymbol(String),
+    /// A kernel is applied to an argument that is not affine in one input.
+    NonAffineKernelArgument(String),
+    /// Two names collide or are not identifiers.
+    BadName(String),
+}
+
+impl std::fmt::Display for LowerError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LowerError::FreeSymbol(s) => write!(f, "`{s}` is neither an input nor a known parameter"),
+            LowerError::NonAffineKernelArgument(s) => {
+                write!(f, "kernel argument `{s}` must be affine in one input for its series branch")
+            }
+            LowerError::BadName(s) => write!(f, "bad name `{s}`"),
+        }
+    }
+}
+
+impl std::error::Error for LowerError {}
+
+/// Series branches of one kernel (user function) at its removable singularities.
+#[derive(Clone, Debug)]
+pub struct KernelBranches {
+    /// The kernel.
+    pub function: FnId,
+    /// Its branches, one per removable singular point.
+    pub branches: Vec<SeriesBranch>,
+}
+
+/// Options of the lowering.
+#[derive(Clone, Debug)]
+pub struct LowerOptions {
+    /// Rewrite `ln(A/B)` as `ln_1p((A−B)/B)` when `A − B` simplifies (exact cancellation),
+    /// `ln(1 + x)` as `ln_1p(x)` and `exp(x) − 1` as `exp_m1(x)`.
+    pub accuracy_rewrites: bool,
+    /// Value-number binary operations (CSE inside n-ary sums and products). Turning this
+    /// off, together with the graph's node sharing, gives the naive baseline.
+    pub cse: bool,
+}
+
+impl Default for LowerOptions {
+    fn default() -> Self {
+        LowerOptions {
+            accuracy_rewrites: true,
+            cse: true,
+        }
+    }
+}
+
+fn is_ident(s: &str) -> bool {
+    let mut cs = s.chars();
+    matches!(cs.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && cs.all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && syn::parse_str::<syn::Ident>(s).is_ok()
+}
+
+/// Lowers `outputs` over `inputs` into a program with series variants for `kernels`.
+pub fn lower(
+    graph: &mut Graph,
+    inputs: &[(String, SymbolId)],
+    outputs: &[(String, NodeId)],
+    kernels: &[KernelBranches],
+    opts: &LowerOptions,
+) -> Result<Program, LowerError> {
+    let mut names: Vec<&str> = inputs.iter().map(|i| i.0.as_str()).collect();
+    names.extend(outputs.iter().map(|o| o.0.as_str()));
+    for n in &names {
+        if !is_ident(n) {
+            return Err(LowerError::BadName(n.to_string()));
+        }
+    }
+    let mut sorted = inputs.iter().map(|i| i.0.as_str()).collect::<Vec<_>>();
+    sorted.sort();
+    if sorted.windows(2).any(|w| w[0] == w[1]) {
+        return Err(LowerError::BadName("duplicate input".into()));
+    }
+    let input_index: HashMap<SymbolId, u32> = inputs.iter().enumerate().map(|(i, (_, s))| (*s, i as u32)).collect();
+    let roots: Vec<NodeId> = outputs.iter().map(|o| o.1).collect();
+
+    // Closed-form block.
+    let closed: Vec<NodeId> = roots.iter().map(|&r| graph.expand_kernels(r)).collect();
+    let closed = prepare(graph, &closed, opts);
+    let fallback = lower_block(graph, &closed, &input_index, opts)?;
+
+    // Series variants: one per (input, point) where some kernel argument hits a singular point.
+    let apps: Vec<(FnId, u8, NodeId)> = graph
+        .topo_order(&roots)
+        .into_iter()
+        .filter_map(|id| match graph.node(id) {
+            Node::Apply(f, n, a) => Some((*f, *n, *a)),
+            _ => None,
+        })
+        .collect();
+    // (input, θ*) → radius in θ
+    let mut points: Vec<(u32, f64, f64)> = Vec::new();
+    for (f, _, a) in &apps {
+        let Some(kb) = kernels.iter().find(|k| k.function == *f) else { continue };
+        let (inp, alpha, beta) = affine(graph, *a, &input_index)?;
+        for b in &kb.branches {
+            let t = (b.center - beta) / alpha;
+            let r = b.radius / alpha.abs();
+            match points.iter_mut().find(|p| p.0 == inp && (p.1 - t).abs() <= 1e-15 * (1.0 + t.abs())) {
+                Some(p) => p.2 = p.2.min(r),
+                None => points.push((inp, t, r)),
+            }
+        }
+    }
+    points.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut variants = Vec::new();
+    for &(inp, t, r) in &points {
+        let mut repl: BTreeMap<NodeId, NodeId> = BTreeMap::new();
+        for &(f, n, a) in &apps {
+            let Some(kb) = kernels.iter().find(|k| k.function == f) else { continue };
+            let (ai, alpha, beta) = affine(graph, a, &input_index)?;
+            if ai != inp {
+                continue;
+            }
+            let at = alpha * t + beta;
+            if let Some(b) = kb.branches.iter().find(|b| (b.center - at).abs() <= 1e-15 * (1.0 + at.abs())) {
+                let c = graph.constant(b.center);
+                let h = graph.sub(a, c);
+                let coeffs = b.derivative_coeffs(n as usize);
+                let p = graph.poly(h, &coeffs);
+                repl.insert(graph.apply(f, n, a), p);
+            }
+        }
+        let outs: Vec<NodeId> = roots
+            .iter()
+            .map(|&r| {
+                let r2 = graph.rewrite(r, |g, id| match g.node(id) {
+                    Node::Apply(..) => repl.get(&id).copied().unwrap_or(id),
+                    _ => id,
+                });
+                graph.expand_kernels(r2)
+            })
+            .collect();
+        let outs = prepare(graph, &outs, opts);
+        let block = lower_block(graph, &outs, &input_index, opts)?;
+        variants.push(Variant {
+            guard: Guard { input: inp, center: t, radius: r },
+            block,
+        });
+    }
+    Ok(Program {
+        inputs: inputs.iter().map(|i| i.0.clone()).collect(),
+        outputs: outputs.iter().map(|o| o.0.clone()).collect(),
+        variants,
+        fallback,
+    })
+}
+
+/// Writes `a` as `α·x + β` for one input `x`.
+fn affine(graph: &mut Graph, a: NodeId, inputs: &HashMap<SymbolId, u32>) -> Result<(u32, f64, f64), LowerError> {
+    let bad = |g: &Graph| LowerError::NonAffineKernelArgument(g.to_source(a));
+    let syms = graph.free_symbols(a);
+    if syms.len() != 1 {
+        return Err(bad(graph));
+    }
+    let s = syms[0];
+    let Some(&inp) = inputs.get(&s) else { return Err(bad(graph)) };
+    let d = graph.derivative(a, s);
+    let Some(alpha) = graph.as_const(d) else { return Err(bad(graph)) };
+    let x = graph.sym(s);
+    let ax = graph.scale(alpha, x);
+    let rest = graph.sub(a, ax);
+    let Some(beta) = graph.as_const(rest) else { return Err(bad(graph)) };
+    if alpha == 0.0 {
+        return Err(bad(graph));
+    }
+    Ok((inp, alpha, beta))
+}
+
+/// Applies the exact accuracy rewrites to every output.
+fn prepare(graph: &mut Graph, roots: &[NodeId], opts: &LowerOptions) -> Vec<NodeId> {
+    if !opts.accuracy_rewrites {
+        return roots.to_vec();
+    }
+    roots
+        .iter()
+        .map(|&r| {
+            graph.rewrite(r, |g, id| match g.node(id).clone() {
+                Node::Call(Func::Ln, a) => accurate_ln(g, a).unwrap_or(id),
+                Node::Add(ts) => accurate_expm1(g, &ts).unwrap_or(id),
+                _ => id,
+            })
+        })
+        .collect()
+}
+
+/// `ln(1 + x) → ln_1p(x)`; `ln(A/B) → ln_1p((A − B)/B)` when `A − B` is smaller than A.
+fn accurate_ln(g: &mut Graph, a: NodeId) -> Option<NodeId> {
+    match g.node(a).clone() {
+        Node::Add(ts) => {
+            let one = g.constant(1.0);
+            if ts.contains(&one) {
+                let x = g.sub(a, one);
+                return Some(g.call(Func::Ln1p, x));
+            }
+            None
+        }
+        Node::Mul(fs) => {
+            let (num, den): (Vec<NodeId>, Vec<NodeId>) = fs.iter().partition(|&&f| !matches!(g.node(f), Node::Pow(_, n) if *n < 0));
+            if den.is_empty() || num.is_empty() {
+                return None;
+            }
+            let numer = g.product(&num);
+            let inv = g.product(&den);
+            let denom = g.powi(inv, -1);
+            let diff = g.sub(numer, denom);
+            let terms = |g: &Graph, x: NodeId| match g.node(x) {
+                Node::Add(ts) => ts.len(),
+                _ => 1,
+            };
+            // Exact cancellation (typically of the constant terms) makes A − B shorter.
+            let shrinks = terms(g, diff) < terms(g, numer) + terms(g, denom);
+            if !shrinks || g.as_const(diff).is_some() {
+                return None;
+            }
+            let q = g.div(diff, denom);
+            Some(g.call(Func::Ln1p, q))
+        }
+        _ => None,
+    }
+}
+
+/// `exp(x) − 1 → exp_m1(x)` inside a sum.
+fn accurate_expm1(g: &mut Graph, ts: &[NodeId]) -> Option<NodeId> {
+    let m1 = g.constant(-1.0);
+    if !ts.contains(&m1) {
+        return None;
+    }
+    let e = ts.iter().copied().find(|&t| matches!(g.node(t), Node::Call(Func::Exp, _)))?;
+    let Node::Call(_, x) = g.node(e).clone() else { return None };
+    let em1 = g.call(Func::ExpM1, x);
+    let rest: Vec<NodeId> = ts.iter().copied().filter(|&t| t != m1 && t != e).chain([em1]).collect();
+    Some(g.sum(&rest))
+}
+
+/// Hashable form of an operand (f64 by bits).
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+enum Key {
+    Reg(u32),
+    Input(u32),
+    Const(u64),
+}
+
+fn key(o: Operand) -> Key {
+    match o {
+        Operand::Reg(r) => Key::Reg(r),
+        Operand::Input(i) => Key::Input(i),
+        Operand::Const(c) => Key::Const(c.to_bits()),
+    }
+}
+
+#[derive(Clone, PartialEq, Eq, Hash)]
+enum OpKey {
+    Bin(u8, Key, Key),
+    Neg(Key),
+    Powi(Key, i32),
+    Powf(Key, Key),
+    Call(Func, Key),
+    Poly(Key, Vec<u64>),
+}
+
+struct Builder<'g, 'i> {
+    graph: &'g mut Graph,
+    inputs: &'i HashMap<SymbolId, u32>,
+    lets: Vec<Let>,
+    node_memo: HashMap<NodeId, Operand>,
+    op_memo: HashMap<OpKey, Operand>,
+    cse: bool,
+}
+
+fn lower_block(
+    graph: &mut Graph,
+    roots: &[NodeId],
+    inputs: &HashMap<SymbolId, u32>,
+    opts: &LowerOptions,
+) -> Result<Block, LowerError> {
+    let mut b = Builder {
+        graph,
+        inputs,
+        lets: Vec::new(),
+        node_memo: HashMap::new(),
+        op_memo: HashMap::new(),
+        cse: opts.cse,
+    };
+    let mut outputs = Vec::with_capacity(roots.len());
+    for &r in roots {
+        outputs.push(b.node(r)?);
+    }
+    Ok(Block { lets: b.lets, outputs })
+}
+
+impl Builder<'_, '_> {
+    fn emit(&mut self, op: Op) -> Operand {
+        let k = match &op {
+            Op::Add(a, b) | Op::Mul(a, b) => {
+                let (x, y) = (key(*a).min(key(*b)), key(*a).max(key(*b)));
+                OpKey::Bin(if matches!(op, Op::Add(..)) { 0 } else { 2 }, x, y)
+            }
+            Op::Sub(a, b) => OpKey::Bin(1, key(*a), key(*b)),
+            Op::Div(a, b) => OpKey::Bin(3, key(*a), key(*b)),
+            Op::Neg(a) => OpKey::Neg(key(*a)),
+            Op::Powi(a, n) => OpKey::Powi(key(*a), *n),
+            Op::Powf(a, b) => OpKey::Powf(key(*a), key(*b)),
+            Op::Call(f, a) => OpKey::Call(*f, key(*a)),
+            Op::Poly(a, c) => OpKey::Poly(key(*a), c.iter().map(|x| x.to_bits()).collect()),
+        };
+        if self.cse {
+            if let Some(&o) = self.op_memo.get(&k) {
+                return o;
+            }
+        }
+        let dst = self.lets.len() as u32;
+        self.lets.push(Let { dst, op });
+        let o = Operand::Reg(dst);
+        self.op_memo.insert(k, o);
+        o
+    }
+
+    fn node(&mut self, id: NodeId) -> Result<Operand, LowerError> {
+        if let Some(&o) = self.node_memo.get(&id) {
+            if self.cse {
+                return Ok(o);
+            }
+        }
+        let o = self.node_uncached(id)?;
+        self.node_memo.insert(id, o);
+        Ok(o)
+    }
+
+    fn node_uncached(&mut self, id: NodeId) -> Result<Operand, LowerError> {
+        Ok(match self.graph.node(id).clone() {
+            Node::Const(b) => Operand::Const(f64::from_bits(b)),
+            Node::Sym(s) => match self.inputs.get(&s) {
+                Some(&i) => Operand::Input(i),
+                None => return Err(LowerError::FreeSymbol(self.graph.symbol_name(s).to_string())),
+            },
+            Node::Add(ts) => {
+                let mut pos = Vec::new();
+                let mut neg = Vec::new();
+                for &t in ts.iter() {
+                    let (c, rest) = self.graph.split_coeff(t);
+                    if c < 0.0 {
+                        let mag = match rest {
+                            Some(r) => self.graph.scale(-c, r),
+                            None => self.graph.constant(-c),
+                        };
+                        neg.push(mag);
+                    } else {
+                        pos.push(t);
+                    }
+                }
+                // Constants last: `x + c` reads better and shares prefixes.
+                let is_c = |g: &Graph, n: &NodeId| g.as_const(*n).is_some();
+                pos.sort_by_key(|n| is_c(self.graph, n));
+                neg.sort_by_key(|n| is_c(self.graph, n));
+                let mut acc: Option<Operand> = None;
+                for t in pos {
+                    let v = self.node(t)?;
+                    acc = Some(match acc {
+                        None => v,
+                        Some(a) => self.emit(Op::Add(a, v)),
+                    });
+                }
+                match acc {
+                    Some(mut a) => {
+                        for t in neg {
+                            let v = self.node(t)?;
+                            a = self.emit(Op::Sub(a, v));
+                        }
+                        a
+                    }
+                    None => {
+                        let mut s: Option<Operand> = None;
+                        for t in neg {
+                            let v = self.node(t)?;
+                            s = Some(match s {
+                                None => v,
+                                Some(a) => self.emit(Op::Add(a, v)),
+                            });
+                        }
+                        let s = s.unwrap_or(Operand::Const(0.0));
+                        self.emit(Op::Neg(s))
+                    }
+                }
+            }
+            Node::Mul(fs) => {
+                let mut coeff = 1.0;
+                let mut num = Vec::new();
+                let mut den = Vec::new();
+                for &f in fs.iter() {
+                    match self.graph.node(f).clone() {
+                        Node::Const(b) => coeff *= f64::from_bits(b),
+                        Node::Pow(b, n) if n < 0 => den.push(self.graph.powi(b, -n)),
+                        _ => num.push(f),
+                    }
+                }
+                let mut acc: Option<Operand> = None;
+                for f in num {
+                    let v = self.node(f)?;
+                    acc = Some(match acc {
+                        None => v,
+                        Some(a) => self.emit(Op::Mul(a, v)),
+                    });
+                }
+                let negate = coeff == -1.0;
+                if coeff != 1.0 && !negate {
+                    acc = Some(match acc {
+                        None => Operand::Const(coeff),
+                        Some(a) => self.emit(Op::Mul(Operand::Const(coeff), a)),
+                    });
+                }
+                let mut d: Option<Operand> = None;
+                for f in den {
+                    let v = self.node(f)?;
+                    d = Some(match d {
+                        None => v,
+                        Some(a) => self.emit(Op::Mul(a, v)),
+                    });
+                }
+                let v = match (acc, d) {
+                    (Some(a), Some(d)) => self.emit(Op::Div(a, d)),
+                    (None, Some(d)) => self.emit(Op::Div(Operand::Const(1.0), d)),
+                    (Some(a), None) => a,
+                    (None, None) => Operand::Const(1.0),
+                };
+                if negate {
+                    self.emit(Op::Neg(v))
+                } else {
+                    v
+                }
+            }
+            Node::Pow(b, n) => {
+                if n < 0 {
+                    let p = self.graph.powi(b, -n);
+                    let v = self.node(p)?;
+                    self.emit(Op::Div(Operand::Const(1.0), v))
+                } else if n <= 16 {
+                    if n % 2 == 0 {
+                        let h = self.graph.powi(b, n / 2);
+                        let v = self.node(h)?;
+                        self.emit(Op::Mul(v, v))
+                    } else {
+                        let h = self.graph.powi(b, n - 1);
+                        let v = self.node(h)?;
+                        let x = self.node(b)?;
+                        self.emit(Op::Mul(v, x))
+                    }
+                } else {
+                    let x = self.node(b)?;
+                    self.emit(Op::Powi(x, n))
+                }
+            }
+            Node::Powf(a, b) => {
+                let x = self.node(a)?;
+                let y = self.node(b)?;
+                self.emit(Op::Powf(x, y))
+            }
+            Node::Call(f, a) => {
+                let x = self.node(a)?;
+                self.emit(Op::Call(f, x))
+            }
+            Node::Poly(x, c) => {
+                let v = self.node(x)?;
+                self.emit(Op::Poly(v, c.iter().map(|b| f64::from_bits(*b)).collect()))
+            }
+            Node::Apply(f, n, a) => {
+                // Not expanded (no kernel branch applies): use the closed form.
+                let e = self.graph.kernel_closed_form(f, n, a);
+                self.node(e)?
+            }
+        })
+    }
+}

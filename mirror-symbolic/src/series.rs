@@ -1,0 +1,723 @@
+//! Truncated Taylor series on the graph, removable singularities, and series branches.
+//!
+//! Closed forms such as `ln(1 + aθ)/θ` are 0/0 at a point where their limit is finite. This
+//! module finds such points (zeros of denominators inside an interval), proves the limit
+//! finite by computing the Taylor series there (series arithmetic that divides out the
+//! common valuation of numerator and denominator), and chooses a radius within which the
+//! truncated series replaces the closed form: large enough that the closed form is accurate
+//! outside it, small enough that the truncation error stays at the working precision.
+
+use std::collections::HashMap;
+
+use crate::graph::{Graph, Node, NodeId, SymbolId};
+use crate::program::Func;
+
+/// Why a series could not be formed at a point.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SeriesError {
+    /// A denominator vanishes to higher order than its numerator: a genuine pole.
+    Pole,
+    /// A function is not analytic there (e.g. `ln`, `sqrt` or `abs` at 0).
+    NotAnalytic(&'static str),
+    /// A symbol other than the expansion variable appears.
+    FreeSymbol(String),
+    /// The expression still contains unexpanded kernels.
+    Unexpanded,
+}
+
+impl std::fmt::Display for SeriesError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SeriesError::Pole => f.write_str("a denominator vanishes faster than its numerator (a pole)"),
+            SeriesError::NotAnalytic(w) => write!(f, "`{w}` is not analytic at this point"),
+            SeriesError::FreeSymbol(s) => write!(f, "free symbol `{s}` in a series expansion"),
+            SeriesError::Unexpanded => f.write_str("unexpanded kernel in a series expansion"),
+        }
+    }
+}
+
+/// A truncated power series `Σ c[k]·h^k`; coefficients at index ≥ `valid` are unknown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// Coefficients (length = the working order).
+    pub c: Vec<f64>,
+    /// How many leading coefficients are exact (up to rounding).
+    pub valid: usize,
+}
+
+impl Series {
+    fn constant(x: f64, n: usize) -> Self {
+        let mut c = vec![0.0; n];
+        c[0] = x;
+        Series { c, valid: n }
+    }
+
+    fn n(&self) -> usize {
+        self.c.len()
+    }
+
+    /// Index of the first coefficient that is not (numerically) zero.
+    fn valuation(&self, scale: f64) -> usize {
+        let mag = (0..self.valid)
+            .map(|j| self.c[j].abs() * scale.powi(j as i32))
+            .fold(0.0, f64::max);
+        (0..self.valid)
+            .find(|&k| self.c[k].abs() * scale.powi(k as i32) > 1e-13 * mag)
+            .unwrap_or(self.valid)
+    }
+
+    fn add(&self, o: &Series, sign: f64) -> Series {
+        Series {
+            c: self.c.iter().zip(&o.c).map(|(a, b)| a + sign * b).collect(),
+            valid: self.valid.min(o.valid),
+        }
+    }
+
+    fn scale(&self, k: f64) -> Series {
+        Series {
+            c: self.c.iter().map(|a| a * k).collect(),
+            valid: self.valid,
+        }
+    }
+
+    fn mul(&self, o: &Series, scale: f64) -> Series {
+        let n = self.n();
+        let mut c = vec![0.0; n];
+        for (i, a) in self.c.iter().enumerate() {
+            if *a == 0.0 {
+                continue;
+            }
+            for j in 0..n - i {
+                c[i + j] += a * o.c[j];
+            }
+        }
+        let valid = (self.valid + o.valuation(scale))
+            .min(o.valid + self.valuation(scale))
+            .min(n);
+        Series { c, valid }
+    }
+
+    fn div(&self, o: &Series, scale: f64) -> Result<Series, SeriesError> {
+        let n = self.n();
+        let v = o.valuation(scale);
+        if v >= o.valid {
+            return Err(SeriesError::Pole);
+        }
+        if v > 0 {
+            // The numerator must vanish to the same order: otherwise this is a pole.
+            let va = self.valuation(scale);
+            if va < v {
+                return Err(SeriesError::Pole);
+            }
+        }
+        let a = &self.c[v..];
+        let b = &o.c[v..];
+        let m = n - v;
+        let mut q = vec![0.0; n];
+        for k in 0..m {
+            let mut s = a[k];
+            for j in 1..=k {
+                s -= b[j] * q[k - j];
+            }
+            q[k] = s / b[0];
+        }
+        let valid = self.valid.min(o.valid).saturating_sub(v).min(m);
+        Ok(Series { c: q, valid })
+    }
+
+    /// The derivative series (one fewer valid coefficient).
+    pub fn derivative(&self) -> Series {
+        let n = self.n();
+        let mut c = vec![0.0; n];
+        for k in 0..n - 1 {
+            c[k] = (k + 1) as f64 * self.c[k + 1];
+        }
+        Series {
+            c,
+            valid: self.valid.saturating_sub(1),
+        }
+    }
+
+    fn integral(&self, c0: f64) -> Series {
+        let n = self.n();
+        let mut c = vec![0.0; n];
+        c[0] = c0;
+        for k in 1..n {
+            c[k] = self.c[k - 1] / k as f64;
+        }
+        Series {
+            c,
+            valid: (self.valid + 1).min(n),
+        }
+    }
+
+    /// exp of a series.
+    fn exp(&self) -> Series {
+        let n = self.n();
+        let mut e = vec![0.0; n];
+        e[0] = self.c[0].exp();
+        for k in 1..n {
+            let mut s = 0.0;
+            for j in 1..=k {
+                s += j as f64 * self.c[j] * e[k - j];
+            }
+            e[k] = s / k as f64;
+        }
+        Series { c: e, valid: self.valid }
+    }
+
+    fn ln(&self) -> Result<Series, SeriesError> {
+        let a0 = self.c[0];
+        if a0 <= 0.0 || self.valid == 0 {
+            return Err(SeriesError::NotAnalytic("ln"));
+        }
+        let n = self.n();
+        let mut l = vec![0.0; n];
+        l[0] = a0.ln();
+        for k in 1..n {
+            let mut s = 0.0;
+            for j in 1..k {
+                s += j as f64 * l[j] * self.c[k - j];
+            }
+            l[k] = (self.c[k] - s / k as f64) / a0;
+        }
+        Ok(Series { c: l, valid: self.valid })
+    }
+
+    /// (sin, cos) or, with `hyperbolic`, (sinh, cosh) of a series.
+    fn sin_cos(&self, hyperbolic: bool) -> (Series, Series) {
+        let n = self.n();
+        let mut s = vec![0.0; n];
+        let mut c = vec![0.0; n];
+        let a0 = self.c[0];
+        if hyperbolic {
+            s[0] = a0.sinh();
+            c[0] = a0.cosh();
+        } else {
+            s[0] = a0.sin();
+            c[0] = a0.cos();
+        }
+        let sign = if hyperbolic { 1.0 } else { -1.0 };
+        for k in 1..n {
+            let (mut ss, mut cc) = (0.0, 0.0);
+            for j in 1..=k {
+                let ja = j as f64 * self.c[j];
+                ss += ja * c[k - j];
+                cc += ja * s[k - j];
+            }
+            s[k] = ss / k as f64;
+            c[k] = sign * cc / k as f64;
+        }
+        (
+            Series { c: s, valid: self.valid },
+            Series { c, valid: self.valid },
+        )
+    }
+
+    fn sqrt(&self) -> Result<Series, SeriesError> {
+        let a0 = self.c[0];
+        if a0 <= 0.0 {
+            return Err(SeriesError::NotAnalytic("sqrt"));
+        }
+        let n = self.n();
+        let mut r = vec![0.0; n];
+        r[0] = a0.sqrt();
+        for k in 1..n {
+            let mut s = self.c[k];
+            for j in 1..k {
+                s -= r[j] * r[k - j];
+            }
+            r[k] = s / (2.0 * r[0]);
+        }
+        Ok(Series { c: r, valid: self.valid })
+    }
+
+    fn powi(&self, n: i32, scale: f64) -> Result<Series, SeriesError> {
+        let len = self.n();
+        let mut result = Series::constant(1.0, len);
+        let mut base = self.clone();
+        let mut e = n.unsigned_abs();
+        while e > 0 {
+            if e & 1 == 1 {
+                result = result.mul(&base, scale);
+            }
+            e >>= 1;
+            if e > 0 {
+                base = base.mul(&base, scale);
+            }
+        }
+        if n < 0 {
+            Series::constant(1.0, len).div(&result, scale)
+        } else {
+            Ok(result)
+        }
+    }
+
+    /// Evaluates `Σ c[k] h^k` over the valid coefficients (Horner).
+    pub fn eval(&self, h: f64) -> f64 {
+        self.c[..self.valid].iter().rev().fold(0.0, |acc, &k| acc * h + k)
+    }
+}
+
+/// The Taylor series of `root` in `var` about `x0`, with `n` working coefficients.
+///
+/// `scale` is a characteristic length of the variable, used only to decide when a leading
+/// coefficient counts as zero (relative threshold 1e-13).
+pub fn taylor(
+    graph: &Graph,
+    root: NodeId,
+    var: SymbolId,
+    x0: f64,
+    n: usize,
+    scale: f64,
+) -> Result<Series, SeriesError> {
+    let order = graph.topo_order(&[root]);
+    let mut memo: HashMap<NodeId, Result<Series, SeriesError>> = HashMap::with_capacity(order.len());
+    // Failures are stored, not raised: a reciprocal 1/θ alone is a pole, but a product
+    // sin(θ)·θ⁻¹ that uses only its base is fine.
+    let get = |memo: &HashMap<NodeId, Result<Series, SeriesError>>, id: &NodeId| -> Result<Series, SeriesError> {
+        memo[id].clone()
+    };
+    for id in order {
+        let s = (|| -> Result<Series, SeriesError> { Ok(match graph.node(id) {
+            Node::Const(b) => Series::constant(f64::from_bits(*b), n),
+            Node::Sym(s) if *s == var => {
+                let mut c = Series::constant(x0, n);
+                if n > 1 {
+                    c.c[1] = 1.0;
+                }
+                c
+            }
+            Node::Sym(s) => return Err(SeriesError::FreeSymbol(graph.symbol_name(*s).to_string())),
+            Node::Add(ts) => {
+                let mut acc = get(&memo, &ts[0])?;
+                for t in &ts[1..] {
+                    acc = acc.add(&get(&memo, t)?, 1.0);
+                }
+                acc
+            }
+            Node::Mul(fs) => {
+                // Numerator and denominator are formed separately and divided once, so that
+                // a common valuation (sin θ / θ) cancels instead of reading as a pole.
+                let mut num = Series::constant(1.0, n);
+                let mut den = Series::constant(1.0, n);
+                for f in fs.iter() {
+                    match graph.node(*f) {
+                        Node::Pow(b, k) if *k < 0 => den = den.mul(&get(&memo, b)?.powi(-k, scale)?, scale),
+                        _ => num = num.mul(&get(&memo, f)?, scale),
+                    }
+                }
+                num.div(&den, scale)?
+            }
+            Node::Pow(b, k) => get(&memo, b)?.powi(*k, scale)?,
+            Node::Powf(a, b) => {
+                let l = get(&memo, a)?.ln()?;
+                l.mul(&get(&memo, b)?, scale).exp()
+            }
+            Node::Call(f, a) => {
+                let a = &get(&memo, a)?;
+                match f {
+                    Func::Sin => a.sin_cos(false).0,
+                    Func::Cos => a.sin_cos(false).1,
+                    Func::Tan => {
+                        let (s, c) = a.sin_cos(false);
+                        s.div(&c, scale)?
+                    }
+                    Func::Sinh => a.sin_cos(true).0,
+                    Func::Cosh => a.sin_cos(true).1,
+                    Func::Tanh => {
+                        let (s, c) = a.sin_cos(true);
+                        s.div(&c, scale)?
+                    }
+                    Func::Exp => a.exp(),
+                    Func::ExpM1 => {
+                        let mut e = a.exp();
+                        e.c[0] = a.c[0].exp_m1();
+                        e
+                    }
+                    Func::Ln => a.ln()?,
+                    Func::Ln1p => a.add(&Series::constant(1.0, n), 1.0).ln()?,
+                    Func::Log10 => a.ln()?.scale(1.0 / std::f64::consts::LN_10),
+                    Func::Sqrt => a.sqrt()?,
+                    Func::Abs => {
+                        if a.c[0] == 0.0 {
+                            return Err(SeriesError::NotAnalytic("abs"));
+                        }
+                        a.scale(a.c[0].signum())
+                    }
+                    Func::Asin | Func::Acos | Func::Atan => {
+                        if a.c[0].abs() >= 1.0 && *f != Func::Atan {
+                            return Err(SeriesError::NotAnalytic(f.name()));
+                        }
+                        let one = Series::constant(1.0, n);
+                        let a2 = a.mul(a, scale);
+                        let dinner = if *f == Func::Atan {
+                            Series::constant(1.0, n).div(&one.add(&a2, 1.0), scale)?
+                        } else {
+                            Series::constant(1.0, n).div(&one.add(&a2, -1.0).sqrt()?, scale)?
+                        };
+                        let g = a.derivative().mul(&dinner, scale);
+                        let s = g.integral(f.apply(a.c[0]));
+                        if *f == Func::Acos {
+                            // acos' = −asin'; integral() used asin's derivative.
+                            let mut neg = g.scale(-1.0).integral(a.c[0].acos());
+                            neg.valid = s.valid;
+                            neg
+                        } else {
+                            s
+                        }
+                    }
+                }
+            }
+            Node::Poly(x, c) => {
+                let x = &get(&memo, x)?;
+                let mut acc = Series::constant(0.0, n);
+                for k in c.iter().rev() {
+                    acc = acc.mul(x, scale).add(&Series::constant(f64::from_bits(*k), n), 1.0);
+                }
+                acc
+            }
+            Node::Apply(..) => return Err(SeriesError::Unexpanded),
+        })})();
+        memo.insert(id, s);
+    }
+    memo.remove(&root).unwrap_or(Err(SeriesError::Unexpanded))
+}
+
+/// Evaluates a fixed set of nodes at many values of one variable (other symbols → NaN).
+pub struct PointEval {
+    order: Vec<NodeId>,
+    roots: Vec<usize>,
+    var: SymbolId,
+    vals: Vec<f64>,
+    ops: Vec<EvalOp>,
+}
+
+enum EvalOp {
+    Const(f64),
+    Var,
+    Nan,
+    Add(Vec<usize>),
+    Mul(Vec<usize>),
+    Pow(usize, i32),
+    Powf(usize, usize),
+    Call(Func, usize),
+    Poly(usize, Vec<f64>),
+}
+
+impl PointEval {
+    /// Prepares evaluation of `roots` (kernels must be expanded) as functions of `var`.
+    pub fn new(graph: &Graph, roots: &[NodeId], var: SymbolId) -> Self {
+        let order = graph.topo_order(roots);
+        let pos: HashMap<NodeId, usize> = order.iter().enumerate().map(|(i, &n)| (n, i)).collect();
+        let ops = order
+            .iter()
+            .map(|&id| match graph.node(id) {
+                Node::Const(b) => EvalOp::Const(f64::from_bits(*b)),
+                Node::Sym(s) if *s == var => EvalOp::Var,
+                Node::Sym(_) | Node::Apply(..) => EvalOp::Nan,
+                Node::Add(ts) => EvalOp::Add(ts.iter().map(|t| pos[t]).collect()),
+                Node::Mul(fs) => EvalOp::Mul(fs.iter().map(|t| pos[t]).collect()),
+                Node::Pow(b, n) => EvalOp::Pow(pos[b], *n),
+                Node::Powf(a, b) => EvalOp::Powf(pos[a], pos[b]),
+                Node::Call(f, a) => EvalOp::Call(*f, pos[a]),
+                Node::Poly(x, c) => EvalOp::Poly(pos[x], c.iter().map(|b| f64::from_bits(*b)).collect()),
+            })
+            .collect();
+        let roots = roots.iter().map(|r| pos[r]).collect();
+        let n = order.len();
+        PointEval { order, roots, var, vals: vec![0.0; n], ops }
+    }
+
+    /// The values of the roots at `x`.
+    pub fn eval(&mut self, x: f64) -> Vec<f64> {
+        for i in 0..self.ops.len() {
+            let v = match &self.ops[i] {
+                EvalOp::Const(c) => *c,
+                EvalOp::Var => x,
+                EvalOp::Nan => f64::NAN,
+                EvalOp::Add(ts) => ts.iter().map(|&t| self.vals[t]).sum(),
+                EvalOp::Mul(fs) => fs.iter().map(|&t| self.vals[t]).product(),
+                EvalOp::Pow(b, n) => self.vals[*b].powi(*n),
+                EvalOp::Powf(a, b) => self.vals[*a].powf(self.vals[*b]),
+                EvalOp::Call(f, a) => f.apply(self.vals[*a]),
+                EvalOp::Poly(x, c) => {
+                    let x = self.vals[*x];
+                    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
+                }
+            };
+            self.vals[i] = v;
+        }
+        self.roots.iter().map(|&r| self.vals[r]).collect()
+    }
+
+    /// The variable this evaluator is a function of.
+    pub fn var(&self) -> SymbolId {
+        self.var
+    }
+
+    /// Number of nodes evaluated per point.
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Whether there is nothing to evaluate.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+}
+
+/// What goes wrong at a point where a closed form breaks down.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum BreakdownKind {
+    /// A denominator is zero.
+    ZeroDenominator,
+    /// The argument of a logarithm reaches zero.
+    LogArgumentZero,
+    /// The argument of a square root reaches zero.
+    SqrtArgumentZero,
+    /// A value becomes non-finite for another reason.
+    NonFinite,
+}
+
+/// A point where some subexpression of a closed form breaks down.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Breakdown {
+    /// Where.
+    pub x: f64,
+    /// What breaks.
+    pub kind: BreakdownKind,
+    /// Whether the whole expression has a finite limit there (a removable singularity).
+    pub removable: bool,
+}
+
+/// Finds the points of `[lo, hi]` where a denominator, a log argument or a square-root
+/// argument of `root` (kernels expanded) reaches zero, and classifies each as removable
+/// (finite limit, proven by a Taylor expansion) or not. Sorted by position.
+pub fn breakdown_points(graph: &mut Graph, root: NodeId, var: SymbolId, lo: f64, hi: f64) -> Vec<Breakdown> {
+    let root = graph.expand_kernels(root);
+    let mut cands: Vec<(NodeId, BreakdownKind)> = Vec::new();
+    for id in graph.topo_order(&[root]) {
+        match graph.node(id) {
+            Node::Pow(b, n) if *n < 0 => cands.push((*b, BreakdownKind::ZeroDenominator)),
+            Node::Call(Func::Ln | Func::Log10, a) => cands.push((*a, BreakdownKind::LogArgumentZero)),
+            Node::Call(Func::Sqrt, a) => cands.push((*a, BreakdownKind::SqrtArgumentZero)),
+            Node::Call(Func::Tan, a) => {
+                // tan has poles where cos(a) = 0.
+                let c = graph.call(Func::Cos, *a);
+                cands.push((c, BreakdownKind::ZeroDenominator));
+            }
+            _ => {}
+        }
+    }
+    cands.retain(|(c, _)| graph.depends_on(*c, var));
+    cands.sort();
+    cands.dedup();
+    if cands.is_empty() || !(lo < hi) {
+        return vec![];
+    }
+    let nodes: Vec<NodeId> = cands.iter().map(|c| c.0).collect();
+    let mut pe = PointEval::new(graph, &nodes, var);
+    const GRID: usize = 4096;
+    let mut xs: Vec<f64> = (0..=GRID).map(|i| lo + (hi - lo) * i as f64 / GRID as f64).collect();
+    if lo < 0.0 && hi > 0.0 {
+        xs.push(0.0);
+    }
+    xs.sort_by(f64::total_cmp);
+    let vals: Vec<Vec<f64>> = xs.iter().map(|&x| pe.eval(x)).collect();
+    let mut found: Vec<(f64, BreakdownKind)> = Vec::new();
+    for (ci, &(_, kind)) in cands.iter().enumerate() {
+        for i in 0..xs.len() {
+            let v = vals[i][ci];
+            if v == 0.0 {
+                found.push((xs[i], kind));
+                continue;
+            }
+            if i + 1 < xs.len() {
+                let w = vals[i + 1][ci];
+                if v.is_finite() && w.is_finite() && w != 0.0 && (v < 0.0) != (w < 0.0) {
+                    // Bisect to adjacent floats.
+                    let (mut a, mut b, mut fa) = (xs[i], xs[i + 1], v);
+                    for _ in 0..200 {
+                        let m = 0.5 * (a + b);
+                        if m <= a || m >= b {
+                            break;
+                        }
+                        let fm = pe.eval(m)[ci];
+                        if fm == 0.0 {
+                            a = m;
+                            b = m;
+                            break;
+                        }
+                        if (fm < 0.0) == (fa < 0.0) {
+                            a = m;
+                            fa = fm;
+                        } else {
+                            b = m;
+                        }
+                    }
+                    let x = if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() { a } else { b };
+                    found.push((x, kind));
+                }
+            }
+        }
+    }
+    found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    found.dedup_by(|a, b| (a.0 - b.0).abs() <= 1e-12 * (1.0 + a.0.abs()) && a.1 == b.1);
+    let scale = (hi - lo).abs().max(f64::MIN_POSITIVE);
+    found
+        .into_iter()
+        .map(|(x, kind)| {
+            let removable = kind == BreakdownKind::ZeroDenominator
+                && taylor(graph, root, var, x, 24, scale * 0.01).is_ok_and(|s| s.valid > 4);
+            Breakdown { x, kind, removable }
+        })
+        .collect()
+}
+
+/// A series branch for a function and its derivatives up to `max_order` about `center`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeriesBranch {
+    /// The expansion point.
+    pub center: f64,
+    /// The branch is taken for `|x − center| < radius`.
+    pub radius: f64,
+    /// Taylor coefficients of the function about `center` (`terms` of them).
+    pub coeffs: Vec<f64>,
+    /// Highest derivative order the radius was chosen for.
+    pub max_order: usize,
+    /// Estimated truncation error at the radius, relative, per derivative order.
+    pub truncation: Vec<f64>,
+    /// Measured relative difference between the f64 closed form and the series at
+    /// `center ± radius`, per derivative order.
+    pub agreement: Vec<f64>,
+    /// The unit roundoff the branch was designed for.
+    pub eps: f64,
+}
+
+impl SeriesBranch {
+    /// Taylor coefficients of the `m`-th derivative about the centre.
+    pub fn derivative_coeffs(&self, m: usize) -> Vec<f64> {
+        let n = self.coeffs.len();
+        (0..n.saturating_sub(m))
+            .map(|k| {
+                let mut f = 1.0;
+                for j in 1..=m {
+                    f *= (k + j) as f64;
+                }
+                self.coeffs[k + m] * f
+            })
+            .collect()
+    }
+}
+
+fn poly_eval(c: &[f64], h: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * h + k)
+}
+
+/// Designs the series branch of `body` (a function of `var`) at a removable point `center`,
+/// for derivatives up to `max_order`, at unit roundoff `eps` (f64: 2⁻⁵³; f32: 2⁻²⁴).
+///
+/// For each candidate number of terms it takes the largest radius at which the estimated
+/// truncation error of every derivative stays below `eps`, measures how well the closed
+/// form agrees with the series there (scaling the f64 cancellation error to `eps`), and
+/// keeps the candidate with the best agreement.
+pub fn design_branch(
+    graph: &mut Graph,
+    body: NodeId,
+    var: SymbolId,
+    center: f64,
+    max_order: usize,
+    eps: f64,
+    scale: f64,
+) -> Result<SeriesBranch, SeriesError> {
+    let body = graph.expand_kernels(body);
+    let work = 64;
+    let full = taylor(graph, body, var, center, work, scale)?;
+    let derivs: Vec<NodeId> = (0..=max_order).map(|m| graph.derivative_n(body, var, m)).collect();
+    let mut pe = PointEval::new(graph, &derivs, var);
+    let eps64 = f64::EPSILON / 2.0;
+    let candidates: &[usize] = if eps > 1e-10 { &[6, 8, 10, 12, 14, 16] } else { &[12, 16, 20, 24, 28, 32, 40, 48] };
+    let mut best: Option<(f64, SeriesBranch)> = None;
+    for &terms in candidates {
+        let terms = terms.min(full.valid);
+        if terms <= max_order + 2 {
+            continue;
+        }
+        let coeffs: Vec<f64> = full.c[..terms].to_vec();
+        let proto = SeriesBranch {
+            center,
+            radius: 0.0,
+            coeffs,
+            max_order,
+            truncation: vec![],
+            agreement: vec![],
+            eps,
+        };
+        let dcs: Vec<Vec<f64>> = (0..=max_order).map(|m| proto.derivative_coeffs(m)).collect();
+        let trunc = |h: f64| -> Vec<f64> {
+            dcs.iter()
+                .map(|d| {
+                    let k = d.len() - 1;
+                    let tail = d[k].abs() * h.powi(k as i32) + d[k - 1].abs() * h.powi(k as i32 - 1);
+                    let mag = poly_eval(d, h).abs().min(poly_eval(d, -h).abs());
+                    if tail == 0.0 {
+                        0.0
+                    } else {
+                        tail / mag.max(f64::MIN_POSITIVE)
+                    }
+                })
+                .collect()
+        };
+        let ok = |h: f64| trunc(h).iter().all(|t| *t <= eps);
+        // Radius of convergence estimate from the coefficient growth.
+        let rho = (1..terms)
+            .rev()
+            .find(|&k| full.c[k] != 0.0)
+            .map(|k| full.c[k].abs().powf(-1.0 / k as f64))
+            .unwrap_or(scale)
+            .min(scale);
+        let (mut a, mut b) = (rho * 1e-9, rho);
+        if !ok(a) {
+            continue;
+        }
+        if ok(b) {
+            a = b;
+        } else {
+            for _ in 0..100 {
+                let m = (a * b).sqrt();
+                if ok(m) {
+                    a = m;
+                } else {
+                    b = m;
+                }
+                if b / a < 1.0 + 1e-6 {
+                    break;
+                }
+            }
+        }
+        let r = a;
+        let mut agreement = vec![0.0f64; max_order + 1];
+        for h in [r, -r] {
+            let closed = pe.eval(center + h);
+            for m in 0..=max_order {
+                let s = poly_eval(&dcs[m], h);
+                let rel = ((closed[m] - s) / s).abs();
+                let rel = if rel.is_nan() { f64::INFINITY } else { rel };
+                agreement[m] = agreement[m].max(rel);
+            }
+        }
+        let branch = SeriesBranch {
+            radius: r,
+            truncation: trunc(r),
+            agreement: agreement.clone(),
+            ..proto
+        };
+        let worst = agreement.iter().fold(0.0f64, |a, &b| a.max(b)) * (eps / eps64);
+        let score = worst.max(eps);
+        if best.as_ref().is_none_or(|(s, _)| score < *s * 0.5) {
+            best = Some((score, branch));
+        }
+    }
+    best.map(|b| b.1).ok_or(SeriesError::Pole)
+}
