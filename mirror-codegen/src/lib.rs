@@ -3,4 +3,6 @@
 
 pub mod spec;
 
-pub use spec::{load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError};
+pub use spec::{
+    builtin_devices, load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError,
+};
