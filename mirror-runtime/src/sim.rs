@@ -368,9 +368,9 @@ impl<C: Controller, R: Reference + ?Sized, O: Observer> Run<'_, C, R, O> {
         self.m.omega.add(x[1]);
         self.m.vap.add(x[2]);
         self.m.u.add(u);
-        for i in 0..3 {
-            self.m.max_abs_z[i] = self.m.max_abs_z[i].max(z[i].abs());
-            self.m.max_z_over_kappa[i] = self.m.max_z_over_kappa[i].max(z[i].abs() / self.kappa[i]);
+        for (i, zi) in z.iter().enumerate() {
+            self.m.max_abs_z[i] = self.m.max_abs_z[i].max(zi.abs());
+            self.m.max_z_over_kappa[i] = self.m.max_z_over_kappa[i].max(zi.abs() / self.kappa[i]);
         }
         if !inside_barrier(z, &self.kappa) && !self.m.barrier_violated {
             self.m.barrier_violated = true;
@@ -523,7 +523,7 @@ where
 
     let mut stop = run.monitor(0.0, &x0, None);
     run.emit_grid(0.0, &x0, None, |_| x0);
-    let (t_final, x_final) = match opts.mode {
+    let (t_final, x_final, u_last) = match opts.mode {
         Mode::Continuous => {
             let mut f = |t: f64, x: &[f64; 3]| {
                 let yd = reference.eval(t);
@@ -541,7 +541,7 @@ where
                 }
             }
             run.m.stats = dp.stats();
-            (dp.t(), *dp.y())
+            (dp.t(), *dp.y(), None)
         }
         Mode::Sampled { rate_hz, method } => {
             let period = 1.0 / rate_hz;
@@ -550,9 +550,11 @@ where
             let mut stats = Stats::default();
             let mut dp = Dp45::new(dp_opts, 0.0, x0);
             let mut j: u64 = 0;
+            let mut u_last = None;
             while stop.is_none() && t < opts.t_end {
                 let (_, out) = run.eval(t, &x);
                 let u = out.u;
+                u_last = Some(u);
                 if !u.is_finite() {
                     stop = Some(StopReason::NonFinite);
                     break;
@@ -610,10 +612,10 @@ where
                 stats = dp.stats();
             }
             run.m.stats = stats;
-            (t, x)
+            (t, x, u_last)
         }
     };
-    run.finish(t_final, &x_final, None);
+    run.finish(t_final, &x_final, u_last);
     let span = run.rms_prev.map_or(0.0, |(t, _)| t);
     run.m.rms_error = if span > 0.0 {
         libm::sqrt(run.rms_acc / span)

@@ -1,0 +1,134 @@
+//! `std` outputs: trace recorder, CSV, JSON summary and the SVG figure.
+#![cfg(feature = "std")]
+
+mod common;
+
+use common::{Backstepping, Mirror, DEG};
+use mirror_runtime::plot::{panels_svg, response_svg, write_svg, Panel};
+use mirror_runtime::trace::{summary_json, summary_value, Trace, CSV_HEADER};
+use mirror_runtime::{simulate, Scan, SimOptions, Start};
+
+fn run() -> (Trace, mirror_runtime::SimResult) {
+    let m = Mirror::paper();
+    let c = Backstepping::paper(m);
+    let r = Scan::new(2.5 * DEG, 20e-3);
+    let o = SimOptions {
+        start: Start::Precharge,
+        output_interval: 2e-5,
+        ..SimOptions::new(2e-3)
+    };
+    let mut tr = Trace::new();
+    let res = simulate(&m, &c, &r, &o, &mut tr).unwrap();
+    (tr, res)
+}
+
+#[test]
+fn trace_samples_on_the_grid() {
+    let (tr, res) = run();
+    assert_eq!(tr.len(), 101);
+    assert_eq!(res.metrics.samples, 101);
+    for (k, s) in tr.samples.iter().enumerate() {
+        assert!((s.t - 2e-5 * k as f64).abs() < 1e-15);
+        assert!((s.theta - s.yd).abs() < 1e-8);
+    }
+}
+
+#[test]
+fn csv_has_header_and_rows() {
+    let (tr, _) = run();
+    let csv = tr.to_csv_string();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("t,theta,omega,vap,yd,u,z1,z2,z3"));
+    assert_eq!(CSV_HEADER, "t,theta,omega,vap,yd,u,z1,z2,z3");
+    let rows: Vec<_> = lines.collect();
+    assert_eq!(rows.len(), tr.len());
+    assert!(rows.iter().all(|r| r.split(',').count() == 9));
+    let last: Vec<f64> = rows[100].split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((last[0] - 2e-3).abs() < 1e-15);
+}
+
+#[test]
+fn json_summary_keys() {
+    let (_, res) = run();
+    let v = summary_value(&res);
+    for key in [
+        "stop_reason",
+        "t_final",
+        "x0",
+        "x_final",
+        "z0",
+        "z0_inside",
+        "alpha2_0",
+        "kappa",
+        "metrics",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["stop_reason"], "completed");
+    assert_eq!(v["kappa"][2], 25.0);
+    let m = &v["metrics"];
+    for key in [
+        "max_abs_error",
+        "rms_error",
+        "theta",
+        "omega",
+        "vap",
+        "u",
+        "max_abs_z",
+        "max_z_over_kappa",
+        "barrier_violated",
+        "stats",
+    ] {
+        assert!(m.get(key).is_some(), "missing metrics.{key}");
+    }
+    assert!(m["stats"]["rhs_evals"].as_u64().unwrap() > 0);
+    assert!(m["theta"]["max"].as_f64().unwrap() > 0.0);
+    let text = summary_json(&res);
+    let back: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // (serde_json's default float parsing is not round-trip exact, so compare structure.)
+    assert_eq!(back["stop_reason"], "completed");
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    assert_eq!(keys(&back), keys(&v));
+    assert_eq!(keys(&back["metrics"]), keys(&v["metrics"]));
+}
+
+#[test]
+fn svg_figure_is_written() {
+    let (tr, _) = run();
+    let svg = response_svg(&tr).unwrap();
+    assert!(svg.starts_with("<svg"));
+    assert!(svg.contains("<polyline") || svg.contains("<path"));
+    for t in [
+        "(a) tilt angle",
+        "(b) angular velocity",
+        "(c) actuation voltage",
+        "(d) control signal",
+    ] {
+        assert!(svg.contains(t), "missing {t}");
+    }
+    let dir = std::env::temp_dir().join(format!("mirror-runtime-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("fig6.svg");
+    write_svg(&path, &svg).unwrap();
+    let meta = std::fs::metadata(&path).unwrap();
+    assert!(meta.len() > 10_000, "{} bytes", meta.len());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn generic_panels() {
+    let p = Panel::new("static u(θ)", "theta (deg)", "u (V)")
+        .with(
+            "V_B = 200 V",
+            (0..50).map(|i| (i as f64 * 0.05, (i * i) as f64)).collect(),
+        )
+        .with(
+            "V_B = 100 V",
+            (0..50).map(|i| (i as f64 * 0.05, i as f64)).collect(),
+        );
+    let svg = panels_svg(&[p], (1, 1), (600, 400)).unwrap();
+    assert!(svg.contains("V_B = 200 V") && svg.contains("theta (deg)"));
+    assert!(panels_svg(&[], (0, 0), (10, 10)).is_ok());
+    let two = vec![Panel::new("a", "x", "y"), Panel::new("b", "x", "y")];
+    assert!(panels_svg(&two, (1, 1), (600, 400)).is_err());
+}
