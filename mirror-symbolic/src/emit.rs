@@ -1,0 +1,571 @@
+//! The Rust emitter: a [`Program`] printed as a Rust function or block expression.
+//!
+//! Output is deterministic (the same program always gives the same tokens), uses shortest
+//! round-trip literals (so constants are exact), names `core::f64::consts` values by path,
+//! and compiles warning-free under `-D warnings` (the fn carries a short `allow` list for
+//! clippy's literal and style lints that machine-written arithmetic trips).
+
+use std::collections::BTreeSet;
+
+use proc_macro2::{Ident, Span, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::eval::{live_lets, op_operands};
+use crate::program::{Block, Guard, Op, Operand, Program};
+
+/// The floating-point type of the emitted code.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FloatTy {
+    /// `f64` throughout.
+    #[default]
+    F64,
+    /// `f32` throughout (constants are the `f64` values rounded to `f32`).
+    F32,
+}
+
+/// Where the emitted code takes its transcendental functions from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MathLib {
+    /// Inherent `std` float methods: `x.sin()`, `x.powi(n)`.
+    #[default]
+    Std,
+    /// Free functions of the `libm` crate (`no_std`): `libm::sin(x)`, powi as products.
+    Libm,
+}
+
+/// How to emit a program.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EmitOptions {
+    /// The float type of inputs, temporaries and outputs.
+    pub float: FloatTy,
+    /// The math library used for calls.
+    pub math: MathLib,
+    /// The path of the `libm` crate for [`MathLib::Libm`], e.g. `::mirror_runtime::libm`.
+    pub libm_path: String,
+}
+
+impl Default for EmitOptions {
+    fn default() -> Self {
+        EmitOptions {
+            float: FloatTy::F64,
+            math: MathLib::Std,
+            libm_path: "libm".to_string(),
+        }
+    }
+}
+
+/// Emits `program` as `#[doc] #[inline] pub fn name(inputs...) -> [f; N] { ... }`.
+///
+/// `doc` becomes the doc comment (one `///` line per line of `doc`).
+///
+/// # Panics
+///
+/// If `name` or an input name is not a valid Rust identifier, or `opts.libm_path` is not a
+/// valid path while `opts.math` is [`MathLib::Libm`].
+pub fn emit_fn(program: &Program, name: &str, doc: &str, opts: &EmitOptions) -> TokenStream {
+    let cx = Cx::new(program, opts);
+    let name = ident(name);
+    let ty = cx.ty();
+    let params = cx.inputs.iter().map(|i| quote!(#i: #ty));
+    let n = proc_macro2::Literal::usize_unsuffixed(program.outputs.len());
+    let body = cx.body();
+    let docs = doc.lines().map(|l| {
+        let l = if l.is_empty() {
+            String::new()
+        } else {
+            format!(" {l}")
+        };
+        quote!(#[doc = #l])
+    });
+    quote! {
+        #(#docs)*
+        #[inline]
+        #[must_use]
+        #[allow(
+            clippy::approx_constant,
+            clippy::excessive_precision,
+            clippy::unreadable_literal,
+            clippy::neg_multiply,
+            clippy::many_single_char_names,
+            clippy::too_many_lines,
+            clippy::suboptimal_flops
+        )]
+        pub fn #name(#(#params),*) -> [#ty; #n] {
+            #body
+        }
+    }
+}
+
+/// Emits the body of [`emit_fn`] as a block expression evaluating to the output array.
+///
+/// The block refers to the inputs by their names in `program.inputs`, which must be in
+/// scope with the float type of `opts` where the block is embedded.
+///
+/// # Panics
+///
+/// As [`emit_fn`].
+pub fn emit_expr(program: &Program, opts: &EmitOptions) -> TokenStream {
+    let body = Cx::new(program, opts).body();
+    quote!({ #body })
+}
+
+/// Parses `tokens` as a file of items and pretty-prints it with `prettyplease`.
+///
+/// # Errors
+///
+/// If the tokens do not parse as a `syn::File` (for example a bare block expression).
+pub fn format_items(tokens: &TokenStream) -> Result<String, syn::Error> {
+    let file = syn::parse2::<syn::File>(tokens.clone())?;
+    Ok(prettyplease::unparse(&file))
+}
+
+/// An identifier from a name, raw when the name is a keyword.
+fn ident(name: &str) -> Ident {
+    if syn::parse_str::<Ident>(name).is_ok() {
+        Ident::new(name, Span::call_site())
+    } else {
+        Ident::new_raw(name, Span::call_site())
+    }
+}
+
+/// The `core::f64::consts` names, checked for exact equality.
+const F64_CONSTS: [(&str, f64); 19] = {
+    use core::f64::consts as c;
+    [
+        ("PI", c::PI),
+        ("TAU", c::TAU),
+        ("FRAC_PI_2", c::FRAC_PI_2),
+        ("FRAC_PI_3", c::FRAC_PI_3),
+        ("FRAC_PI_4", c::FRAC_PI_4),
+        ("FRAC_PI_6", c::FRAC_PI_6),
+        ("FRAC_PI_8", c::FRAC_PI_8),
+        ("FRAC_1_PI", c::FRAC_1_PI),
+        ("FRAC_2_PI", c::FRAC_2_PI),
+        ("FRAC_2_SQRT_PI", c::FRAC_2_SQRT_PI),
+        ("SQRT_2", c::SQRT_2),
+        ("FRAC_1_SQRT_2", c::FRAC_1_SQRT_2),
+        ("E", c::E),
+        ("LOG2_E", c::LOG2_E),
+        ("LOG2_10", c::LOG2_10),
+        ("LOG10_E", c::LOG10_E),
+        ("LOG10_2", c::LOG10_2),
+        ("LN_2", c::LN_2),
+        ("LN_10", c::LN_10),
+    ]
+};
+
+/// The `core::f32::consts` names, in the same order as [`F64_CONSTS`].
+const F32_CONSTS: [(&str, f32); 19] = {
+    use core::f32::consts as c;
+    [
+        ("PI", c::PI),
+        ("TAU", c::TAU),
+        ("FRAC_PI_2", c::FRAC_PI_2),
+        ("FRAC_PI_3", c::FRAC_PI_3),
+        ("FRAC_PI_4", c::FRAC_PI_4),
+        ("FRAC_PI_6", c::FRAC_PI_6),
+        ("FRAC_PI_8", c::FRAC_PI_8),
+        ("FRAC_1_PI", c::FRAC_1_PI),
+        ("FRAC_2_PI", c::FRAC_2_PI),
+        ("FRAC_2_SQRT_PI", c::FRAC_2_SQRT_PI),
+        ("SQRT_2", c::SQRT_2),
+        ("FRAC_1_SQRT_2", c::FRAC_1_SQRT_2),
+        ("E", c::E),
+        ("LOG2_E", c::LOG2_E),
+        ("LOG2_10", c::LOG2_10),
+        ("LOG10_E", c::LOG10_E),
+        ("LOG10_2", c::LOG10_2),
+        ("LN_2", c::LN_2),
+        ("LN_10", c::LN_10),
+    ]
+};
+
+/// Shortest round-trip digits of a positive finite value, written plainly for moderate
+/// exponents (`0.5`, `1234.0`, `0.00012`, from 1e-4 below 1e16) and in scientific form otherwise (`1.2e-5`,
+/// `6.02e23`). `sci` is the `{:e}` rendering (`d.ddde±x`), which is shortest round-trip.
+fn decimal(sci: &str) -> String {
+    let (mant, exp) = sci.split_once('e').expect("{:e} has an exponent");
+    let exp: i32 = exp.parse().expect("{:e} exponent is an integer");
+    let digits: String = mant.chars().filter(|c| *c != '.').collect();
+    let n = digits.len() as i32;
+    if (-4..16).contains(&exp) {
+        if exp < 0 {
+            format!("0.{}{digits}", "0".repeat((-exp - 1) as usize))
+        } else if exp + 1 >= n {
+            format!("{digits}{}.0", "0".repeat((exp + 1 - n) as usize))
+        } else {
+            let (int, frac) = digits.split_at((exp + 1) as usize);
+            format!("{int}.{frac}")
+        }
+    } else if n == 1 {
+        format!("{digits}.0e{exp}")
+    } else {
+        format!("{}.{}e{exp}", &digits[..1], &digits[1..])
+    }
+}
+
+/// The emission context of one program.
+struct Cx<'p> {
+    program: &'p Program,
+    opts: &'p EmitOptions,
+    inputs: Vec<Ident>,
+    prefix: String,
+    libm: Option<TokenStream>,
+}
+
+impl<'p> Cx<'p> {
+    fn new(program: &'p Program, opts: &'p EmitOptions) -> Self {
+        let inputs = program.inputs.iter().map(|n| ident(n)).collect();
+        // Register names are `{prefix}{digits}...`; pick a prefix no input name extends that way.
+        let mut prefix = "t".to_string();
+        while program.inputs.iter().any(|n| {
+            let n = n.strip_prefix("r#").unwrap_or(n);
+            n.strip_prefix(prefix.as_str())
+                .is_some_and(|rest| rest.starts_with(|c: char| c.is_ascii_digit()))
+        }) {
+            prefix.push('t');
+        }
+        let libm = (opts.math == MathLib::Libm).then(|| {
+            let path: syn::Path = syn::parse_str(&opts.libm_path).unwrap_or_else(|e| {
+                panic!(
+                    "EmitOptions::libm_path {:?} is not a path: {e}",
+                    opts.libm_path
+                )
+            });
+            quote!(#path)
+        });
+        Cx {
+            program,
+            opts,
+            inputs,
+            prefix,
+            libm,
+        }
+    }
+
+    fn ty(&self) -> TokenStream {
+        match self.opts.float {
+            FloatTy::F64 => quote!(f64),
+            FloatTy::F32 => quote!(f32),
+        }
+    }
+
+    fn reg(&self, r: u32) -> Ident {
+        format_ident!("{}{}", self.prefix, r)
+    }
+
+    /// A literal (or constant path) for `c`, possibly with a leading unary minus.
+    fn constant(&self, c: f64) -> TokenStream {
+        match self.opts.float {
+            FloatTy::F64 => {
+                if c.is_nan() {
+                    return quote!(f64::NAN);
+                }
+                let neg = c.is_sign_negative();
+                let a = c.abs();
+                let body = if a.is_infinite() {
+                    quote!(f64::INFINITY)
+                } else if let Some((name, _)) = F64_CONSTS.iter().find(|(_, v)| *v == a) {
+                    let name = format_ident!("{}", name);
+                    quote!(::core::f64::consts::#name)
+                } else {
+                    let s = format!("{}_f64", decimal(&format!("{a:e}")));
+                    let lit = syn::LitFloat::new(&s, Span::call_site());
+                    quote!(#lit)
+                };
+                if neg {
+                    quote!(-#body)
+                } else {
+                    body
+                }
+            }
+            FloatTy::F32 => {
+                let c = c as f32;
+                if c.is_nan() {
+                    return quote!(f32::NAN);
+                }
+                let neg = c.is_sign_negative();
+                let a = c.abs();
+                let body = if a.is_infinite() {
+                    quote!(f32::INFINITY)
+                } else if let Some((name, _)) = F32_CONSTS.iter().find(|(_, v)| *v == a) {
+                    let name = format_ident!("{}", name);
+                    quote!(::core::f32::consts::#name)
+                } else {
+                    let s = format!("{}_f32", decimal(&format!("{a:e}")));
+                    let lit = syn::LitFloat::new(&s, Span::call_site());
+                    quote!(#lit)
+                };
+                if neg {
+                    quote!(-#body)
+                } else {
+                    body
+                }
+            }
+        }
+    }
+
+    fn one(&self) -> TokenStream {
+        self.constant(1.0)
+    }
+
+    /// Whether an operand prints with a leading unary minus.
+    fn is_negative(o: Operand) -> bool {
+        matches!(o, Operand::Const(c) if c.is_sign_negative() && !c.is_nan())
+    }
+
+    /// An operand as an expression usable on either side of a binary operator.
+    fn operand(&self, o: Operand) -> TokenStream {
+        match o {
+            Operand::Reg(r) => {
+                let r = self.reg(r);
+                quote!(#r)
+            }
+            Operand::Input(i) => {
+                let i = &self.inputs[i as usize];
+                quote!(#i)
+            }
+            Operand::Const(c) => self.constant(c),
+        }
+    }
+
+    /// An operand as a method receiver (parenthesised when it has a unary minus).
+    fn receiver(&self, o: Operand) -> TokenStream {
+        let t = self.operand(o);
+        if Self::is_negative(o) {
+            quote!((#t))
+        } else {
+            t
+        }
+    }
+
+    /// A call of a libm function `name` (with `f` appended for `f32`).
+    fn libm_call(&self, name: &str, args: &[TokenStream]) -> TokenStream {
+        let path = self.libm.as_ref().expect("libm path set for MathLib::Libm");
+        let f = match self.opts.float {
+            FloatTy::F64 => format_ident!("{}", name),
+            FloatTy::F32 => format_ident!("{}f", name),
+        };
+        quote!(#path::#f(#(#args),*))
+    }
+
+    /// `|x − c| < r` for a guard.
+    fn guard(&self, g: &Guard) -> TokenStream {
+        let x = &self.inputs[g.input as usize];
+        let r = self.constant(g.radius);
+        let c = (g.center != 0.0).then(|| self.constant(g.center));
+        match (&self.libm, c) {
+            (None, None) => quote!(#x.abs() < #r),
+            (None, Some(c)) => quote!((#x - #c).abs() < #r),
+            (Some(_), None) => {
+                let abs = self.libm_call("fabs", &[quote!(#x)]);
+                quote!(#abs < #r)
+            }
+            (Some(_), Some(c)) => {
+                let abs = self.libm_call("fabs", &[quote!(#x - #c)]);
+                quote!(#abs < #r)
+            }
+        }
+    }
+
+    /// The statements computing register `dst` by `op`.
+    fn let_stmts(&self, dst: u32, op: &Op, out: &mut Vec<TokenStream>) {
+        let d = self.reg(dst);
+        let rhs = match op {
+            Op::Add(a, b) => {
+                let (a, b) = (self.operand(*a), self.operand(*b));
+                quote!(#a + #b)
+            }
+            Op::Sub(a, b) => {
+                let (a, b) = (self.operand(*a), self.operand(*b));
+                quote!(#a - #b)
+            }
+            Op::Mul(a, b) => {
+                let (a, b) = (self.operand(*a), self.operand(*b));
+                quote!(#a * #b)
+            }
+            Op::Div(a, b) => {
+                let (a, b) = (self.operand(*a), self.operand(*b));
+                quote!(#a / #b)
+            }
+            Op::Neg(a) => match *a {
+                // −c is exact: fold it rather than print `--c`.
+                Operand::Const(c) => self.constant(-c),
+                a => {
+                    let a = self.operand(a);
+                    quote!(-#a)
+                }
+            },
+            Op::Powi(a, n) => match self.libm {
+                None => {
+                    let a = self.receiver(*a);
+                    let e = proc_macro2::Literal::u32_unsuffixed(n.unsigned_abs());
+                    if *n < 0 {
+                        quote!(#a.powi(-#e))
+                    } else {
+                        quote!(#a.powi(#e))
+                    }
+                }
+                Some(_) => self.powi_chain(dst, *a, *n, out),
+            },
+            Op::Powf(a, b) => match self.libm {
+                None => {
+                    let (a, b) = (self.receiver(*a), self.operand(*b));
+                    quote!(#a.powf(#b))
+                }
+                Some(_) => {
+                    let (a, b) = (self.operand(*a), self.operand(*b));
+                    self.libm_call("pow", &[a, b])
+                }
+            },
+            Op::Call(f, a) => match self.libm {
+                None => {
+                    let a = self.receiver(*a);
+                    let m = format_ident!("{}", f.name());
+                    quote!(#a.#m())
+                }
+                Some(_) => {
+                    let a = self.operand(*a);
+                    self.libm_call(f.libm_name(), &[a])
+                }
+            },
+            Op::Poly(a, c) => {
+                let x = self.operand(*a);
+                let mut it = c.iter().rev();
+                let mut acc = it
+                    .next()
+                    .map_or_else(|| self.constant(0.0), |&c| self.constant(c));
+                let mut first = true;
+                for &ck in it {
+                    let ck = self.constant(ck);
+                    acc = if first {
+                        quote!(#ck + #x * #acc)
+                    } else {
+                        quote!(#ck + #x * (#acc))
+                    };
+                    first = false;
+                }
+                acc
+            }
+        };
+        out.push(quote!(let #d = #rhs;));
+    }
+
+    /// `a^n` as the multiplication chain of compiler-rt's `__powidf2` (so it matches
+    /// `powi`): temporaries `{reg}_p{k}` for the squarings; returns the final expression.
+    fn powi_chain(&self, dst: u32, a: Operand, n: i32, out: &mut Vec<TokenStream>) -> TokenStream {
+        if n == 0 {
+            return self.one();
+        }
+        let mut e = n.unsigned_abs();
+        let mut tmp = 0u32;
+        let mut fresh = |out: &mut Vec<TokenStream>, rhs: TokenStream| -> TokenStream {
+            let t = format_ident!("{}{}_p{}", self.prefix, dst, tmp);
+            tmp += 1;
+            out.push(quote!(let #t = #rhs;));
+            quote!(#t)
+        };
+        let mut base = self.operand(a);
+        let mut acc: Option<TokenStream> = None;
+        // Whether the result is a product (needs parentheses under `1 / …`).
+        let (result, product) = loop {
+            if e & 1 == 1 {
+                let last = e >> 1 == 0;
+                let (v, product) = match acc {
+                    None => (base.clone(), false),
+                    Some(r) if last => (quote!(#r * #base), true),
+                    Some(r) => (fresh(out, quote!(#r * #base)), false),
+                };
+                if last {
+                    break (v, product);
+                }
+                acc = Some(v);
+            }
+            e >>= 1;
+            let square = quote!(#base * #base);
+            if e == 1 && acc.is_none() {
+                break (square, true);
+            }
+            base = fresh(out, square);
+        };
+        match (n < 0, product) {
+            (false, _) => result,
+            (true, false) => {
+                let one = self.one();
+                quote!(#one / #result)
+            }
+            (true, true) => {
+                let one = self.one();
+                quote!(#one / (#result))
+            }
+        }
+    }
+
+    /// The statements and output array of a block.
+    fn block(&self, block: &Block) -> TokenStream {
+        let live = live_lets(block);
+        let mut stmts = Vec::new();
+        for (l, &is_live) in block.lets.iter().zip(&live) {
+            if is_live {
+                self.let_stmts(l.dst, &l.op, &mut stmts);
+            }
+        }
+        let outs = block.outputs.iter().map(|&o| self.operand(o));
+        quote! {
+            #(#stmts)*
+            [#(#outs),*]
+        }
+    }
+
+    /// The inputs read anywhere (live lets, outputs, guards).
+    fn used_inputs(&self) -> BTreeSet<u32> {
+        let mut used = BTreeSet::new();
+        let p = self.program;
+        for v in &p.variants {
+            used.insert(v.guard.input);
+        }
+        for b in p.variants.iter().map(|v| &v.block).chain([&p.fallback]) {
+            let live = live_lets(b);
+            for (l, &is_live) in b.lets.iter().zip(&live) {
+                if !is_live {
+                    continue;
+                }
+                for o in op_operands(&l.op) {
+                    if let Operand::Input(i) = o {
+                        used.insert(i);
+                    }
+                }
+            }
+            for o in &b.outputs {
+                if let Operand::Input(i) = o {
+                    used.insert(*i);
+                }
+            }
+        }
+        used
+    }
+
+    /// The statements of the function body (without braces).
+    fn body(&self) -> TokenStream {
+        let used = self.used_inputs();
+        let silence = self
+            .inputs
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| !used.contains(&(*k as u32)))
+            .map(|(_, i)| quote!(let _ = #i;));
+        let fallback = self.block(&self.program.fallback);
+        if self.program.variants.is_empty() {
+            return quote!(#(#silence)* #fallback);
+        }
+        let arms = self.program.variants.iter().map(|v| {
+            let g = self.guard(&v.guard);
+            let b = self.block(&v.block);
+            quote!(if #g { #b })
+        });
+        quote! {
+            #(#silence)*
+            #(#arms)else* else { #fallback }
+        }
+    }
+}

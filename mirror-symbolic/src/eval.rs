@@ -1,0 +1,386 @@
+//! The `f64` evaluator: a [`Program`] resolved once into flat register-file code.
+//!
+//! [`Evaluator::new`] lays out one register file — inputs first, then every distinct
+//! constant (preloaded), then the registers of the blocks (blocks share that last region,
+//! since only one block runs per call) — and translates each live [`Let`] into a compact
+//! instruction with `u32` slot indices. `Poly` coefficients live in a side table.
+//! [`Evaluator::eval`] then copies the inputs in, picks the block by the guards and runs a
+//! tight `match` loop; it never allocates.
+
+use std::collections::BTreeMap;
+
+use crate::program::{Block, Func, Guard, Let, Op, Operand, Program};
+
+/// One resolved instruction: every operand and destination is a register-file slot.
+#[derive(Clone, Copy, Debug)]
+enum Ins {
+    Add(u32, u32, u32),
+    Sub(u32, u32, u32),
+    Mul(u32, u32, u32),
+    Div(u32, u32, u32),
+    Neg(u32, u32),
+    Powi(u32, u32, i32),
+    Powf(u32, u32, u32),
+    Call(u32, Func, u32),
+    /// `dst, x, first coefficient index, coefficient count`.
+    Poly(u32, u32, u32, u32),
+}
+
+/// A block after resolution.
+#[derive(Clone, Debug)]
+struct Code {
+    ins: Vec<Ins>,
+    outputs: Vec<u32>,
+}
+
+/// A guard after resolution.
+#[derive(Clone, Copy, Debug)]
+struct SlotGuard {
+    input: usize,
+    center: f64,
+    radius: f64,
+}
+
+/// A [`Program`] compiled for repeated, allocation-free evaluation at `f64`.
+#[derive(Clone, Debug)]
+pub struct Evaluator {
+    n_inputs: usize,
+    n_outputs: usize,
+    slots: Vec<f64>,
+    coeffs: Vec<f64>,
+    guards: Vec<SlotGuard>,
+    /// The variant blocks in order, then the fallback block last.
+    blocks: Vec<Code>,
+}
+
+/// Builds the constant table and resolves blocks; shared state of [`Evaluator::new`].
+struct Builder<'p> {
+    program: &'p Program,
+    /// Constants by bit pattern, in first-seen order (the map is only used for lookup).
+    const_index: BTreeMap<u64, u32>,
+    consts: Vec<f64>,
+    coeffs: Vec<f64>,
+}
+
+impl Builder<'_> {
+    fn n_inputs(&self) -> u32 {
+        to_u32(self.program.inputs.len())
+    }
+
+    /// Registers a constant; returns its index in the constant table.
+    fn constant(&mut self, c: f64) -> u32 {
+        let next = to_u32(self.consts.len());
+        let idx = *self.const_index.entry(c.to_bits()).or_insert(next);
+        if idx == next {
+            self.consts.push(c);
+        }
+        idx
+    }
+
+    /// First pass over a block: collect its constants.
+    fn scan_consts(&mut self, block: &Block) {
+        let live = live_lets(block);
+        for (l, &is_live) in block.lets.iter().zip(&live) {
+            if !is_live {
+                continue;
+            }
+            for o in op_operands(&l.op) {
+                if let Operand::Const(c) = o {
+                    self.constant(c);
+                }
+            }
+        }
+        for &o in &block.outputs {
+            if let Operand::Const(c) = o {
+                self.constant(c);
+            }
+        }
+    }
+
+    /// Second pass: resolve a block with registers starting at slot `reg_base`.
+    /// Returns the code and the number of register slots it uses.
+    fn resolve(&mut self, block: &Block, reg_base: u32, what: &str) -> (Code, u32) {
+        assert_eq!(
+            block.outputs.len(),
+            self.program.outputs.len(),
+            "Evaluator::new: the {what} block has {} outputs but the program names {}",
+            block.outputs.len(),
+            self.program.outputs.len()
+        );
+        let n_inputs = self.n_inputs();
+        let const_base = n_inputs;
+        let live = live_lets(block);
+        // Register number -> slot, for registers defined so far in this block.
+        let mut reg_slot: BTreeMap<u32, u32> = BTreeMap::new();
+        let mut next = reg_base;
+        let mut ins = Vec::with_capacity(block.lets.len());
+        let slot_of = |b: &mut Self, reg_slot: &BTreeMap<u32, u32>, o: Operand| -> u32 {
+            match o {
+                Operand::Input(i) => {
+                    assert!(
+                        i < n_inputs,
+                        "Evaluator::new: input {i} out of range in the {what} block \
+                         (the program has {n_inputs} inputs)"
+                    );
+                    i
+                }
+                Operand::Const(c) => const_base + b.constant(c),
+                Operand::Reg(r) => *reg_slot.get(&r).unwrap_or_else(|| {
+                    panic!("Evaluator::new: register {r} is used before it is defined in the {what} block")
+                }),
+            }
+        };
+        for (Let { dst, op }, &is_live) in block.lets.iter().zip(&live) {
+            if !is_live {
+                continue;
+            }
+            let d = next;
+            let i = match op {
+                Op::Add(a, b) => Ins::Add(
+                    d,
+                    slot_of(self, &reg_slot, *a),
+                    slot_of(self, &reg_slot, *b),
+                ),
+                Op::Sub(a, b) => Ins::Sub(
+                    d,
+                    slot_of(self, &reg_slot, *a),
+                    slot_of(self, &reg_slot, *b),
+                ),
+                Op::Mul(a, b) => Ins::Mul(
+                    d,
+                    slot_of(self, &reg_slot, *a),
+                    slot_of(self, &reg_slot, *b),
+                ),
+                Op::Div(a, b) => Ins::Div(
+                    d,
+                    slot_of(self, &reg_slot, *a),
+                    slot_of(self, &reg_slot, *b),
+                ),
+                Op::Neg(a) => Ins::Neg(d, slot_of(self, &reg_slot, *a)),
+                Op::Powi(a, n) => Ins::Powi(d, slot_of(self, &reg_slot, *a), *n),
+                Op::Powf(a, b) => Ins::Powf(
+                    d,
+                    slot_of(self, &reg_slot, *a),
+                    slot_of(self, &reg_slot, *b),
+                ),
+                Op::Call(f, a) => Ins::Call(d, *f, slot_of(self, &reg_slot, *a)),
+                Op::Poly(a, c) => {
+                    assert!(
+                        !c.is_empty(),
+                        "Evaluator::new: a Poly with no coefficients in the {what} block"
+                    );
+                    let start = to_u32(self.coeffs.len());
+                    self.coeffs.extend_from_slice(c);
+                    Ins::Poly(d, slot_of(self, &reg_slot, *a), start, to_u32(c.len()))
+                }
+            };
+            ins.push(i);
+            assert!(
+                reg_slot.insert(*dst, d).is_none(),
+                "Evaluator::new: register {dst} is written twice in the {what} block"
+            );
+            next += 1;
+        }
+        let outputs = block
+            .outputs
+            .iter()
+            .map(|&o| slot_of(self, &reg_slot, o))
+            .collect();
+        (Code { ins, outputs }, next - reg_base)
+    }
+}
+
+fn to_u32(n: usize) -> u32 {
+    u32::try_from(n).expect("Evaluator::new: program too large for u32 slot indices")
+}
+
+/// The operands an op reads, in order.
+pub(crate) fn op_operands(op: &Op) -> impl Iterator<Item = Operand> {
+    let (a, b) = match op {
+        Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Powf(a, b) => {
+            (*a, Some(*b))
+        }
+        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) | Op::Poly(a, _) => (*a, None),
+    };
+    std::iter::once(a).chain(b)
+}
+
+/// Which lets of a block contribute to its outputs (a backward liveness pass).
+pub(crate) fn live_lets(block: &Block) -> Vec<bool> {
+    let mut live_regs = std::collections::BTreeSet::new();
+    for o in &block.outputs {
+        if let Operand::Reg(r) = o {
+            live_regs.insert(*r);
+        }
+    }
+    let mut live = vec![false; block.lets.len()];
+    for (k, l) in block.lets.iter().enumerate().rev() {
+        if live_regs.contains(&l.dst) {
+            live[k] = true;
+            for o in op_operands(&l.op) {
+                if let Operand::Reg(r) = o {
+                    live_regs.insert(r);
+                }
+            }
+        }
+    }
+    live
+}
+
+impl Evaluator {
+    /// Resolves `program` into register-file code (done once; evaluation then never allocates).
+    ///
+    /// Lets that no output depends on are dropped.
+    ///
+    /// # Panics
+    ///
+    /// If the program is malformed: a block whose output count differs from
+    /// `program.outputs.len()`, an input index out of range (in an operand or a guard), a
+    /// register read before the `Let` defining it (in the same block), a register written
+    /// twice, or a `Poly` without coefficients.
+    pub fn new(program: &Program) -> Evaluator {
+        let mut b = Builder {
+            program,
+            const_index: BTreeMap::new(),
+            consts: Vec::new(),
+            coeffs: Vec::new(),
+        };
+        let n_inputs = program.inputs.len();
+        let blocks: Vec<&Block> = program
+            .variants
+            .iter()
+            .map(|v| &v.block)
+            .chain(std::iter::once(&program.fallback))
+            .collect();
+        for blk in &blocks {
+            b.scan_consts(blk);
+        }
+        let reg_base = to_u32(n_inputs + b.consts.len());
+        let mut n_regs = 0;
+        let mut code = Vec::with_capacity(blocks.len());
+        for (k, blk) in blocks.iter().enumerate() {
+            let what = if k < program.variants.len() {
+                format!("variant {k}")
+            } else {
+                "fallback".to_string()
+            };
+            let (c, used) = b.resolve(blk, reg_base, &what);
+            n_regs = n_regs.max(used);
+            code.push(c);
+        }
+        let guards = program
+            .variants
+            .iter()
+            .enumerate()
+            .map(|(k, v)| {
+                let Guard {
+                    input,
+                    center,
+                    radius,
+                } = v.guard;
+                assert!(
+                    (input as usize) < n_inputs,
+                    "Evaluator::new: the guard of variant {k} tests input {input}, \
+                     but the program has {n_inputs} inputs"
+                );
+                SlotGuard {
+                    input: input as usize,
+                    center,
+                    radius,
+                }
+            })
+            .collect();
+        let mut slots = vec![0.0; reg_base as usize + n_regs as usize];
+        slots[n_inputs..reg_base as usize].copy_from_slice(&b.consts);
+        Evaluator {
+            n_inputs,
+            n_outputs: program.outputs.len(),
+            slots,
+            coeffs: b.coeffs,
+            guards,
+            blocks: code,
+        }
+    }
+
+    /// The number of inputs `eval` expects.
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+
+    /// The number of outputs `eval` writes.
+    pub fn n_outputs(&self) -> usize {
+        self.n_outputs
+    }
+
+    /// Evaluates the program at `inputs`, writing one value per program output into `out`.
+    ///
+    /// The first variant whose guard `|inputs[g.input] − g.center| < g.radius` holds is
+    /// run, else the fallback block. Does not allocate.
+    ///
+    /// # Panics
+    ///
+    /// If `inputs.len()` differs from the number of program inputs or `out.len()` from the
+    /// number of program outputs.
+    #[inline]
+    pub fn eval(&mut self, inputs: &[f64], out: &mut [f64]) {
+        assert_eq!(
+            inputs.len(),
+            self.n_inputs,
+            "Evaluator::eval: expected {} inputs, got {}",
+            self.n_inputs,
+            inputs.len()
+        );
+        assert_eq!(
+            out.len(),
+            self.n_outputs,
+            "Evaluator::eval: expected an output slice of length {}, got {}",
+            self.n_outputs,
+            out.len()
+        );
+        let chosen = self
+            .guards
+            .iter()
+            .position(|g| (inputs[g.input] - g.center).abs() < g.radius)
+            .unwrap_or(self.guards.len());
+        let s = &mut self.slots[..];
+        s[..inputs.len()].copy_from_slice(inputs);
+        let code = &self.blocks[chosen];
+        let coeffs = &self.coeffs[..];
+        for ins in &code.ins {
+            match *ins {
+                Ins::Add(d, a, b) => s[d as usize] = s[a as usize] + s[b as usize],
+                Ins::Sub(d, a, b) => s[d as usize] = s[a as usize] - s[b as usize],
+                Ins::Mul(d, a, b) => s[d as usize] = s[a as usize] * s[b as usize],
+                Ins::Div(d, a, b) => s[d as usize] = s[a as usize] / s[b as usize],
+                Ins::Neg(d, a) => s[d as usize] = -s[a as usize],
+                Ins::Powi(d, a, n) => s[d as usize] = s[a as usize].powi(n),
+                Ins::Powf(d, a, b) => s[d as usize] = s[a as usize].powf(s[b as usize]),
+                Ins::Call(d, f, a) => s[d as usize] = f.apply(s[a as usize]),
+                Ins::Poly(d, a, start, len) => {
+                    let x = s[a as usize];
+                    let c = &coeffs[start as usize..(start + len) as usize];
+                    let (last, rest) = c.split_last().expect("Poly has coefficients");
+                    let mut acc = *last;
+                    for &ck in rest.iter().rev() {
+                        acc = ck + x * acc;
+                    }
+                    s[d as usize] = acc;
+                }
+            }
+        }
+        for (o, &slot) in out.iter_mut().zip(&code.outputs) {
+            *o = s[slot as usize];
+        }
+    }
+
+    /// Evaluates the program at `inputs` into a new vector (allocates; see [`Evaluator::eval`]).
+    ///
+    /// # Panics
+    ///
+    /// If `inputs.len()` differs from the number of program inputs.
+    pub fn eval_vec(&mut self, inputs: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.n_outputs];
+        self.eval(inputs, &mut out);
+        out
+    }
+}

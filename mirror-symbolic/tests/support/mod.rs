@@ -1,0 +1,41 @@
+//! Shared helpers for integration tests: compile generated Rust with `rustc` and run it.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::Command;
+
+/// Writes `source` to `$CARGO_TARGET_TMPDIR/<name>/main.rs`, compiles it with
+/// `rustc --edition 2021 -O -D warnings`, runs the binary and returns its stdout.
+///
+/// `rustc` is `$RUSTC` when set. Panics with rustc's stderr (and the source path) when
+/// compilation fails, and with the program's stderr when it exits unsuccessfully.
+pub fn compile_and_run(name: &str, source: &str) -> String {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir).expect("create test tmp dir");
+    let src = dir.join("main.rs");
+    std::fs::write(&src, source).expect("write main.rs");
+    let bin = dir.join(if cfg!(windows) { "main.exe" } else { "main" });
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".to_string());
+    let out = Command::new(&rustc)
+        .args(["--edition", "2021", "-O", "-D", "warnings", "-o"])
+        .arg(&bin)
+        .arg(&src)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {rustc}: {e}"));
+    assert!(
+        out.status.success(),
+        "rustc failed on {}:\n{}",
+        src.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = Command::new(&bin)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", bin.display()));
+    assert!(
+        run.status.success(),
+        "{} failed:\n{}",
+        bin.display(),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    String::from_utf8(run.stdout).expect("program output is UTF-8")
+}
