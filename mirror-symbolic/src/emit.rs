@@ -83,6 +83,7 @@ pub fn emit_fn(program: &Program, name: &str, doc: &str, opts: &EmitOptions) -> 
         #[must_use]
         #[allow(
             clippy::approx_constant,
+            clippy::eq_op,
             clippy::excessive_precision,
             clippy::unreadable_literal,
             clippy::neg_multiply,
