@@ -1,4 +1,8 @@
 //! mirror: backstepping–barrier controllers for electrostatic torsional micro-mirrors.
+pub mod analyze;
+pub mod builtin;
+pub mod paper;
+
 pub use mirror_codegen as codegen;
 pub use mirror_runtime as runtime;
 pub use mirror_symbolic as symbolic;

@@ -1,8 +1,10 @@
 //! Device specs, design derivation, checks, module emission and the build.rs Builder.
 #![deny(missing_docs)]
 
+pub mod builder;
 pub mod design;
 pub mod interp;
+pub mod module;
 pub mod spec;
 
 pub use spec::{
@@ -10,3 +12,5 @@ pub use spec::{
 };
 pub use design::{derive, derive_with, Design, DesignError};
 pub use interp::InterpretedDevice;
+pub use builder::{write_if_changed, BuildError, Builder};
+pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};

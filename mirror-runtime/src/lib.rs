@@ -6,6 +6,9 @@
 #![cfg_attr(not(any(feature = "std", test)), no_std)]
 #![deny(missing_docs)]
 
+/// Re-export of `libm`, the math that generated `no_std` code calls.
+pub use libm;
+
 pub mod integrate;
 pub mod reference;
 pub mod sim;

@@ -16,7 +16,7 @@ pub mod print;
 pub mod program;
 pub mod series;
 
-pub use emit::{emit_expr, emit_fn, format_items, EmitOptions, FloatTy, MathLib};
+pub use emit::{emit_expr, emit_fn, format_items, literal, EmitOptions, FloatTy, MathLib};
 pub use eval::Evaluator;
 pub use family::{design_kernel, family_program, KernelDesign};
 pub use graph::{FnId, Graph, Node, NodeId, SymbolId};

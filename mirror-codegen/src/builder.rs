@@ -1,0 +1,184 @@
+//! The `build.rs` front end: device specs in, one generated Rust file in `OUT_DIR` out.
+//!
+//! ```no_run
+//! // build.rs
+//! mirror_codegen::Builder::new()
+//!     .device("geometries/rectangular.toml")
+//!     .compile()
+//!     .unwrap_or_else(|e| panic!("{e}"));
+//! // lib.rs: include!(concat!(env!("OUT_DIR"), "/mirror_devices.rs"));
+//! ```
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use mirror_symbolic::FloatTy;
+
+use crate::module::{derive_for, module_tokens, ModuleOptions};
+use crate::spec::{load_spec, SpecLoadError};
+
+/// Why a build failed; `Display` renders every error as `file:line:col: error: …`.
+#[derive(Debug)]
+pub struct BuildError {
+    /// One rendered message per problem.
+    pub messages: Vec<String>,
+}
+
+impl fmt::Display for BuildError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.messages.join("\n"))
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+/// Generates device modules at build time (prost-build style).
+#[derive(Clone, Debug)]
+pub struct Builder {
+    devices: Vec<PathBuf>,
+    out_dir: Option<PathBuf>,
+    file_name: String,
+    options: ModuleOptions,
+    cargo_directives: bool,
+}
+
+impl Default for Builder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Builder {
+    /// A builder with no devices, writing `mirror_devices.rs` into `OUT_DIR`.
+    pub fn new() -> Self {
+        Builder {
+            devices: Vec::new(),
+            out_dir: None,
+            file_name: "mirror_devices.rs".into(),
+            options: ModuleOptions::default(),
+            cargo_directives: true,
+        }
+    }
+
+    /// Adds a device spec (TOML), relative to the crate root when run from build.rs.
+    pub fn device(mut self, path: impl AsRef<Path>) -> Self {
+        self.devices.push(path.as_ref().to_path_buf());
+        self
+    }
+
+    /// Sets the output directory (default: `$OUT_DIR`).
+    pub fn out_dir(mut self, dir: impl AsRef<Path>) -> Self {
+        self.out_dir = Some(dir.as_ref().to_path_buf());
+        self
+    }
+
+    /// Sets the output file name (default `mirror_devices.rs`).
+    pub fn file_name(mut self, name: &str) -> Self {
+        self.file_name = name.to_string();
+        self
+    }
+
+    /// Emits `no_std` code (math through the runtime's `libm`).
+    pub fn no_std(mut self, yes: bool) -> Self {
+        self.options.no_std = yes;
+        self
+    }
+
+    /// Emits single precision, with series branches re-derived for f32.
+    pub fn f32(mut self, yes: bool) -> Self {
+        self.options.float = if yes { FloatTy::F32 } else { FloatTy::F64 };
+        self
+    }
+
+    /// Sets the path of the runtime crate in generated code (default `::mirror_runtime`).
+    pub fn runtime_path(mut self, path: &str) -> Self {
+        self.options.runtime_path = path.to_string();
+        self
+    }
+
+    /// Whether to print `cargo:rerun-if-changed` lines (default: yes).
+    pub fn cargo_directives(mut self, yes: bool) -> Self {
+        self.cargo_directives = yes;
+        self
+    }
+
+    /// The generated source, without writing it.
+    pub fn generate(&self) -> Result<String, BuildError> {
+        let mut messages = Vec::new();
+        let mut items = Vec::new();
+        let mut names: Vec<String> = Vec::new();
+        for path in &self.devices {
+            if self.cargo_directives {
+                println!("cargo:rerun-if-changed={}", path.display());
+            }
+            let shown = path.display().to_string();
+            let spec = match load_spec(path) {
+                Ok(s) => s,
+                Err(SpecLoadError::Invalid { errors, .. }) => {
+                    messages.extend(errors.iter().map(|e| e.render(&shown)));
+                    continue;
+                }
+                Err(e) => {
+                    messages.push(format!("{shown}: error: {e}"));
+                    continue;
+                }
+            };
+            if names.contains(&spec.name) {
+                messages.push(format!("{shown}: error: a device named `{}` was already added", spec.name));
+                continue;
+            }
+            names.push(spec.name.clone());
+            match derive_for(&spec, &self.options) {
+                Ok(d) => {
+                    let fails = d.failures();
+                    if !fails.is_empty() {
+                        messages.extend(fails.iter().map(|f| format!("{shown}: error: {f}")));
+                        continue;
+                    }
+                    items.push(module_tokens(&d, &self.options));
+                }
+                Err(es) => messages.extend(es.iter().map(|e| e.render(&shown))),
+            }
+        }
+        if !messages.is_empty() {
+            return Err(BuildError { messages });
+        }
+        let file = quote::quote!(#(#items)*);
+        mirror_symbolic::format_items(&file).map_err(|e| BuildError {
+            messages: vec![format!("generated code does not parse (a bug): {e}")],
+        })
+    }
+
+    /// Generates and writes the file (only when its content changed); returns its path.
+    pub fn compile(self) -> Result<PathBuf, BuildError> {
+        let src = self.generate()?;
+        let dir = match &self.out_dir {
+            Some(d) => d.clone(),
+            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| BuildError {
+                messages: vec!["OUT_DIR is not set: call .out_dir(..) outside build scripts".into()],
+            })?),
+        };
+        let path = dir.join(&self.file_name);
+        write_if_changed(&path, &src).map_err(|e| BuildError {
+            messages: vec![format!("{}: error: {e}", path.display())],
+        })?;
+        Ok(path)
+    }
+}
+
+/// Writes `content` to `path` atomically (temp file + rename), and only if it differs.
+pub fn write_if_changed(path: &Path, content: &str) -> std::io::Result<()> {
+    if std::fs::read_to_string(path).is_ok_and(|old| old == content) {
+        return Ok(());
+    }
+    if let Some(dir) = path.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)?;
+        }
+    }
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, content)?;
+    std::fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
+}

@@ -1,0 +1,185 @@
+//! Emission of one Rust module per device: parameters as consts, the γ family with its
+//! series branch, the plant, the controller, the Lyapunov function, and a `Device` type
+//! implementing the runtime's `Plant` and `Controller` traits.
+
+use proc_macro2::{Ident, Span, TokenStream};
+use quote::quote;
+
+use mirror_symbolic::{emit_fn, format_items, literal, EmitOptions, FloatTy, MathLib};
+
+use crate::design::{derive_with, Design, DesignError};
+use crate::spec::DeviceSpec;
+
+/// Options of the emitted module.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModuleOptions {
+    /// f64 (default) or f32. f32 modules are derived with series branches for f32.
+    pub float: FloatTy,
+    /// Use `libm` (through the runtime's re-export) instead of `std` float methods.
+    pub no_std: bool,
+    /// Path of the runtime crate in the generated code.
+    pub runtime_path: String,
+}
+
+impl Default for ModuleOptions {
+    fn default() -> Self {
+        ModuleOptions {
+            float: FloatTy::F64,
+            no_std: false,
+            runtime_path: "::mirror_runtime".into(),
+        }
+    }
+}
+
+impl ModuleOptions {
+    /// The unit roundoff the series branches are designed for.
+    pub fn eps(&self) -> f64 {
+        match self.float {
+            FloatTy::F64 => f64::EPSILON / 2.0,
+            FloatTy::F32 => f32::EPSILON as f64 / 2.0,
+        }
+    }
+}
+
+/// Derives the design for these options (re-deriving series branches for f32).
+pub fn derive_for(spec: &DeviceSpec, opts: &ModuleOptions) -> Result<Design, Vec<DesignError>> {
+    derive_with(spec, opts.eps())
+}
+
+/// The module as tokens.
+pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
+    let p = &design.params;
+    let f = opts.float;
+    let ty = match f {
+        FloatTy::F64 => quote!(f64),
+        FloatTy::F32 => quote!(f32),
+    };
+    let rt: syn::Path = syn::parse_str(&opts.runtime_path).unwrap_or_else(|_| syn::parse_quote!(::mirror_runtime));
+    let eo = EmitOptions {
+        float: f,
+        math: if opts.no_std { MathLib::Libm } else { MathLib::Std },
+        libm_path: format!("{}::libm", opts.runtime_path),
+    };
+    let name = Ident::new(&design.spec.name, Span::call_site());
+    let lit = |x: f64| literal(x, f);
+    let arr = |xs: &[f64]| {
+        let v: Vec<TokenStream> = xs.iter().map(|&x| literal(x, f)).collect();
+        quote!([#(#v),*])
+    };
+    let consts = [
+        ("C0", p.c0, "Capacitance scale C0 of C_a = C0·γ(θ), eq. (2), in F."),
+        ("K", p.k, "Torsional stiffness k of (1), in N·m/rad."),
+        ("J", p.j, "Moment of inertia J of (1), in kg·m²."),
+        ("B", p.b, "Viscous damping b of (1), in N·m·s/rad."),
+        ("OMEGA_N", p.omega_n, "Natural frequency ω_n = √(k/J), in rad/s."),
+        ("ZETA", p.zeta, "Damping ratio ζ = b/(2Jω_n)."),
+        ("R", p.r, "Amplifier output resistance R of (4), in Ω."),
+        ("CP", p.cp, "Parallel capacitance Cp of (4), in F."),
+        ("V_B", p.v_bias, "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B)."),
+        ("THETA_MIN", p.theta_min, "Lower end θ_min of the operating range (9), in rad."),
+        ("THETA_MAX", p.theta_max, "Upper end θ_max of the operating range (9), in rad."),
+    ];
+    let const_items = consts.iter().map(|(n, v, doc)| {
+        let id = Ident::new(n, Span::call_site());
+        let v = lit(*v);
+        let doc = format!(" {doc}");
+        quote!(#[doc = #doc] pub const #id: #ty = #v;)
+    });
+    let kappa = arr(&p.kappa);
+    let kk = arr(&p.kk);
+    let gains = arr(&design.gains.c);
+    let radius = design.branch_at_zero().map(|b| b.radius).unwrap_or(0.0);
+    let radius_lit = lit(radius);
+    let radius_doc = match design.branch_at_zero() {
+        Some(b) => format!(
+            " Radius of γ's Taylor branch at θ = 0 (ERRATA 2: the closed form is 0/0 there): {} terms, designed for unit roundoff {:e}.",
+            b.coeffs.len(),
+            b.eps
+        ),
+        None => " γ has no removable singularity at θ = 0, so no series branch (0).".to_string(),
+    };
+    let fam_doc = match design.branch_at_zero() {
+        Some(b) => format!(
+            "γ(θ), γ′(θ), γ″(θ), γ‴(θ) of `{}`, eq. (2); a Taylor polynomial for |θ| < {:e} rad (removable 0/0 at θ = 0), the closed form elsewhere.",
+            design.spec.capacitance.gamma.text, b.radius
+        ),
+        None => format!("γ(θ), γ′(θ), γ″(θ), γ‴(θ) of `{}`, eq. (2).", design.spec.capacitance.gamma.text),
+    };
+    let family = emit_fn(&design.family, "gamma_family", &fam_doc, &eo);
+    let plant = emit_fn(
+        &design.plant,
+        "plant_rhs",
+        "Plant (7): [θ̇, ω̇, V̇_ap] from (θ, ω, V_ap) and the amplifier command V_sp, with torque (6) from C_ep = C0γ(θ) and C_en = C0γ(−θ) (ERRATA 3) and the amplifier circuit (R, Cp) of Fig. 3.",
+        &eo,
+    );
+    let controller = emit_fn(
+        &design.controller,
+        "controller",
+        "Backstepping–barrier controller: [u (21), z1 = θ − y_d, z2 = ω − α1 (11), z3 = V_ap² − α2 (15), α2] from the state and y_d…y_d‴; α̇1, α̇2 are total time derivatives along (8) (ERRATA 5–7).",
+        &eo,
+    );
+    let lyap = emit_fn(
+        &design.lyapunov,
+        "lyapunov",
+        "Barrier Lyapunov function V of (20), for monitoring (infinite or NaN outside the domain (27)).",
+        &eo,
+    );
+    let doc = format!(
+        " Device `{}`: {} Generated by mirror from its spec; do not edit.",
+        design.spec.name,
+        if design.spec.description.is_empty() { "(no description)." } else { &design.spec.description }
+    );
+    quote! {
+        #[doc = #doc]
+        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        pub mod #name {
+            #(#const_items)*
+            /// Barrier bounds [κ1 (rad), κ2 (rad/s), κ3 (V², ERRATA 9)] of (10), (13), (20).
+            pub const KAPPA: [#ty; 3] = #kappa;
+            /// Barrier weights [k1, k2, k3] of (10), (13), (20).
+            pub const K_BARRIER: [#ty; 3] = #kk;
+            /// Gains [c1, c2, c3] of (11), (15), (21), in 1/s, checked against (18), (19), (25), (26).
+            pub const GAINS: [#ty; 3] = #gains;
+            #[doc = #radius_doc]
+            pub const SERIES_RADIUS: #ty = #radius_lit;
+
+            #family
+            #plant
+            #controller
+            #lyap
+
+            /// The device: plant (7) and controller (21) behind the runtime traits.
+            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+            pub struct Device;
+
+            impl #rt::Plant<#ty> for Device {
+                fn rhs(&self, x: &[#ty; 3], v_sp: #ty) -> [#ty; 3] {
+                    plant_rhs(x[0], x[1], x[2], v_sp)
+                }
+                fn bias(&self) -> #ty {
+                    V_B
+                }
+            }
+
+            impl #rt::Controller<#ty> for Device {
+                fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
+                    let o = controller(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
+                    #rt::ControlOutput { u: o[0], z: [o[1], o[2], o[3]], alpha2: o[4] }
+                }
+                fn kappa(&self) -> [#ty; 3] {
+                    KAPPA
+                }
+            }
+        }
+    }
+}
+
+/// The module as formatted source (prettyplease), deterministic.
+pub fn emit_module(design: &Design, opts: &ModuleOptions) -> Result<String, DesignError> {
+    let t = module_tokens(design, opts);
+    format_items(&t).map_err(|e| DesignError {
+        key: "device.name".into(),
+        message: format!("generated code does not parse (a bug): {e}"),
+        location: None,
+    })
+}
