@@ -1,0 +1,82 @@
+//! Snapshots of the generated module and the design report of every built-in geometry,
+//! and the op-count budget of the rectangular control law.
+
+use mirror_codegen::{builtin_devices, derive, emit_module, parse_spec, Design, ModuleOptions};
+
+fn designs() -> Vec<(&'static str, Design)> {
+    builtin_devices()
+        .iter()
+        .map(|(n, src)| (*n, derive(&parse_spec(src).expect("spec")).expect("design")))
+        .collect()
+}
+
+/// A fixed-precision report, so that snapshots are stable and diffs readable.
+fn report(d: &Design) -> String {
+    let c = &d.checks;
+    let p = &d.params;
+    let b = d.branch_at_zero();
+    let ops = d.controller.fallback.op_counts();
+    let cond = |c: &mirror_codegen::design::Condition| format!("{} ({:.6e} ≥ {:.6e})", if c.holds { "holds" } else { "FAILS" }, c.value, c.bound);
+    format!(
+        "device {name}\n\
+         gamma_at_zero [{:.12e}, {:.12e}, {:.12e}, {:.12e}] (is one: {})\n\
+         touch_angle_rad {:.9e}\n\
+         structural_assumption_holds {}\n\
+         dgamma_range [{:.9e}, {:.9e}]\n\
+         vap_static_range_v [{:.6}, {:.6}]\n\
+         infeasible_static_angles {}\n\
+         C0 {:.9e} F, J {:.9e} kg m2, b {:.9e}\n\
+         gains c = [{:.6e}, {:.6e}, {:.6e}], sigma = [{}, {}], {:?}\n\
+         (18) {}\n(19) {}\n(25) {}\n(26) {}\n\
+         series branch: {}\n\
+         controller closed form: {} arithmetic ops, {} transcendental calls {:?}\n\
+         controller variants {}\n",
+        c.gamma_at_zero[0], c.gamma_at_zero[1], c.gamma_at_zero[2], c.gamma_at_zero[3], c.gamma0_is_one,
+        c.touch_angle.unwrap_or(f64::NAN),
+        c.structural_assumption_holds,
+        c.dgamma_range[0], c.dgamma_range[1],
+        c.vap_static_range[0], c.vap_static_range[1],
+        c.infeasible_static_angles,
+        p.c0, p.j, p.b,
+        d.gains.c[0], d.gains.c[1], d.gains.c[2], d.gains.sigma[0], d.gains.sigma[1], d.gains.source,
+        cond(&d.conditions.eq18), cond(&d.conditions.eq19), cond(&d.conditions.eq25), cond(&d.conditions.eq26),
+        match b {
+            Some(b) => format!("|θ| < {:.6e} rad, {} terms, agreement {:?}", b.radius, b.coeffs.len(), b.agreement.iter().map(|a| format!("{a:.1e}")).collect::<Vec<_>>()),
+            None => "none".into(),
+        },
+        ops.arithmetic(), ops.transcendental(), ops.calls,
+        d.controller.variants.len(),
+        name = d.spec.name,
+    )
+}
+
+#[test]
+fn generated_modules_and_reports() {
+    for (name, d) in designs() {
+        assert!(d.failures().is_empty(), "{name}: {:?}", d.failures());
+        let code = emit_module(&d, &ModuleOptions::default()).expect("emits");
+        // Deterministic: a second derivation prints byte-identical code.
+        let again = derive(&d.spec).expect("design");
+        assert_eq!(code, emit_module(&again, &ModuleOptions::default()).expect("emits"), "{name}: output not deterministic");
+        insta::assert_snapshot!(format!("module_{name}"), code);
+        insta::assert_snapshot!(format!("report_{name}"), report(&d));
+    }
+}
+
+#[test]
+fn rectangular_control_law_op_budget() {
+    let (_, d) = designs().into_iter().next().expect("rectangular first");
+    let ops = d.controller.fallback.op_counts();
+    assert!(ops.arithmetic() <= 190, "{ops:?}");
+    assert!(ops.transcendental() <= 6, "{ops:?}");
+}
+
+#[test]
+fn explicit_gains_are_checked_and_the_failing_condition_named() {
+    let src = builtin_devices()[0].1.replace("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
+    let d = derive(&parse_spec(&src).expect("spec")).expect("design");
+    // c1 = 1e5 is below (18)'s bound for every σ1 that (19) allows with c2 = 2e5.
+    let failing = d.conditions.failing();
+    assert!(failing.contains(&"(18)") || failing.contains(&"(19)"), "{failing:?}");
+    assert!(d.failures().iter().any(|f| f.contains("gain condition")), "{:?}", d.failures());
+}
