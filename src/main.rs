@@ -1,4 +1,7 @@
-//! The `mirror` command-line tool.
+//! The `mirror` command-line tool: design checks, γ evaluation, closed-loop simulations and
+//! the paper's figures for electrostatic torsional micro-mirrors.
+mod cli;
+
 fn main() {
-    println!("mirror: work in progress");
+    std::process::exit(cli::run());
 }

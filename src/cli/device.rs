@@ -1,0 +1,195 @@
+//! Loading a device: a TOML file (interpreted) or a built-in device (compiled into the binary).
+
+use std::path::Path;
+
+use mirror::analyze::InterpretedFamily;
+use mirror::codegen::InterpretedDevice;
+use mirror::codegen::{
+    builtin_devices, derive, load_spec, parse_spec, Design, DeviceSpec, SpecLoadError,
+};
+use mirror::runtime::{ControlOutput, Controller, Plant};
+
+use super::CliError;
+
+/// How the device's plant, controller and γ family are evaluated.
+pub enum Backend {
+    /// The design's programs run in the evaluator.
+    Interpreted(Box<InterpretedDevice>),
+    /// The built-in device's code, generated at build time and compiled into the binary.
+    Compiled {
+        /// The device (`mirror::builtin::<name>::Device`).
+        device: Box<dyn CompiledDevice>,
+        /// Its γ family.
+        family: fn(f64) -> [f64; 4],
+    },
+}
+
+/// A plant and controller in one object (the compiled built-in devices).
+pub trait CompiledDevice: Plant + Controller {}
+
+impl<T: Plant + Controller> CompiledDevice for T {}
+
+/// The compiled built-in device `name`, if there is one.
+fn compiled(name: &str) -> Option<Backend> {
+    use mirror::builtin;
+    let device: Box<dyn CompiledDevice> = match name {
+        "rectangular" => Box::new(builtin::rectangular::Device),
+        "parallel_plate" => Box::new(builtin::parallel_plate::Device),
+        "partial_electrode" => Box::new(builtin::partial_electrode::Device),
+        _ => return None,
+    };
+    Some(Backend::Compiled {
+        device,
+        family: builtin::gamma_family(name)?,
+    })
+}
+
+/// A loaded, derived device with its evaluation backend.
+pub struct Loaded {
+    /// Name used in messages: the file path or `builtin:<name>`.
+    pub label: String,
+    /// The derived design.
+    pub design: Design,
+    /// The evaluation backend.
+    pub backend: Backend,
+}
+
+impl Loaded {
+    /// "compiled" or "interpreted".
+    pub fn backend_name(&self) -> &'static str {
+        match self.backend {
+            Backend::Interpreted(_) => "interpreted",
+            Backend::Compiled { .. } => "compiled",
+        }
+    }
+
+    /// [γ, γ′, γ″, γ‴] at θ.
+    pub fn gamma_family(&self, theta: f64) -> [f64; 4] {
+        match &self.backend {
+            Backend::Interpreted(d) => d.gamma_family(theta),
+            Backend::Compiled { family, .. } => family(theta),
+        }
+    }
+
+    /// A thread-safe γ family for the static analyses (compiled, or a pool of evaluators).
+    pub fn family(&self) -> Box<dyn Fn(f64) -> [f64; 4] + Sync + '_> {
+        match &self.backend {
+            Backend::Compiled { family, .. } => Box::new(*family),
+            Backend::Interpreted(_) => {
+                let fam = InterpretedFamily::new(&self.design);
+                Box::new(move |t| fam.eval(t))
+            }
+        }
+    }
+
+    /// The operating range [θ_min, θ_max] in rad.
+    pub fn theta_range(&self) -> [f64; 2] {
+        [self.design.params.theta_min, self.design.params.theta_max]
+    }
+}
+
+impl Plant for Loaded {
+    fn rhs(&self, x: &[f64; 3], v_sp: f64) -> [f64; 3] {
+        match &self.backend {
+            Backend::Interpreted(d) => d.rhs(x, v_sp),
+            Backend::Compiled { device, .. } => device.rhs(x, v_sp),
+        }
+    }
+
+    fn bias(&self) -> f64 {
+        match &self.backend {
+            Backend::Interpreted(d) => d.bias(),
+            Backend::Compiled { device, .. } => device.bias(),
+        }
+    }
+}
+
+impl Controller for Loaded {
+    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        match &self.backend {
+            Backend::Interpreted(d) => d.control(x, yd),
+            Backend::Compiled { device, .. } => device.control(x, yd),
+        }
+    }
+
+    fn kappa(&self) -> [f64; 3] {
+        match &self.backend {
+            Backend::Interpreted(d) => d.kappa(),
+            Backend::Compiled { device, .. } => device.kappa(),
+        }
+    }
+}
+
+/// The names of the built-in devices.
+pub fn builtin_names() -> Vec<&'static str> {
+    builtin_devices().iter().map(|(n, _)| *n).collect()
+}
+
+/// A parsed spec: its label for messages, the spec, and the built-in name if it is one.
+pub struct SourceSpec {
+    /// The file path or `builtin:<name>`.
+    pub label: String,
+    /// The parsed spec.
+    pub spec: DeviceSpec,
+    /// The built-in device's name, when no file was given.
+    pub builtin: Option<&'static str>,
+}
+
+/// Parses `file` if given, else the built-in device `name` (default: the first, rectangular).
+pub fn load_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpec, CliError> {
+    let (label, spec, builtin) = match file {
+        Some(path) => {
+            let label = path.display().to_string();
+            let spec = load_spec(path).map_err(|e| match e {
+                SpecLoadError::Io { source, .. } => {
+                    CliError::input(format!("{label}: error: cannot read device spec: {source}"))
+                }
+                SpecLoadError::Invalid { errors, .. } => {
+                    CliError::inputs(errors.iter().map(|e| e.render(&label)).collect())
+                }
+            })?;
+            (label, spec, None)
+        }
+        None => {
+            let builtins = builtin_devices();
+            let (n, src) = match name {
+                None => builtins[0],
+                Some(n) => *builtins.iter().find(|(b, _)| *b == n).ok_or_else(|| {
+                    CliError::input(format!(
+                        "error: unknown built-in device `{n}` (built-in devices: {})",
+                        builtin_names().join(", ")
+                    ))
+                })?,
+            };
+            let label = format!("builtin:{n}");
+            let spec = parse_spec(src)
+                .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&label)).collect()))?;
+            (label, spec, Some(n))
+        }
+    };
+    Ok(SourceSpec {
+        label,
+        spec,
+        builtin,
+    })
+}
+
+/// Loads and derives `file` if given, else the built-in device `name`; built-in devices use
+/// their compiled code, files the interpreter.
+pub fn load(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError> {
+    let SourceSpec {
+        label,
+        spec,
+        builtin,
+    } = load_source(file, name)?;
+    let design = derive(&spec)
+        .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&label)).collect()))?;
+    let backend = builtin
+        .and_then(compiled)
+        .unwrap_or_else(|| Backend::Interpreted(Box::new(InterpretedDevice::new(&design))));
+    Ok(Loaded {
+        label,
+        design,
+        backend,
+    })
+}

@@ -1,0 +1,65 @@
+//! `mirror eval`: γ and its derivatives at given angles.
+
+use clap::Args;
+use serde_json::json;
+
+use super::device::load;
+use super::{print_json, CliError, DeviceArgs};
+
+/// Arguments of `mirror eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Angles θ, in rad (several allowed: `--theta 0 0.01` or `--theta 0,0.01`).
+    #[arg(long, value_name = "RAD", num_args = 1.., value_delimiter = ',', allow_negative_numbers = true, required = true)]
+    theta: Vec<f64>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `mirror eval`.
+pub fn run(args: &EvalArgs) -> Result<i32, CliError> {
+    if let Some(t) = args.theta.iter().find(|t| !t.is_finite()) {
+        return Err(CliError::input(format!(
+            "error: --theta must be finite, got {t}"
+        )));
+    }
+    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let rows: Vec<(f64, [f64; 4])> = args
+        .theta
+        .iter()
+        .map(|&t| (t, dev.gamma_family(t)))
+        .collect();
+    if args.json {
+        let points: Vec<_> = rows
+            .iter()
+            .map(|(t, g)| {
+                json!({"theta": t, "gamma": g[0], "dgamma": g[1], "d2gamma": g[2], "d3gamma": g[3]})
+            })
+            .collect();
+        print_json(&json!({
+            "device": dev.design.spec.name,
+            "backend": dev.backend_name(),
+            "points": points,
+        }));
+    } else {
+        println!(
+            "device {} ({} backend)",
+            dev.design.spec.name,
+            dev.backend_name()
+        );
+        println!(
+            "{:>14} {:>24} {:>24} {:>24} {:>24}",
+            "θ (rad)", "γ", "γ′", "γ″", "γ‴"
+        );
+        for (t, g) in &rows {
+            println!(
+                "{:>14.6e} {:>24.16e} {:>24.16e} {:>24.16e} {:>24.16e}",
+                t, g[0], g[1], g[2], g[3]
+            );
+        }
+    }
+    Ok(0)
+}

@@ -1,0 +1,117 @@
+//! Command-line parsing, dispatch and error reporting of the `mirror` binary.
+
+mod analyze_cmd;
+mod check;
+mod device;
+mod eval;
+mod generate;
+mod paper_cmd;
+mod simulate;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// An error for the user: one line per problem on stderr, and the process exit code.
+#[derive(Debug)]
+pub struct CliError {
+    /// 2 for bad input (parse/spec/design errors, bad options), 1 for failed checks or runs.
+    pub code: i32,
+    /// The lines to print on stderr.
+    pub lines: Vec<String>,
+}
+
+impl CliError {
+    /// A bad-input error (exit code 2) with one line.
+    pub fn input(line: impl Into<String>) -> Self {
+        CliError {
+            code: 2,
+            lines: vec![line.into()],
+        }
+    }
+
+    /// A bad-input error (exit code 2) with one line per problem.
+    pub fn inputs(lines: Vec<String>) -> Self {
+        CliError { code: 2, lines }
+    }
+
+    /// A failure (exit code 1) with one line per problem.
+    pub fn failed(lines: Vec<String>) -> Self {
+        CliError { code: 1, lines }
+    }
+}
+
+/// mirror: checked backstepping–barrier controllers for electrostatic torsional micro-mirrors.
+///
+/// Without a subcommand it runs `paper` (the paper's simulations on the built-in device).
+#[derive(Parser, Debug)]
+#[command(name = "mirror", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+/// Which device to use: a TOML file, or a built-in device.
+#[derive(Args, Debug, Clone)]
+pub struct DeviceArgs {
+    /// Device spec (TOML); without it the built-in device is used.
+    #[arg(value_name = "DEVICE.toml")]
+    pub file: Option<PathBuf>,
+    /// Built-in device name (rectangular, parallel_plate, partial_electrode).
+    #[arg(long, value_name = "NAME", conflicts_with = "file")]
+    pub device: Option<String>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Derive the design and print the report; exits 1 if a check fails.
+    Check(check::CheckArgs),
+    /// Evaluate γ and its derivatives at angles.
+    Eval(eval::EvalArgs),
+    /// Simulate the closed loop on a scan or set-point reference.
+    Simulate(Box<simulate::SimulateArgs>),
+    /// Run the paper's simulations (Figs. 6 and 7) and write the figures.
+    Paper(paper_cmd::PaperArgs),
+    /// Static analyses: pull-in, static curve, dynamic range of u vs bias (Fig. 5).
+    Analyze(analyze_cmd::AnalyzeArgs),
+    /// Emit the specialised Rust module of a device.
+    Generate(generate::GenerateArgs),
+}
+
+/// Parses the arguments, runs the command and returns the exit code.
+pub fn run() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = e.exit_code();
+            let _ = e.print();
+            return code;
+        }
+    };
+    let result = match cli.command {
+        None => paper_cmd::run(&paper_cmd::PaperArgs::default()),
+        Some(Command::Check(a)) => check::run(&a),
+        Some(Command::Eval(a)) => eval::run(&a),
+        Some(Command::Simulate(a)) => simulate::run(&a),
+        Some(Command::Paper(a)) => paper_cmd::run(&a),
+        Some(Command::Analyze(a)) => analyze_cmd::run(&a),
+        Some(Command::Generate(a)) => generate::run(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            for l in &e.lines {
+                eprintln!("{l}");
+            }
+            e.code
+        }
+    }
+}
+
+/// Prints a JSON value, pretty, on stdout.
+pub fn print_json(v: &serde_json::Value) {
+    println!(
+        "{}",
+        serde_json::to_string_pretty(v).expect("JSON values serialise")
+    );
+}

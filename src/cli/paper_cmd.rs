@@ -1,0 +1,85 @@
+//! `mirror paper`: the paper's simulations and figures.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use mirror::paper;
+
+use super::device::load;
+use super::{CliError, DeviceArgs};
+
+/// Arguments of `mirror paper`.
+#[derive(Args, Debug)]
+pub struct PaperArgs {
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Output folder for the figures (SVG) and traces (CSV).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
+}
+
+impl Default for PaperArgs {
+    fn default() -> Self {
+        PaperArgs {
+            device: DeviceArgs {
+                file: None,
+                device: None,
+            },
+            out: PathBuf::from("out"),
+        }
+    }
+}
+
+/// Runs `mirror paper`.
+pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
+    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    println!(
+        "device {} ({}, {} backend); pre-charged start, continuous control",
+        dev.design.spec.name,
+        dev.label,
+        dev.backend_name()
+    );
+    let runs = paper::run_paper(&dev, dev.theta_range(), &args.out)
+        .map_err(|e| CliError::failed(vec![format!("error: {e}")]))?;
+    let a = super::analyze_cmd::analysis(&dev, &mirror::analyze::BiasSweep::default());
+    let fig5 = args.out.join("fig5_dynamic_range.svg");
+    std::fs::write(&fig5, mirror::analyze::fig5_svg(&a)).map_err(|e| {
+        CliError::failed(vec![format!(
+            "{}: error: cannot write: {e}",
+            fig5.display()
+        )])
+    })?;
+    println!();
+    print!("{}", paper::summary_table(&runs));
+    println!();
+    if let Some(m) = a.min_dynamic_range() {
+        println!(
+            "Fig. 5: smallest dynamic range of u {:.3} V at V_B = {:.1} V (bias sweep {}–{} V)",
+            m.u_dynamic_range_v.unwrap_or(f64::NAN),
+            m.bias_v,
+            a.bias_sweep.first().map_or(f64::NAN, |s| s.bias_v),
+            a.bias_sweep.last().map_or(f64::NAN, |s| s.bias_v)
+        );
+    }
+    for r in &runs {
+        for f in &r.files {
+            println!("wrote {}", f.display());
+        }
+    }
+    println!("wrote {}", fig5.display());
+    let failed: Vec<String> = runs
+        .iter()
+        .filter(|r| !r.constraints_held())
+        .map(|r| {
+            format!(
+                "error: scenario {}: constraints not held (stop reason {})",
+                r.scenario.name, r.result.stop_reason
+            )
+        })
+        .collect();
+    if failed.is_empty() {
+        Ok(0)
+    } else {
+        Err(CliError::failed(failed))
+    }
+}

@@ -1,0 +1,279 @@
+//! `mirror simulate`: one closed-loop run on a scan or set-point reference.
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use mirror::paper::{self, RunOptions, Scenario};
+use mirror::runtime::{plot, SimError, SimResult, Start, StopReason};
+use serde_json::{json, Value};
+
+use super::device::load;
+use super::{print_json, CliError, DeviceArgs};
+
+/// The reference kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ScenarioKind {
+    /// Sine scan (31) from 0 to A and back each period.
+    Scan,
+    /// Holds and quintic moves (32) through the set-points (ERRATA 14).
+    Setpoint,
+}
+
+/// The initial state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StartKind {
+    /// θ = 0, ω = 0, V_ap = V_B.
+    Rest,
+    /// θ = 0, ω = 0, V_ap = √α2(0), so that z3(0) = 0 (ERRATA 11).
+    Precharge,
+}
+
+/// Arguments of `mirror simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Reference trajectory.
+    #[arg(long, value_enum, default_value = "scan")]
+    scenario: ScenarioKind,
+    /// Scan peak-to-peak amplitude A, in degrees.
+    #[arg(
+        long,
+        value_name = "A",
+        default_value_t = 2.5,
+        allow_negative_numbers = true
+    )]
+    amplitude_deg: f64,
+    /// Scan period T, in ms.
+    #[arg(long, value_name = "T", default_value_t = 20.0)]
+    period_ms: f64,
+    /// Set-points in degrees, visited in turn starting from 0.
+    #[arg(
+        long,
+        value_name = "DEG,...",
+        value_delimiter = ',',
+        default_value = "2.5,0",
+        allow_negative_numbers = true
+    )]
+    setpoints_deg: Vec<f64>,
+    /// Duration of each set-point move, in ms.
+    #[arg(long, value_name = "MS", default_value_t = 5.0)]
+    move_ms: f64,
+    /// Duration of each hold (before, between and after the moves), in ms.
+    #[arg(long, value_name = "MS", default_value_t = 2.0)]
+    hold_ms: f64,
+    /// Simulated time, in ms (default: one scan period, or the whole set-point time line).
+    #[arg(long, value_name = "D")]
+    duration_ms: Option<f64>,
+    /// Initial state.
+    #[arg(long, value_enum, default_value = "precharge")]
+    start: StartKind,
+    /// Sampled-data control at this rate (zero-order hold); continuous when absent.
+    #[arg(long, value_name = "F")]
+    sample_rate_hz: Option<f64>,
+    /// Trace sample interval, in µs.
+    #[arg(long, value_name = "US", default_value_t = 10.0)]
+    output_us: f64,
+    /// Print the run summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Write the trace as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Write the response figure as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(CliError::input(format!(
+            "error: {name} must be finite and > 0, got {v}"
+        )))
+    }
+}
+
+/// The scenario described by the arguments.
+fn scenario(args: &SimulateArgs) -> Result<Scenario, CliError> {
+    let rad = std::f64::consts::PI / 180.0;
+    match args.scenario {
+        ScenarioKind::Scan => {
+            if !args.amplitude_deg.is_finite() {
+                return Err(CliError::input("error: --amplitude-deg must be finite"));
+            }
+            let period = positive("--period-ms", args.period_ms)? * 1e-3;
+            Ok(Scenario::scan(
+                format!("scan_{}ms", args.period_ms),
+                args.amplitude_deg * rad,
+                period,
+                1.0,
+            ))
+        }
+        ScenarioKind::Setpoint => {
+            if args.setpoints_deg.is_empty() || args.setpoints_deg.iter().any(|v| !v.is_finite()) {
+                return Err(CliError::input(
+                    "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
+                ));
+            }
+            let move_time = positive("--move-ms", args.move_ms)? * 1e-3;
+            if !(args.hold_ms.is_finite() && args.hold_ms >= 0.0) {
+                return Err(CliError::input(format!(
+                    "error: --hold-ms must be finite and ≥ 0, got {}",
+                    args.hold_ms
+                )));
+            }
+            let targets: Vec<f64> = args.setpoints_deg.iter().map(|d| d * rad).collect();
+            Scenario::setpoints("setpoint", &targets, move_time, args.hold_ms * 1e-3)
+                .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
+        }
+    }
+}
+
+fn range(r: &mirror::runtime::Range) -> [f64; 2] {
+    [r.min, r.max]
+}
+
+/// The `simulate --json` document.
+pub fn result_json(r: &SimResult, gains: [f64; 3], scenario: &Scenario, backend: &str) -> Value {
+    let m = &r.metrics;
+    json!({
+        "scenario": scenario.description,
+        "backend": backend,
+        "max_abs_z": m.max_abs_z,
+        "max_z_over_kappa": m.max_z_over_kappa,
+        "kappa": r.kappa,
+        "z0": r.z0,
+        "z0_inside": r.z0_inside,
+        "x0": r.x0,
+        "alpha2_0": r.alpha2_0,
+        "barrier_violated": m.barrier_violated,
+        "first_violation_t": m.first_violation_t,
+        "gains": gains,
+        "max_tracking_error_rad": m.max_abs_error,
+        "rms_tracking_error_rad": m.rms_error,
+        "theta_range_rad": range(&m.theta),
+        "omega_range_rad_s": range(&m.omega),
+        "vap_range_v": range(&m.vap),
+        "u_range_v": range(&m.u),
+        "steps": m.stats.accepted,
+        "rejected_steps": m.stats.rejected,
+        "rhs_evaluations": m.stats.rhs_evals,
+        "controller_evaluations": m.controller_evals,
+        "samples": m.samples,
+        "t_final": r.t_final,
+        "stop_reason": r.stop_reason.as_str(),
+    })
+}
+
+fn sim_error(e: SimError) -> CliError {
+    match e {
+        SimError::InvalidOptions(_) => CliError::input(format!("error: {e}")),
+        SimError::PrechargeInfeasible { .. } => CliError::failed(vec![
+            format!("error: {e}"),
+            "  the bias cannot hold the reference's start; try `--start rest`".into(),
+        ]),
+    }
+}
+
+/// Runs `mirror simulate`.
+pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
+    let sc = scenario(args)?;
+    let mut opts = RunOptions::new([0.0, 0.0]);
+    opts.start = match args.start {
+        StartKind::Rest => Start::Rest,
+        StartKind::Precharge => Start::Precharge,
+    };
+    if let Some(f) = args.sample_rate_hz {
+        opts.sample_rate_hz = Some(positive("--sample-rate-hz", f)?);
+    }
+    if let Some(d) = args.duration_ms {
+        opts.duration = Some(positive("--duration-ms", d)? * 1e-3);
+    }
+    if !(args.output_us.is_finite() && args.output_us >= 0.0) {
+        return Err(CliError::input("error: --output-us must be finite and ≥ 0"));
+    }
+    opts.output_interval = args.output_us * 1e-6;
+    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    opts.theta_range = dev.theta_range();
+
+    if let Some(v) = paper::check_initial(&dev, &sc, opts.start).map_err(sim_error)? {
+        for l in v.explain() {
+            eprintln!("{l}");
+        }
+    }
+    let (result, trace) = paper::run_scenario(&dev, &sc, &opts).map_err(sim_error)?;
+    if let Some(p) = &args.csv {
+        trace.write_csv_file(p).map_err(|e| {
+            CliError::failed(vec![format!(
+                "{}: error: cannot write CSV: {e}",
+                p.display()
+            )])
+        })?;
+    }
+    if let Some(p) = &args.plot {
+        let svg = plot::response_svg(&trace)
+            .map_err(|e| CliError::failed(vec![format!("error: plotting failed: {e}")]))?;
+        std::fs::write(p, svg).map_err(|e| {
+            CliError::failed(vec![format!(
+                "{}: error: cannot write SVG: {e}",
+                p.display()
+            )])
+        })?;
+    }
+    let gains = dev.design.gains.c;
+    if args.json {
+        print_json(&result_json(&result, gains, &sc, dev.backend_name()));
+    } else {
+        print_text(&result, &sc, dev.backend_name());
+    }
+    if result.stop_reason != StopReason::Completed {
+        eprintln!(
+            "warning: the run stopped early at t = {:.6e} s: {}",
+            result.t_final, result.stop_reason
+        );
+    }
+    if result.metrics.barrier_violated && result.z0_inside {
+        eprintln!(
+            "warning: a barrier bound |z_i| < κ_i was violated at t = {:.6e} s",
+            result.metrics.first_violation_t.unwrap_or(f64::NAN)
+        );
+    }
+    Ok(0)
+}
+
+fn print_text(r: &SimResult, sc: &Scenario, backend: &str) {
+    let m = &r.metrics;
+    println!("{} ({backend})", sc.description);
+    println!("  stop reason          {}", r.stop_reason);
+    println!(
+        "  z(0)                 [{:.4e}, {:.4e}, {:.4e}]  inside barrier: {}",
+        r.z0[0], r.z0[1], r.z0[2], r.z0_inside
+    );
+    println!(
+        "  max |z_i|/κ_i        [{:.4e}, {:.4e}, {:.4e}]  barrier violated: {}",
+        m.max_z_over_kappa[0], m.max_z_over_kappa[1], m.max_z_over_kappa[2], m.barrier_violated
+    );
+    println!(
+        "  tracking error       max {:.4e} rad, rms {:.4e} rad",
+        m.max_abs_error, m.rms_error
+    );
+    println!(
+        "  θ range              [{:.6e}, {:.6e}] rad",
+        m.theta.min, m.theta.max
+    );
+    println!(
+        "  ω range              [{:.4}, {:.4}] rad/s",
+        m.omega.min, m.omega.max
+    );
+    println!(
+        "  V_ap range           [{:.3}, {:.3}] V",
+        m.vap.min, m.vap.max
+    );
+    println!("  u range              [{:.3}, {:.3}] V", m.u.min, m.u.max);
+    println!(
+        "  work                 {} steps ({} rejected), {} RHS evaluations",
+        m.stats.accepted, m.stats.rejected, m.stats.rhs_evals
+    );
+}
