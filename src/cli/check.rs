@@ -156,7 +156,7 @@ pub fn report_text(dev: &Loaded) -> String {
     let _ = writeln!(s, "\nmodel");
     let _ = writeln!(
         s,
-        "  γ(0), γ′(0), γ″(0), γ‴(0)   {:.10}, {:.6}, {:.6}, {:.6}{}",
+        "  γ(0), γ′(0), γ″(0), γ‴(0)     {:.10}, {:.6}, {:.6}, {:.6}{}",
         ch.gamma_at_zero[0],
         ch.gamma_at_zero[1],
         ch.gamma_at_zero[2],
@@ -171,34 +171,41 @@ pub fn report_text(dev: &Loaded) -> String {
         Some(t) => format!("{t:.6e} rad ({:.4}°)", deg(t)),
         None => "none".into(),
     };
-    let _ = writeln!(s, "  touch angle (θ > 0)         {}", touch(ch.touch_angle));
     let _ = writeln!(
         s,
-        "  touch angle (θ < 0)         {}",
+        "  touch angle (θ > 0)           {}",
+        touch(ch.touch_angle)
+    );
+    let _ = writeln!(
+        s,
+        "  touch angle (θ < 0)           {}",
         touch(ch.touch_angle_negative)
     );
     let _ = writeln!(
         s,
-        "  operating range             [{:.4}°, {:.4}°]",
+        "  operating range               [{:.4}°, {:.4}°]",
         deg(p.theta_min),
         deg(p.theta_max)
     );
     let _ = writeln!(
         s,
-        "  structural assumption       {}",
+        "  structural assumption         {}",
         yes(ch.structural_assumption_holds)
     );
     let _ = writeln!(
         s,
-        "  γ′ range on the range       [{:.4}, {:.4}]  {}",
+        "  γ′ range on the range         [{:.4}, {:.4}]  {}",
         ch.dgamma_range[0],
         ch.dgamma_range[1],
         yes(ch.dgamma_ok)
     );
     let _ = writeln!(
         s,
-        "  static V_ap at V_B = {} V  [{:.2}, {:.2}] V  ({} infeasible angles)",
-        p.v_bias, ch.vap_static_range[0], ch.vap_static_range[1], ch.infeasible_static_angles
+        "  {:<30}[{:.2}, {:.2}] V  ({} infeasible angles)",
+        format!("static V_ap at V_B = {} V", p.v_bias),
+        ch.vap_static_range[0],
+        ch.vap_static_range[1],
+        ch.infeasible_static_angles
     );
     {
         let fam = dev.family();
@@ -206,13 +213,14 @@ pub fn report_text(dev: &Loaded) -> String {
             Some(pi) => {
                 let _ = writeln!(
                     s,
-                    "  pull-in (1 electrode, 0 V_B) {:.4}° at {:.2} V (model value)",
+                    "  {:<30}{:.4}° at {:.2} V (model value: one electrode, no bias, static)",
+                    "pull-in",
                     pi.angle_rad.to_degrees(),
                     pi.voltage_v
                 );
             }
             None => {
-                let _ = writeln!(s, "  pull-in (1 electrode, 0 V_B) none before touch");
+                let _ = writeln!(s, "  {:<30}none before touch", "pull-in");
             }
         }
     }
@@ -226,23 +234,26 @@ pub fn report_text(dev: &Loaded) -> String {
                 .join(", ");
             let _ = writeln!(
                 s,
-                "  series branch at θ = 0      radius {:.3e} rad, {} terms, agreement [{}]",
+                "  series branch at θ = 0        radius {:.3e} rad, {} terms, agreement [{}]",
                 b.radius,
                 b.coeffs.len(),
                 agree
             );
         }
         None => {
-            let _ = writeln!(s, "  series branch at θ = 0      none (γ is regular at 0)");
+            let _ = writeln!(
+                s,
+                "  series branch at θ = 0        none (γ is regular at 0)"
+            );
         }
     }
     let _ = writeln!(s, "\ncontroller");
     let _ = writeln!(
         s,
-        "  gains ({})            c1 = {:.6e}, c2 = {:.6e}, c3 = {:.6e}  (1/s)",
+        "  {:<30}c1 = {:.6e}, c2 = {:.6e}, c3 = {:.6e}  (1/s)",
         match g.source {
-            GainSource::Synthesised => "synthesised",
-            GainSource::Given => "given",
+            GainSource::Synthesised => "gains (synthesised)",
+            GainSource::Given => "gains (given)",
         },
         g.c[0],
         g.c[1],
@@ -250,12 +261,12 @@ pub fn report_text(dev: &Loaded) -> String {
     );
     let _ = writeln!(
         s,
-        "  σ_z1, σ_z2                  {:.6}, {:.6}",
+        "  σ_z1, σ_z2                    {:.6}, {:.6}",
         g.sigma[0], g.sigma[1]
     );
     let _ = writeln!(
         s,
-        "  κ                           [{} rad, {} rad/s, {} V²]",
+        "  κ                             [{} rad, {} rad/s, {} V²]",
         p.kappa[0], p.kappa[1], p.kappa[2]
     );
     let _ = writeln!(

@@ -1,0 +1,385 @@
+//! End-to-end tests of the `mirror` binary: the JSON contracts, the paper scenarios, the
+//! compiled vs interpreted backends, and the handling of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const RECT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/geometries/rectangular.toml");
+
+fn mirror(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mirror"))
+        .args(args)
+        .output()
+        .expect("the mirror binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs and parses stdout as JSON, requiring exit code `code`.
+fn json(args: &[&str], code: i32) -> Value {
+    let o = mirror(args);
+    assert_eq!(
+        o.status.code(),
+        Some(code),
+        "mirror {args:?}\nstdout: {}\nstderr: {}",
+        stdout(&o),
+        stderr(&o)
+    );
+    serde_json::from_str(&stdout(&o)).unwrap_or_else(|e| panic!("{e}: {}", stdout(&o)))
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+fn arr(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(f)
+        .collect()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mirror-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn check_json_default_device() {
+    let v = json(&["check", "--json"], 0);
+    let g0 = arr(&v["gamma_at_zero"]);
+    assert_eq!(g0.len(), 4);
+    // ERRATA 1: γ(0) = 1 − l/(2L) with l = 40 µm, L = 230 µm.
+    assert!(
+        (g0[0] - 0.9130434782608696).abs() < 1e-13,
+        "γ(0) = {}",
+        g0[0]
+    );
+    assert!(f(&v["touch_angle_rad"]) > 0.0);
+    assert_eq!(v["structural_assumption_holds"], Value::Bool(true));
+    let dg = arr(&v["dgamma_range"]);
+    assert!(dg.len() == 2 && 0.0 < dg[0] && dg[0] < dg[1]);
+    for k in ["c1", "c2", "c3", "sigma1", "sigma2"] {
+        assert!(f(&v["gains"][k]) > 0.0, "gain {k}");
+    }
+    for k in ["eq18", "eq19", "eq25", "eq26"] {
+        assert_eq!(v["conditions"][k], Value::Bool(true), "condition {k}");
+    }
+    let vap = arr(&v["vap_static_range_v"]);
+    assert!(vap.len() == 2 && 0.0 < vap[0] && vap[0] < vap[1]);
+    let pi = &v["pull_in"];
+    assert!(f(&pi["voltage_v"]) > 0.0 && f(&pi["angle_rad"]) > 0.0);
+}
+
+#[test]
+fn check_text_report() {
+    let o = mirror(&["check"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    insta::assert_snapshot!("check_rectangular", stdout(&o));
+}
+
+fn simulate(extra: &[&str]) -> Value {
+    let mut args = vec!["simulate", "--json"];
+    args.extend_from_slice(extra);
+    json(&args, 0)
+}
+
+/// The CLI flags of the four paper scenarios.
+const PAPER: [(&str, &[&str]); 4] = [
+    (
+        "fig6_scan_20ms",
+        &["--scenario", "scan", "--period-ms", "20"],
+    ),
+    ("fig6_scan_5ms", &["--scenario", "scan", "--period-ms", "5"]),
+    (
+        "fig7_setpoint_2p5deg",
+        &["--scenario", "setpoint", "--setpoints-deg", "2.5,0"],
+    ),
+    (
+        "fig7_setpoint_0p5deg",
+        &["--scenario", "setpoint", "--setpoints-deg", "0.5,0"],
+    ),
+];
+
+fn assert_paper_run(name: &str, v: &Value) {
+    let z = arr(&v["max_abs_z"]);
+    let kappa = arr(&v["kappa"]);
+    for i in 0..3 {
+        assert!(
+            z[i] < kappa[i],
+            "{name}: |z{}| = {} ≥ κ = {}",
+            i + 1,
+            z[i],
+            kappa[i]
+        );
+    }
+    assert_eq!(v["barrier_violated"], Value::Bool(false), "{name}");
+    assert_eq!(v["stop_reason"], "completed", "{name}");
+    let th = arr(&v["theta_range_rad"]);
+    let (lo, hi) = (-0.2f64.to_radians(), 2.7f64.to_radians());
+    assert!(lo <= th[0] && th[1] <= hi, "{name}: θ range {th:?}");
+    let e = f(&v["max_tracking_error_rad"]);
+    assert!(e < 1e-3 * kappa[0], "{name}: tracking error {e}");
+    assert!(f(&v["rms_tracking_error_rad"]) <= e);
+    assert_eq!(arr(&v["z0"]).len(), 3);
+    assert_eq!(arr(&v["gains"]).len(), 3);
+    for k in ["omega_range_rad_s", "vap_range_v", "u_range_v"] {
+        let r = arr(&v[k]);
+        assert!(r.len() == 2 && r[0] <= r[1], "{name}: {k}");
+    }
+    assert!(v["steps"].as_u64().unwrap() > 0);
+    assert!(v["rhs_evaluations"].as_u64().unwrap() > v["steps"].as_u64().unwrap());
+}
+
+#[test]
+fn paper_scenarios_hold_the_constraints() {
+    for (name, flags) in PAPER {
+        let v = simulate(flags);
+        assert_eq!(v["backend"], "compiled");
+        assert_paper_run(name, &v);
+        // The set-point reference starts at rest, so even `--start rest` starts inside.
+        if flags.contains(&"setpoint") {
+            let mut rest = flags.to_vec();
+            rest.extend(["--start", "rest"]);
+            let r = simulate(&rest);
+            assert_eq!(
+                r["barrier_violated"],
+                Value::Bool(false),
+                "{name} from rest"
+            );
+        }
+    }
+}
+
+/// Relative agreement of two JSON documents' numbers (recursively), ignoring `backend`.
+fn assert_close(a: &Value, b: &Value, path: &str) {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            let tol = 1e-9 * x.abs().max(y.abs()) + 1e-300;
+            assert!((x - y).abs() <= tol, "{path}: {x} vs {y}");
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{path}");
+            for (i, (x, y)) in x.iter().zip(y).enumerate() {
+                assert_close(x, y, &format!("{path}[{i}]"));
+            }
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            for (k, xv) in x {
+                if k != "backend" {
+                    assert_close(xv, &y[k], &format!("{path}.{k}"));
+                }
+            }
+        }
+        _ => assert_eq!(a, b, "{path}"),
+    }
+}
+
+#[test]
+fn compiled_and_interpreted_agree() {
+    for flags in [PAPER[1].1, PAPER[3].1] {
+        let compiled = simulate(flags);
+        let mut with_file = vec![RECT];
+        with_file.extend_from_slice(flags);
+        let interpreted = simulate(&with_file);
+        assert_eq!(compiled["backend"], "compiled");
+        assert_eq!(interpreted["backend"], "interpreted");
+        assert_close(&compiled, &interpreted, "simulate");
+    }
+    let thetas = "-0.003,0,1e-9,0.001,0.02,0.047";
+    let c = json(&["eval", &format!("--theta={thetas}"), "--json"], 0);
+    let i = json(&["eval", RECT, &format!("--theta={thetas}"), "--json"], 0);
+    assert_eq!(c["backend"], "compiled");
+    assert_eq!(i["backend"], "interpreted");
+    assert_eq!(c["points"].as_array().unwrap().len(), 6);
+    assert_close(&c, &i, "eval");
+    let p0 = &c["points"][1];
+    assert_eq!(f(&p0["theta"]), 0.0);
+    assert!((f(&p0["gamma"]) - 0.9130434782608696).abs() < 1e-13);
+    for k in ["dgamma", "d2gamma", "d3gamma"] {
+        assert!(f(&p0[k]).is_finite(), "{k} at θ = 0");
+    }
+}
+
+#[test]
+fn scan_from_rest_leaves_the_barrier_domain() {
+    let o = mirror(&[
+        "simulate",
+        "--scenario",
+        "scan",
+        "--start",
+        "rest",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["barrier_violated"], Value::Bool(true));
+    let z0 = arr(&v["z0"]);
+    let kappa = arr(&v["kappa"]);
+    assert!(z0[2].abs() >= kappa[2], "z3(0) = {}", z0[2]);
+    let err = stderr(&o);
+    for needle in [
+        "z3(0)",
+        "κ3",
+        "ÿ_d(0)",
+        "--start precharge",
+        "soft-start",
+        "larger κ3",
+    ] {
+        assert!(err.contains(needle), "stderr lacks {needle:?}:\n{err}");
+    }
+}
+
+fn assert_bad_input(args: &[&str], needle: &str) {
+    let o = mirror(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "mirror {args:?}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains(needle), "stderr lacks {needle:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn bad_input_is_reported_with_locations() {
+    let dir = scratch("bad");
+    let good = std::fs::read_to_string(RECT).unwrap();
+    let missing = dir.join("missing.toml").display().to_string();
+    assert_bad_input(&["check", &missing], "missing.toml: error: cannot read");
+
+    let syntax = write(&dir, "syntax.toml", "[device\nname = \"x\"\n");
+    assert_bad_input(&["check", &syntax], &format!("{syntax}:1:8: error:"));
+
+    let unknown = write(
+        &dir,
+        "unknown.toml",
+        &good.replace("zeta = 0.2", "zeta = 0.2\nzetta = 1.0"),
+    );
+    let line = good.lines().position(|l| l.starts_with("zeta")).unwrap() + 2;
+    assert_bad_input(
+        &["simulate", &unknown],
+        &format!("{unknown}:{line}:1: error:"),
+    );
+    assert_bad_input(&["eval", &unknown, "--theta", "0"], "mechanics.zetta");
+
+    let gamma_line = good.lines().position(|l| l.starts_with("gamma")).unwrap() + 1;
+    let xor = write(
+        &dir,
+        "xor.toml",
+        &good
+            .lines()
+            .map(|l| {
+                if l.starts_with("gamma") {
+                    "gamma = \"d / (L * theta^2)\"".to_string()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n"),
+    );
+    assert_bad_input(&["check", &xor, "--json"], &format!("{xor}:{gamma_line}:"));
+    assert_bad_input(&["simulate", &xor], "capacitance.gamma");
+
+    assert_bad_input(&["check", "--device", "nope"], "unknown built-in device");
+    assert_bad_input(&["eval", "--theta", "nan"], "--theta");
+    assert_bad_input(&["simulate", "--period-ms", "0"], "--period-ms");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn paper_writes_figures_and_table() {
+    let dir = scratch("paper");
+    let out = dir.join("out");
+    let o = mirror(&["paper", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    for (name, _) in PAPER {
+        for ext in ["svg", "csv"] {
+            let p = out.join(format!("{name}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 0, "{} missing or empty", p.display());
+        }
+        let row = text
+            .lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no table row for {name}:\n{text}"));
+        assert_eq!(row.split_whitespace().nth(1), Some("yes"), "{row}");
+    }
+    assert!(out.join("fig5_dynamic_range.svg").exists());
+    let csv = std::fs::read_to_string(out.join("fig7_setpoint_0p5deg.csv")).unwrap();
+    assert!(csv.starts_with("t,theta,omega,vap,yd,u,z1,z2,z3"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn paper_scenarios_from_the_library() {
+    // The library runner on the interpreted design gives the same rows as the CLI's.
+    let spec = mirror::codegen::load_spec(Path::new(RECT)).unwrap();
+    let design = mirror::codegen::derive(&spec).unwrap();
+    let dev = mirror::codegen::InterpretedDevice::new(&design);
+    let range = [design.params.theta_min, design.params.theta_max];
+    let sc = &mirror::paper::paper_scenarios()[3];
+    let (r, trace) =
+        mirror::paper::run_scenario(&dev, sc, &mirror::paper::RunOptions::new(range)).unwrap();
+    assert!(!r.metrics.barrier_violated);
+    assert!(
+        (sc.duration - 16e-3).abs() < 1e-15,
+        "3 holds of 2 ms + 2 moves of 5 ms"
+    );
+    assert_eq!(trace.len(), 1601);
+    let v = simulate(PAPER[3].1);
+    let e = f(&v["max_tracking_error_rad"]);
+    assert!(
+        (e - r.metrics.max_abs_error).abs() <= 1e-9 * e,
+        "{e} vs {}",
+        r.metrics.max_abs_error
+    );
+}
+
+#[test]
+fn generate_and_analyze() {
+    let dir = scratch("gen");
+    let out = dir.join("rect.rs");
+    let o = mirror(&["generate", RECT, "-o", out.to_str().unwrap(), "--f32"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let code = std::fs::read_to_string(&out).unwrap();
+    assert!(code.contains("pub mod rectangular") && code.contains("f32"));
+    let o = mirror(&["generate"]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).contains("pub struct Device"));
+
+    let v = json(
+        &[
+            "analyze",
+            "--bias-from",
+            "0",
+            "--bias-to",
+            "250",
+            "--bias-steps",
+            "6",
+            "--json",
+        ],
+        0,
+    );
+    assert_eq!(v["bias_sweep"]["bias_v"].as_array().unwrap().len(), 6);
+    assert!(f(&v["pull_in"]["voltage_v"]) > 0.0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
