@@ -11,7 +11,8 @@ use super::{print_json, CliError, DeviceArgs};
 pub struct EvalArgs {
     #[command(flatten)]
     device: DeviceArgs,
-    /// Angles θ, in rad (several allowed: `--theta 0 0.01` or `--theta 0,0.01`).
+    /// Angles θ, in rad (several allowed: `--theta 0 0.01` or `--theta 0,0.01`; a list that
+    /// starts with a negative angle needs `=`: `--theta=-0.001,0`).
     #[arg(long, value_name = "RAD", num_args = 1.., value_delimiter = ',', allow_negative_numbers = true, required = true)]
     theta: Vec<f64>,
     /// Print JSON.

@@ -47,7 +47,8 @@ pub struct SimulateArgs {
     /// Scan period T, in ms.
     #[arg(long, value_name = "T", default_value_t = 20.0)]
     period_ms: f64,
-    /// Set-points in degrees, visited in turn starting from 0.
+    /// Set-points in degrees, visited in turn starting from 0 (a list that starts with a
+    /// negative angle needs `=`: `--setpoints-deg=-0.1,0`).
     #[arg(
         long,
         value_name = "DEG,...",
@@ -233,6 +234,21 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
             "warning: the run stopped early at t = {:.6e} s: {}",
             result.t_final, result.stop_reason
         );
+    }
+    if let Some(rate) = opts.sample_rate_hz {
+        let c_max = gains.iter().copied().fold(0.0, f64::max);
+        if (result.stop_reason != StopReason::Completed || result.metrics.barrier_violated)
+            && rate < 2.0 * c_max
+        {
+            eprintln!(
+                "note: sampled-data control at {rate} Hz holds u for 1/F = {:.3e} s, long against the \
+                 controller's time scale 1/max c_i = {:.3e} s; try --sample-rate-hz ≥ {:.3e} (2·max c_i) \
+                 or continuous control (no --sample-rate-hz)",
+                1.0 / rate,
+                1.0 / c_max,
+                2.0 * c_max
+            );
+        }
     }
     if result.metrics.barrier_violated && result.z0_inside {
         eprintln!(
