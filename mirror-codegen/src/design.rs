@@ -322,13 +322,23 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     let probe_fn = g.define_function("gamma_probe", theta_s, gamma_body);
     let probe = design_kernel(&mut g, probe_fn, lo, hi, 3, eps).map_err(|e| vec![DesignError::at(&gkey, format!("γ cannot be expanded at a singular point: {e}"))])?;
     if let Some(bad) = probe.genuine_singularities().first() {
+        // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
+        // (a gap or log argument reaches 0, typically the touch angle) inside it.
+        let key = if bad.x.abs() >= o.theta_max.min(-o.theta_min) && o.theta_max >= -o.theta_min {
+            "operation.theta_max"
+        } else if bad.x.abs() >= o.theta_max.min(-o.theta_min) {
+            "operation.theta_min"
+        } else {
+            gkey.as_str()
+        };
         return Err(vec![DesignError::at(
-            &gkey,
+            key,
             format!(
-                "γ is undefined at θ = {:.6e} rad ({:.4}°), inside the range ±max(|θ_min|, θ_max) that γ(θ) and γ(−θ) need ({:?})",
+                "the model breaks down at θ = {:.6e} rad ({:.4}°, {:?} in γ), inside the range ±max(|θ_min|, θ_max) = ±{:.4}° that γ(θ) and γ(−θ) need (structural assumption)",
                 bad.x,
                 bad.x.to_degrees(),
-                bad.kind
+                bad.kind,
+                span.to_degrees()
             ),
         )]);
     }

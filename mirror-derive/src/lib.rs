@@ -1,1 +1,352 @@
 //! Proc-macro front end of mirror: a device spec in, a generated controller module out.
+//!
+//! Two forms produce the same module as the Builder and `mirror generate`:
+//!
+//! ```ignore
+//! // Inline: the spec as Rust tokens, γ as a Rust expression.
+//! mirror_derive::device! {
+//!     name = tilted,
+//!     geometry { L = 230e-6, d = 12e-6, W = 500e-6, eps = 8.85e-12 },
+//!     gamma = d / (L * sin(theta)) * ln(d / (d - L * sin(theta))),
+//!     c0 = eps * W * L / d,
+//!     mechanics { k = 3.9e-6, omega_n = 26500.0, zeta = 0.2 },
+//!     electrical { r = 100.0, cp = 3.0e-7 },
+//!     operation { v_bias = 200.0, theta_min_deg = -0.2, theta_max_deg = 2.7 },
+//!     controller { kappa = [0.0035, 1.0, 25.0], k = [1.0, 1.0, 1.0], sigma = [0.5, 0.5] },
+//! }
+//! // From a TOML file relative to CARGO_MANIFEST_DIR (rebuilt when the file changes).
+//! mirror_derive::device_file!("geometries/rectangular.toml");
+//! ```
+//!
+//! The macro is a thin shell: the inline tokens are checked (expressions at their own
+//! tokens), turned into the TOML schema, and handed to `mirror_codegen`; every error is
+//! reported at the token it concerns, combined with `syn::Error::combine`.
+
+use proc_macro::TokenStream;
+use proc_macro2::{Span, TokenStream as TokenStream2};
+use syn::parse::{Parse, ParseStream};
+use syn::punctuated::Punctuated;
+use syn::{braced, Expr, Ident, Token};
+
+use mirror_codegen::{derive_for, module_tokens, parse_spec, ModuleOptions};
+
+/// Generates a device module from an inline spec (see the crate docs for the syntax).
+#[proc_macro]
+pub fn device(input: TokenStream) -> TokenStream {
+    let spec = syn::parse_macro_input!(input as Spec);
+    match expand_inline(spec) {
+        Ok(t) => t.into(),
+        Err(e) => e.to_compile_error().into(),
+    }
+}
+
+/// Generates a device module from a TOML file, relative to `CARGO_MANIFEST_DIR`.
+#[proc_macro]
+pub fn device_file(input: TokenStream) -> TokenStream {
+    let lit = syn::parse_macro_input!(input as syn::LitStr);
+    match expand_file(&lit) {
+        Ok(t) => t.into(),
+        Err(e) => e.to_compile_error().into(),
+    }
+}
+
+/// `key = value` or `section { entries }`.
+enum Entry {
+    Value { key: Ident, value: Expr },
+    Section { key: Ident, entries: Punctuated<Entry, Token![,]> },
+}
+
+impl Parse for Entry {
+    fn parse(input: ParseStream) -> syn::Result<Self> {
+        let key: Ident = input.parse()?;
+        if input.peek(syn::token::Brace) {
+            let content;
+            braced!(content in input);
+            let entries = Punctuated::parse_terminated(&content)?;
+            Ok(Entry::Section { key, entries })
+        } else {
+            input.parse::<Token![=]>()?;
+            let value: Expr = input.parse()?;
+            Ok(Entry::Value { key, value })
+        }
+    }
+}
+
+struct Spec {
+    entries: Punctuated<Entry, Token![,]>,
+}
+
+impl Parse for Spec {
+    fn parse(input: ParseStream) -> syn::Result<Self> {
+        Ok(Spec {
+            entries: Punctuated::parse_terminated(input)?,
+        })
+    }
+}
+
+const SECTIONS: [&str; 6] = ["geometry", "helpers", "mechanics", "electrical", "operation", "controller"];
+const EXPR_KEYS: [&str; 2] = ["gamma", "c0"];
+
+/// A TOML document under construction, remembering which token each line came from.
+struct Toml {
+    text: String,
+    lines: Vec<(usize, String, Span)>,
+}
+
+impl Toml {
+    fn line(&mut self, key_path: String, span: Span, text: String) {
+        self.text.push_str(&text);
+        self.text.push('\n');
+        let n = self.text.matches('\n').count();
+        self.lines.push((n, key_path, span));
+    }
+
+    fn span_for(&self, line: usize, key: &str) -> Span {
+        self.lines
+            .iter()
+            .find(|(_, k, _)| !key.is_empty() && k == key)
+            .or_else(|| self.lines.iter().find(|(l, _, _)| *l == line))
+            .or_else(|| {
+                let sec = key.split('.').next().unwrap_or("");
+                self.lines.iter().find(|(_, k, _)| k == sec)
+            })
+            .map(|(_, _, s)| *s)
+            .unwrap_or_else(Span::call_site)
+    }
+}
+
+fn toml_string(s: &str) -> String {
+    let mut o = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => o.push_str("\\\""),
+            '\\' => o.push_str("\\\\"),
+            '\n' => o.push(' '),
+            c => o.push(c),
+        }
+    }
+    o.push('"');
+    o
+}
+
+/// A numeric literal (possibly negated) as TOML, or None.
+fn number(e: &Expr) -> Option<String> {
+    match e {
+        Expr::Lit(l) => match &l.lit {
+            syn::Lit::Float(f) if f.suffix().is_empty() => f.base10_parse::<f64>().ok().map(|v| format!("{v:?}")),
+            syn::Lit::Int(i) if i.suffix().is_empty() => i.base10_parse::<f64>().ok().map(|v| format!("{v:?}")),
+            _ => None,
+        },
+        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => number(&u.expr).map(|s| format!("-{s}")),
+        Expr::Paren(p) => number(&p.expr),
+        _ => None,
+    }
+}
+
+fn value_toml(e: &Expr, as_expr: bool) -> syn::Result<String> {
+    if as_expr {
+        return Ok(toml_string(&quote::quote!(#e).to_string()));
+    }
+    if let Some(n) = number(e) {
+        return Ok(n);
+    }
+    match e {
+        Expr::Array(a) => {
+            let items: syn::Result<Vec<String>> = a.elems.iter().map(|x| value_toml(x, false)).collect();
+            Ok(format!("[{}]", items?.join(", ")))
+        }
+        Expr::Lit(syn::ExprLit { lit: syn::Lit::Bool(b), .. }) => Ok(b.value.to_string()),
+        Expr::Lit(syn::ExprLit { lit: syn::Lit::Str(s), .. }) => Ok(toml_string(&s.value())),
+        Expr::Path(p) if p.path.get_ident().is_some() => Ok(toml_string(&p.path.segments[0].ident.to_string())),
+        Expr::Lit(l) => Err(syn::Error::new_spanned(l, "invalid number: write a plain decimal literal such as `3.9e-6` (no suffix)")),
+        other => Err(syn::Error::new_spanned(other, "expected a number, an array of numbers, a string or a boolean")),
+    }
+}
+
+fn combine(errs: Vec<syn::Error>) -> Option<syn::Error> {
+    let mut it = errs.into_iter();
+    let mut first = it.next()?;
+    for e in it {
+        first.combine(e);
+    }
+    Some(first)
+}
+
+/// Checks every expression at its own tokens, with the names the spec declares in scope.
+fn check_expressions(spec: &Spec) -> Vec<syn::Error> {
+    use mirror_symbolic::{parse_expr, Graph, Scope};
+    let mut g = Graph::new();
+    let mut scope = Scope::new();
+    let th = g.var("theta");
+    scope.insert("theta".into(), th);
+    let mut exprs: Vec<&Expr> = Vec::new();
+    for e in &spec.entries {
+        match e {
+            Entry::Section { key, entries } if key == "geometry" || key == "helpers" => {
+                for x in entries {
+                    if let Entry::Value { key: k, value } = x {
+                        let id = g.var(&k.to_string());
+                        scope.insert(k.to_string(), id);
+                        if key == "helpers" {
+                            exprs.push(value);
+                        }
+                    }
+                }
+            }
+            Entry::Value { key, value } if EXPR_KEYS.contains(&key.to_string().as_str()) && number(value).is_none() => exprs.push(value),
+            _ => {}
+        }
+    }
+    let mut errs = Vec::new();
+    for e in exprs {
+        if let Err(es) = parse_expr(&mut g, e, &scope) {
+            errs.extend(es.iter().map(|x| x.to_syn_error()));
+        }
+    }
+    errs
+}
+
+fn to_toml(spec: &Spec) -> syn::Result<Toml> {
+    let mut t = Toml { text: String::new(), lines: Vec::new() };
+    let mut errs = Vec::new();
+    let mut device = Vec::new();
+    let mut cap = Vec::new();
+    let mut sections = Vec::new();
+    let mut has_gamma = false;
+    for e in &spec.entries {
+        match e {
+            Entry::Value { key, value } => {
+                let k = key.to_string();
+                match k.as_str() {
+                    "name" | "description" => device.push((key, value)),
+                    "gamma" | "c0" | "normalize" => {
+                        has_gamma |= k == "gamma";
+                        cap.push((key, value));
+                    }
+                    _ => errs.push(syn::Error::new(
+                        key.span(),
+                        format!("unknown key `{k}`: expected name, description, gamma, c0, normalize or a section ({})", SECTIONS.join(", ")),
+                    )),
+                }
+            }
+            Entry::Section { key, entries } => {
+                if SECTIONS.contains(&key.to_string().as_str()) {
+                    sections.push((key, entries));
+                } else {
+                    errs.push(syn::Error::new(key.span(), format!("unknown section `{key}`: expected one of {}", SECTIONS.join(", "))));
+                }
+            }
+        }
+    }
+    if !has_gamma {
+        errs.push(syn::Error::new(Span::call_site(), "missing `gamma = <expression in theta>`: the capacitance scaling γ(θ) is required"));
+    }
+    t.line("device".into(), Span::call_site(), "[device]".into());
+    for (k, v) in device {
+        match value_toml(v, false) {
+            Ok(s) => t.line(format!("device.{k}"), k.span(), format!("{k} = {s}")),
+            Err(e) => errs.push(e),
+        }
+    }
+    t.line("capacitance".into(), Span::call_site(), "[capacitance]".into());
+    for (k, v) in cap {
+        let as_expr = EXPR_KEYS.contains(&k.to_string().as_str()) && number(v).is_none();
+        match value_toml(v, as_expr) {
+            Ok(s) => t.line(format!("capacitance.{k}"), syn::spanned::Spanned::span(v), format!("{k} = {s}")),
+            Err(e) => errs.push(e),
+        }
+    }
+    for (sec, entries) in sections {
+        t.line(sec.to_string(), sec.span(), format!("[{sec}]"));
+        for x in entries {
+            match x {
+                Entry::Value { key, value } => match value_toml(value, *sec == "helpers") {
+                    Ok(s) => t.line(format!("{sec}.{key}"), syn::spanned::Spanned::span(value), format!("{key} = {s}")),
+                    Err(e) => errs.push(e),
+                },
+                Entry::Section { key, .. } => errs.push(syn::Error::new(key.span(), "sections do not nest")),
+            }
+        }
+    }
+    match combine(errs) {
+        Some(e) => Err(e),
+        None => Ok(t),
+    }
+}
+
+fn design_module(spec: &mirror_codegen::DeviceSpec, locate: &dyn Fn(&str, usize) -> Span) -> syn::Result<TokenStream2> {
+    let opts = ModuleOptions::default();
+    // Expression strings are parsed with proc-macro2's fallback spans so that errors map to
+    // positions inside the string; those tokens never reach the output.
+    proc_macro2::fallback::force();
+    let derived = derive_for(spec, &opts);
+    proc_macro2::fallback::unforce();
+    let design = derived.map_err(|es| {
+        combine(
+            es.iter()
+                .map(|e| syn::Error::new(locate(&e.key, e.location.map(|l| l.0).unwrap_or(0)), e.to_string()))
+                .collect(),
+        )
+        .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design failed"))
+    })?;
+    let fails = design.failures();
+    if !fails.is_empty() {
+        let errs = fails
+            .iter()
+            .map(|f| {
+                let key = if f.contains("structural") {
+                    "operation.theta_max"
+                } else if f.contains("gain condition") {
+                    "controller"
+                } else if f.contains("statically") {
+                    "operation.v_bias"
+                } else {
+                    "capacitance.gamma"
+                };
+                syn::Error::new(locate(key, 0), f)
+            })
+            .collect();
+        return Err(combine(errs).unwrap_or_else(|| syn::Error::new(Span::call_site(), "design check failed")));
+    }
+    Ok(module_tokens(&design, &opts))
+}
+
+fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
+    if let Some(e) = combine(check_expressions(&spec)) {
+        return Err(e);
+    }
+    let toml = to_toml(&spec)?;
+    let parsed = parse_spec(&toml.text).map_err(|es| {
+        combine(es.iter().map(|e| syn::Error::new(toml.span_for(e.line, &e.key), format!("{} (key `{}`)", e.message, e.key))).collect())
+            .unwrap_or_else(|| syn::Error::new(Span::call_site(), "invalid spec"))
+    })?;
+    // A design error names a key; `theta_max` may have been written as `theta_max_deg`.
+    let locate = |key: &str, _line: usize| -> Span {
+        if toml.lines.iter().any(|(_, k, _)| k == key) {
+            toml.span_for(0, key)
+        } else {
+            toml.span_for(0, &format!("{key}_deg"))
+        }
+    };
+    design_module(&parsed, &locate)
+}
+
+fn expand_file(lit: &syn::LitStr) -> syn::Result<TokenStream2> {
+    let rel = lit.value();
+    let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
+    let path = std::path::Path::new(&root).join(&rel);
+    let text = std::fs::read_to_string(&path).map_err(|e| syn::Error::new(lit.span(), format!("cannot read {}: {e}", path.display())))?;
+    let spec = parse_spec(&text).map_err(|es| {
+        combine(es.iter().map(|e| syn::Error::new(lit.span(), e.render(&rel))).collect())
+            .unwrap_or_else(|| syn::Error::new(lit.span(), "invalid spec"))
+    })?;
+    let span = lit.span();
+    let locate = move |_: &str, _: usize| span;
+    let module = design_module(&spec, &locate).map_err(|e| syn::Error::new(lit.span(), format!("{rel}: {e}")))?;
+    let abs = path.display().to_string();
+    Ok(quote::quote! {
+        // Makes the compiler rebuild this crate when the spec changes.
+        const _: &str = include_str!(#abs);
+        #module
+    })
+}
