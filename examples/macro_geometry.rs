@@ -20,7 +20,11 @@ mirror_derive::device! {
 
 fn main() {
     let dev = short_gap::Device;
-    println!("gains c = {:?}, series radius {:e} rad", short_gap::GAINS, short_gap::SERIES_RADIUS);
+    println!(
+        "gains c = {:?}, series radius {:e} rad",
+        short_gap::GAINS,
+        short_gap::SERIES_RADIUS
+    );
     println!("gamma family at 0: {:?}", short_gap::gamma_family(0.0));
     let target = 2.0f64.to_radians();
     let reference = Setpoint::<16>::paper(0.0, target).expect("set-point");

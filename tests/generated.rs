@@ -8,7 +8,11 @@ use mirror_runtime::{Controller, Plant};
 use num_dual::{Dual64, DualNum};
 
 fn design(name: &str) -> Design {
-    let src = builtin_devices().iter().find(|(n, _)| *n == name).expect("built-in").1;
+    let src = builtin_devices()
+        .iter()
+        .find(|(n, _)| *n == name)
+        .expect("built-in")
+        .1;
     derive(&parse_spec(src).expect("spec")).expect("design")
 }
 
@@ -34,9 +38,18 @@ fn points(d: &Design, n: usize) -> Vec<([f64; 3], [f64; 4])> {
     let [vmin, vmax] = d.checks.vap_static_range;
     (0..n)
         .map(|i| {
-            let th = if i == 0 { 0.0 } else { r.range(p.theta_min, p.theta_max) };
+            let th = if i == 0 {
+                0.0
+            } else {
+                r.range(p.theta_min, p.theta_max)
+            };
             let x = [th, r.range(-20.0, 20.0), r.range(vmin.max(10.0), vmax)];
-            let yd = [th + r.range(-1e-4, 1e-4), r.range(-10.0, 10.0), r.range(-1e4, 1e4), r.range(-1e7, 1e7)];
+            let yd = [
+                th + r.range(-1e-4, 1e-4),
+                r.range(-10.0, 10.0),
+                r.range(-1e4, 1e4),
+                r.range(-1e7, 1e7),
+            ];
             (x, yd)
         })
         .collect()
@@ -53,15 +66,36 @@ fn compare<D: Controller + Plant>(name: &str, dev: &D) {
         let a = dev.control(&x, &yd);
         let b = interp.control(&x, &yd);
         assert!(a.u.is_finite(), "{name}: u not finite at {x:?}");
-        assert!(close(a.u, b.u, 1e-6, 1e-12), "{name}: u {} vs {} at {x:?} {yd:?}", a.u, b.u);
-        assert!(close(a.alpha2, b.alpha2, 1e-6, 1e-12), "{name}: α2 {} vs {}", a.alpha2, b.alpha2);
+        assert!(
+            close(a.u, b.u, 1e-6, 1e-12),
+            "{name}: u {} vs {} at {x:?} {yd:?}",
+            a.u,
+            b.u
+        );
+        assert!(
+            close(a.alpha2, b.alpha2, 1e-6, 1e-12),
+            "{name}: α2 {} vs {}",
+            a.alpha2,
+            b.alpha2
+        );
         for i in 0..3 {
-            assert!(close(a.z[i], b.z[i], 1e-12, 1e-12), "{name}: z{} {} vs {}", i + 1, a.z[i], b.z[i]);
+            assert!(
+                close(a.z[i], b.z[i], 1e-12, 1e-12),
+                "{name}: z{} {} vs {}",
+                i + 1,
+                a.z[i],
+                b.z[i]
+            );
         }
         let vsp = a.u + dev.bias();
         let (fa, fb) = (dev.rhs(&x, vsp), interp.rhs(&x, vsp));
         for i in 0..3 {
-            assert!(close(fa[i], fb[i], 1e-9, 1e-12), "{name}: rhs[{i}] {} vs {}", fa[i], fb[i]);
+            assert!(
+                close(fa[i], fb[i], 1e-9, 1e-12),
+                "{name}: rhs[{i}] {} vs {}",
+                fa[i],
+                fb[i]
+            );
         }
     }
     // The γ family agrees too, θ = 0 exactly included.
@@ -128,29 +162,48 @@ fn generated_u_matches_an_independent_law_with_num_dual_alpha2_dot() {
         let dalpha1 = -(om - y[1]) * c1 + y[2];
         let gp = dgamma(th);
         let gm = -dgamma(-th);
-        -(gm * vb * vb) / gp + (-z2 * c2 + om * (b / j) + th * (k / j) + dalpha1) * (2.0 * j) / (gp * c0)
+        -(gm * vb * vb) / gp
+            + (-z2 * c2 + om * (b / j) + th * (k / j) + dalpha1) * (2.0 * j) / (gp * c0)
     };
     let mut rng = Rng(42);
     for _ in 0..200 {
         let th = rng.range(0.02, 0.045); // away from the series branch: a different formula
         let om = rng.range(-5.0, 5.0);
         let v = rng.range(250.0, 340.0);
-        let y = [th + rng.range(-1e-5, 1e-5), rng.range(-5.0, 5.0), rng.range(-100.0, 100.0), rng.range(-1e4, 1e4)];
+        let y = [
+            th + rng.range(-1e-5, 1e-5),
+            rng.range(-5.0, 5.0),
+            rng.range(-100.0, 100.0),
+            rng.range(-1e4, 1e4),
+        ];
         let wd = omega_dot(th, om, v);
         // Directional derivative along (θ̇, ω̇, ẏ_d, ÿ_d, y_d‴) = total time derivative.
         let a2 = alpha2(
             Dual64::new(th, om),
             Dual64::new(om, wd),
-            [Dual64::new(y[0], y[1]), Dual64::new(y[1], y[2]), Dual64::new(y[2], y[3])],
+            [
+                Dual64::new(y[0], y[1]),
+                Dual64::new(y[1], y[2]),
+                Dual64::new(y[2], y[3]),
+            ],
         );
         let (alpha2_v, dalpha2) = (a2.re, a2.eps);
         let z3 = v * v - alpha2_v;
         let g = gamma(th);
         let beta = 2.0 / (r::R * c0 * (rho + g));
         // (21)
-        let u = ((dalpha2 - c3 * z3) / beta - v * vb + (1.0 + r::R * c0 * om * dgamma(th)) * v * v) / v;
+        let u =
+            ((dalpha2 - c3 * z3) / beta - v * vb + (1.0 + r::R * c0 * om * dgamma(th)) * v * v) / v;
         let o = r::controller(th, om, v, y[0], y[1], y[2], y[3]);
-        assert!(close(o[4], alpha2_v, 1e-9, 1e-11), "α2 {} vs {alpha2_v}", o[4]);
-        assert!(close(o[0], u, 1e-6, 1e-9), "u {} vs {u} at θ={th} ω={om} V={v} y={y:?}", o[0]);
+        assert!(
+            close(o[4], alpha2_v, 1e-9, 1e-11),
+            "α2 {} vs {alpha2_v}",
+            o[4]
+        );
+        assert!(
+            close(o[0], u, 1e-6, 1e-9),
+            "u {} vs {u} at θ={th} ω={om} V={v} y={y:?}",
+            o[0]
+        );
     }
 }

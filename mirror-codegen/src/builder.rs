@@ -124,7 +124,10 @@ impl Builder {
                 }
             };
             if names.contains(&spec.name) {
-                messages.push(format!("{shown}: error: a device named `{}` was already added", spec.name));
+                messages.push(format!(
+                    "{shown}: error: a device named `{}` was already added",
+                    spec.name
+                ));
                 continue;
             }
             names.push(spec.name.clone());
@@ -155,7 +158,9 @@ impl Builder {
         let dir = match &self.out_dir {
             Some(d) => d.clone(),
             None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| BuildError {
-                messages: vec!["OUT_DIR is not set: call .out_dir(..) outside build scripts".into()],
+                messages: vec![
+                    "OUT_DIR is not set: call .out_dir(..) outside build scripts".into(),
+                ],
             })?),
         };
         let path = dir.join(&self.file_name);

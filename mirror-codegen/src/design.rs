@@ -49,7 +49,10 @@ impl DesignError {
     /// `path:line:col: error: message (key `k`)`.
     pub fn render(&self, path: &str) -> String {
         match self.location {
-            Some((l, c)) => format!("{path}:{l}:{c}: error: {} (key `{}`)", self.message, self.key),
+            Some((l, c)) => format!(
+                "{path}:{l}:{c}: error: {} (key `{}`)",
+                self.message, self.key
+            ),
             None => format!("{path}: error: {} (key `{}`)", self.message, self.key),
         }
     }
@@ -142,7 +145,12 @@ impl Conditions {
     /// The conditions that fail, by equation number.
     pub fn failing(&self) -> Vec<&'static str> {
         let mut v = Vec::new();
-        for (n, c) in [("(18)", &self.eq18), ("(19)", &self.eq19), ("(25)", &self.eq25), ("(26)", &self.eq26)] {
+        for (n, c) in [
+            ("(18)", &self.eq18),
+            ("(19)", &self.eq19),
+            ("(25)", &self.eq25),
+            ("(26)", &self.eq26),
+        ] {
             if !c.holds {
                 v.push(n);
             }
@@ -215,7 +223,10 @@ pub const PLANT_OUTPUTS: [&str; 3] = ["dtheta", "domega", "dvap"];
 
 /// Parses the spec's expressions into a graph: geometry values, helpers (any order, no
 /// cycles), γ and C0.
-fn build_expressions(spec: &DeviceSpec, g: &mut Graph) -> Result<(NodeId, f64, Scope), Vec<DesignError>> {
+fn build_expressions(
+    spec: &DeviceSpec,
+    g: &mut Graph,
+) -> Result<(NodeId, f64, Scope), Vec<DesignError>> {
     let mut scope = Scope::new();
     for p in &spec.geometry {
         let c = g.constant(p.value);
@@ -238,7 +249,8 @@ fn build_expressions(spec: &DeviceSpec, g: &mut Graph) -> Result<(NodeId, f64, S
                 Err(es) => {
                     let waits = es.iter().any(|e| {
                         spec.helpers.iter().any(|o| {
-                            !scope.contains_key(&o.name) && e.message == format!("unknown name `{}`", o.name)
+                            !scope.contains_key(&o.name)
+                                && e.message == format!("unknown name `{}`", o.name)
                         })
                     });
                     if waits {
@@ -264,24 +276,43 @@ fn build_expressions(spec: &DeviceSpec, g: &mut Graph) -> Result<(NodeId, f64, S
     if !errors.is_empty() {
         return Err(errors);
     }
-    let gamma = parse_str(g, &spec.capacitance.gamma.text, &scope)
-        .map_err(|es| es.iter().map(|e| DesignError::from_expr(&spec.capacitance.gamma, e)).collect::<Vec<_>>())?;
+    let gamma = parse_str(g, &spec.capacitance.gamma.text, &scope).map_err(|es| {
+        es.iter()
+            .map(|e| DesignError::from_expr(&spec.capacitance.gamma, e))
+            .collect::<Vec<_>>()
+    })?;
     let c0 = match &spec.capacitance.c0 {
         C0Spec::Value(v) => *v,
         C0Spec::Expr(src) => {
-            let id = parse_str(g, &src.text, &scope)
-                .map_err(|es| es.iter().map(|e| DesignError::from_expr(src, e)).collect::<Vec<_>>())?;
+            let id = parse_str(g, &src.text, &scope).map_err(|es| {
+                es.iter()
+                    .map(|e| DesignError::from_expr(src, e))
+                    .collect::<Vec<_>>()
+            })?;
             match g.as_const(id) {
                 Some(v) if v.is_finite() && v > 0.0 => v,
-                Some(v) => return Err(vec![DesignError::at(&src.key, format!("C0 evaluates to {v:e} F; it must be a positive capacitance"))]),
-                None => return Err(vec![DesignError::at(&src.key, "C0 must not depend on theta")]),
+                Some(v) => {
+                    return Err(vec![DesignError::at(
+                        &src.key,
+                        format!("C0 evaluates to {v:e} F; it must be a positive capacitance"),
+                    )])
+                }
+                None => {
+                    return Err(vec![DesignError::at(
+                        &src.key,
+                        "C0 must not depend on theta",
+                    )])
+                }
             }
         }
     };
     let used = g.free_symbols(gamma);
     let th = g.find_symbol("theta").expect("theta interned");
     if !used.contains(&th) {
-        return Err(vec![DesignError::at(&spec.capacitance.gamma.key, "γ does not depend on theta")]);
+        return Err(vec![DesignError::at(
+            &spec.capacitance.gamma.key,
+            "γ does not depend on theta",
+        )]);
     }
     Ok((gamma, c0, scope))
 }
@@ -320,7 +351,12 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     let span = o.theta_max.max(-o.theta_min);
     let (lo, hi) = (-span, span);
     let probe_fn = g.define_function("gamma_probe", theta_s, gamma_body);
-    let probe = design_kernel(&mut g, probe_fn, lo, hi, 3, eps).map_err(|e| vec![DesignError::at(&gkey, format!("γ cannot be expanded at a singular point: {e}"))])?;
+    let probe = design_kernel(&mut g, probe_fn, lo, hi, 3, eps).map_err(|e| {
+        vec![DesignError::at(
+            &gkey,
+            format!("γ cannot be expanded at a singular point: {e}"),
+        )]
+    })?;
     if let Some(bad) = probe.genuine_singularities().first() {
         // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
         // (a gap or log argument reaches 0, typically the touch angle) inside it.
@@ -343,23 +379,32 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
         )]);
     }
     if spec.capacitance.normalize {
-        let fam = family_program(&mut g, &probe, "theta", 0, &LowerOptions::default()).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+        let fam = family_program(&mut g, &probe, "theta", 0, &LowerOptions::default())
+            .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
         let g0 = mirror_symbolic::Evaluator::new(&fam).eval_vec(&[0.0])[0];
         if !(g0.is_finite() && g0 > 0.0) {
-            return Err(vec![DesignError::at(&gkey, format!("cannot normalise: γ(0) = {g0:e}"))]);
+            return Err(vec![DesignError::at(
+                &gkey,
+                format!("cannot normalise: γ(0) = {g0:e}"),
+            )]);
         }
         gamma_body = g.scale(1.0 / g0, gamma_body);
     }
     let gamma = g.define_function("gamma", theta_s, gamma_body);
-    let kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps)
+        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
     let lower_opts = LowerOptions::default();
     let branches = [kernel.lowering_branches()];
-    let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts)
+        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
 
     // ----- the plant (7) -----
     let s = |g: &mut Graph, n: &str| g.symbol(n);
     let (om_s, v_s, vsp_s) = (s(&mut g, "omega"), s(&mut g, "vap"), s(&mut g, "vsp"));
-    let y_s: Vec<SymbolId> = ["yd", "yd1", "yd2", "yd3"].iter().map(|n| g.symbol(n)).collect();
+    let y_s: Vec<SymbolId> = ["yd", "yd1", "yd2", "yd3"]
+        .iter()
+        .map(|n| g.symbol(n))
+        .collect();
     let th = g.sym(theta_s);
     let om = g.sym(om_s);
     let v = g.sym(v_s);
@@ -396,14 +441,19 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     let cpn = c(&mut g, params.cp);
     let ctot = g.add(cpn, cep);
     let dv = g.div(num, ctot);
-    let plant_out = [("dtheta".to_string(), om), ("domega".to_string(), domega), ("dvap".to_string(), dv)];
+    let plant_out = [
+        ("dtheta".to_string(), om),
+        ("domega".to_string(), domega),
+        ("dvap".to_string(), dv),
+    ];
     let plant_in: Vec<(String, SymbolId)> = vec![
         ("theta".into(), theta_s),
         ("omega".into(), om_s),
         ("vap".into(), v_s),
         ("vsp".into(), vsp_s),
     ];
-    let plant = lower(&mut g, &plant_in, &plant_out, &branches, &lower_opts).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let plant = lower(&mut g, &plant_in, &plant_out, &branches, &lower_opts)
+        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
 
     // ----- strict-feedback form (8): v_ap = V_ap², ω̇ affine in v_ap, v̇_ap affine in V_sp -----
     let vap2_s = g.symbol("v_ap");
@@ -470,7 +520,7 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     let alpha2 = g.div(diff2, domega_dv);
     let z3 = g.sub(v2, alpha2);
     let dalpha2 = total_dt(&mut g, alpha2); // ERRATA 7: symbolic, not (22)
-    // u: the V_sp that makes v̇_ap = α̇2 − c3 z3, where v̇_ap = 2 V_ap V̇_ap; u = V_sp − V_B.
+                                            // u: the V_sp that makes v̇_ap = α̇2 − c3 z3, where v̇_ap = 2 V_ap V̇_ap; u = V_sp − V_B.
     let two_v = g.scale(2.0, v);
     let dvap2 = g.mul(two_v, dv);
     let dvap2_dvsp = g.derivative(dvap2, vsp_s);
@@ -494,13 +544,29 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
         lyap_terms.push(g.scale(params.kk[i] / 2.0, l));
     }
     let lyap = g.sum(&lyap_terms);
-    let mut ctrl_in: Vec<(String, SymbolId)> = vec![("theta".into(), theta_s), ("omega".into(), om_s), ("vap".into(), v_s)];
+    let mut ctrl_in: Vec<(String, SymbolId)> = vec![
+        ("theta".into(), theta_s),
+        ("omega".into(), om_s),
+        ("vap".into(), v_s),
+    ];
     for (n, s) in ["yd", "yd1", "yd2", "yd3"].iter().zip(&y_s) {
         ctrl_in.push((n.to_string(), *s));
     }
-    let ctrl_out: Vec<(String, NodeId)> = CONTROLLER_OUTPUTS.iter().map(|s| s.to_string()).zip([u, z1, z2, z3, alpha2]).collect();
-    let controller = lower(&mut g, &ctrl_in, &ctrl_out, &branches, &lower_opts).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-    let lyapunov = lower(&mut g, &ctrl_in, &[("lyapunov".to_string(), lyap)], &branches, &lower_opts).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let ctrl_out: Vec<(String, NodeId)> = CONTROLLER_OUTPUTS
+        .iter()
+        .map(|s| s.to_string())
+        .zip([u, z1, z2, z3, alpha2])
+        .collect();
+    let controller = lower(&mut g, &ctrl_in, &ctrl_out, &branches, &lower_opts)
+        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let lyapunov = lower(
+        &mut g,
+        &ctrl_in,
+        &[("lyapunov".to_string(), lyap)],
+        &branches,
+        &lower_opts,
+    )
+    .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
 
     // Static v_ap*(θ): ω = 0, ω̇ = 0 solved for v_ap (ERRATA 13).
     let mut at_rest = BTreeMap::new();
@@ -509,7 +575,14 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     let slope_rest = g.substitute(domega_dv, &at_rest);
     let nf = g.neg(free_rest);
     let vstar = g.div(nf, slope_rest);
-    let static_vap2 = lower(&mut g, &[("theta".into(), theta_s)], &[("vap2".into(), vstar)], &branches, &lower_opts).map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let static_vap2 = lower(
+        &mut g,
+        &[("theta".into(), theta_s)],
+        &[("vap2".into(), vstar)],
+        &branches,
+        &lower_opts,
+    )
+    .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
 
     // ----- checks -----
     let gz = fam_eval.eval_vec(&[0.0]);
@@ -517,11 +590,22 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     let def = g.function(gamma).clone();
     let far = std::f64::consts::FRAC_PI_2 * 0.999;
     let pos = mirror_symbolic::breakdown_points(&mut g, def.body, def.var, 0.0, far);
-    let touch_angle = pos.iter().filter(|b| !b.removable && b.x > 0.0).map(|b| b.x).next();
+    let touch_angle = pos
+        .iter()
+        .filter(|b| !b.removable && b.x > 0.0)
+        .map(|b| b.x)
+        .next();
     let neg = mirror_symbolic::breakdown_points(&mut g, def.body, def.var, -far, 0.0);
-    let touch_angle_negative = neg.iter().rev().filter(|b| !b.removable && b.x < 0.0).map(|b| -b.x).next();
+    let touch_angle_negative = neg
+        .iter()
+        .rev()
+        .filter(|b| !b.removable && b.x < 0.0)
+        .map(|b| -b.x)
+        .next();
     // γ(θ) needs θ_max < touch and −θ_min < touch_negative; γ(−θ) mirrors that.
-    let t_pos = touch_angle.unwrap_or(f64::INFINITY).min(touch_angle_negative.unwrap_or(f64::INFINITY));
+    let t_pos = touch_angle
+        .unwrap_or(f64::INFINITY)
+        .min(touch_angle_negative.unwrap_or(f64::INFINITY));
     let structural_assumption_holds = span < t_pos;
     let mut st = mirror_symbolic::Evaluator::new(&static_vap2);
     let mut vmin = f64::INFINITY;
@@ -568,7 +652,12 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
 }
 
 /// The smallest gains for the σ's (or the given ones), and the four conditions.
-fn gains_and_conditions(spec: &DeviceSpec, p: &Params, c0: f64, dgamma_absmax: f64) -> (Gains, Conditions) {
+fn gains_and_conditions(
+    spec: &DeviceSpec,
+    p: &Params,
+    c0: f64,
+    dgamma_absmax: f64,
+) -> (Gains, Conditions) {
     let [k1, k2, k3] = p.kk;
     let [ka1, ka2, ka3] = p.kappa;
     let sigma = spec.controller.sigma.unwrap_or([f64::NAN, f64::NAN]);
@@ -576,15 +665,23 @@ fn gains_and_conditions(spec: &DeviceSpec, p: &Params, c0: f64, dgamma_absmax: f
     let b18 = |s1: f64| ka2 * ka2 / (ka1 * ka1 * s1 * s1) + 0.5;
     let b19 = |s1: f64| k1 * ka2 * ka2 / (k2 * ka1 * ka1 * (1.0 - s1 * s1));
     let b25 = |s2: f64| ka3 * ka3 / (ka2 * ka2 * s2 * s2) + 0.5;
-    let b26 = |s2: f64| c0 * dgamma_absmax / (4.0 * p.j) * k2 * ka3 * ka3 / (k3 * ka2 * ka2 * (1.0 - s2 * s2));
+    let b26 = |s2: f64| {
+        c0 * dgamma_absmax / (4.0 * p.j) * k2 * ka3 * ka3 / (k3 * ka2 * ka2 * (1.0 - s2 * s2))
+    };
     let (c, source) = match spec.controller.c {
         Some(c) => (c, GainSource::Given),
-        None => ([b18(s1), b19(s1).max(b25(s2)), b26(s2)], GainSource::Synthesised),
+        None => (
+            [b18(s1), b19(s1).max(b25(s2)), b26(s2)],
+            GainSource::Synthesised,
+        ),
     };
     // With explicit gains and no σ's, the conditions hold if some σ ∈ (0,1) makes them hold:
     // (18)/(19) and (25)/(26) each pull σ in opposite directions; pick the σ that best fits.
     let (s1, s2) = if sigma[0].is_nan() {
-        (best_sigma(|s| c[0] - b18(s), |s| c[1] - b19(s)), best_sigma(|s| c[1] - b25(s), |s| c[2] - b26(s)))
+        (
+            best_sigma(|s| c[0] - b18(s), |s| c[1] - b19(s)),
+            best_sigma(|s| c[1] - b25(s), |s| c[2] - b26(s)),
+        )
     } else {
         (s1, s2)
     };
@@ -599,7 +696,14 @@ fn gains_and_conditions(spec: &DeviceSpec, p: &Params, c0: f64, dgamma_absmax: f
         eq25: cond(c[1], b25(s2)),
         eq26: cond(c[2], b26(s2)),
     };
-    (Gains { c, sigma: [s1, s2], source }, conditions)
+    (
+        Gains {
+            c,
+            sigma: [s1, s2],
+            source,
+        },
+        conditions,
+    )
 }
 
 /// The σ ∈ (0, 1) maximising min(f(σ), g(σ)) (f increases with σ, g decreases), by bisection.
@@ -646,7 +750,10 @@ impl Design {
                 "(25)" => &self.conditions.eq25,
                 _ => &self.conditions.eq26,
             };
-            v.push(format!("gain condition {n} fails: {:.6e} < required {:.6e}", c.value, c.bound));
+            v.push(format!(
+                "gain condition {n} fails: {:.6e} < required {:.6e}",
+                c.value, c.bound
+            ));
         }
         if ch.infeasible_static_angles > 0 {
             v.push(format!(

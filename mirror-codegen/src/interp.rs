@@ -52,7 +52,9 @@ impl InterpretedDevice {
 impl Plant for InterpretedDevice {
     fn rhs(&self, x: &[f64; 3], v_sp: f64) -> [f64; 3] {
         let mut out = [0.0; 3];
-        self.plant.borrow_mut().eval(&[x[0], x[1], x[2], v_sp], &mut out);
+        self.plant
+            .borrow_mut()
+            .eval(&[x[0], x[1], x[2], v_sp], &mut out);
         out
     }
 

@@ -7,10 +7,10 @@ pub mod interp;
 pub mod module;
 pub mod spec;
 
+pub use builder::{write_if_changed, BuildError, Builder};
+pub use design::{derive, derive_with, Design, DesignError};
+pub use interp::InterpretedDevice;
+pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};
 pub use spec::{
     builtin_devices, load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError,
 };
-pub use design::{derive, derive_with, Design, DesignError};
-pub use interp::InterpretedDevice;
-pub use builder::{write_if_changed, BuildError, Builder};
-pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};

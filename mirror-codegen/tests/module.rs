@@ -16,7 +16,14 @@ fn report(d: &Design) -> String {
     let p = &d.params;
     let b = d.branch_at_zero();
     let ops = d.controller.fallback.op_counts();
-    let cond = |c: &mirror_codegen::design::Condition| format!("{} ({:.6e} ≥ {:.6e})", if c.holds { "holds" } else { "FAILS" }, c.value, c.bound);
+    let cond = |c: &mirror_codegen::design::Condition| {
+        format!(
+            "{} ({:.6e} ≥ {:.6e})",
+            if c.holds { "holds" } else { "FAILS" },
+            c.value,
+            c.bound
+        )
+    };
     format!(
         "device {name}\n\
          gamma_at_zero [{:.12e}, {:.12e}, {:.12e}, {:.12e}] (is one: {})\n\
@@ -31,20 +38,46 @@ fn report(d: &Design) -> String {
          series branch: {}\n\
          controller closed form: {} arithmetic ops, {} transcendental calls {:?}\n\
          controller variants {}\n",
-        c.gamma_at_zero[0], c.gamma_at_zero[1], c.gamma_at_zero[2], c.gamma_at_zero[3], c.gamma0_is_one,
+        c.gamma_at_zero[0],
+        c.gamma_at_zero[1],
+        c.gamma_at_zero[2],
+        c.gamma_at_zero[3],
+        c.gamma0_is_one,
         c.touch_angle.unwrap_or(f64::NAN),
         c.structural_assumption_holds,
-        c.dgamma_range[0], c.dgamma_range[1],
-        c.vap_static_range[0], c.vap_static_range[1],
+        c.dgamma_range[0],
+        c.dgamma_range[1],
+        c.vap_static_range[0],
+        c.vap_static_range[1],
         c.infeasible_static_angles,
-        p.c0, p.j, p.b,
-        d.gains.c[0], d.gains.c[1], d.gains.c[2], d.gains.sigma[0], d.gains.sigma[1], d.gains.source,
-        cond(&d.conditions.eq18), cond(&d.conditions.eq19), cond(&d.conditions.eq25), cond(&d.conditions.eq26),
+        p.c0,
+        p.j,
+        p.b,
+        d.gains.c[0],
+        d.gains.c[1],
+        d.gains.c[2],
+        d.gains.sigma[0],
+        d.gains.sigma[1],
+        d.gains.source,
+        cond(&d.conditions.eq18),
+        cond(&d.conditions.eq19),
+        cond(&d.conditions.eq25),
+        cond(&d.conditions.eq26),
         match b {
-            Some(b) => format!("|θ| < {:.6e} rad, {} terms, agreement {:?}", b.radius, b.coeffs.len(), b.agreement.iter().map(|a| format!("{a:.1e}")).collect::<Vec<_>>()),
+            Some(b) => format!(
+                "|θ| < {:.6e} rad, {} terms, agreement {:?}",
+                b.radius,
+                b.coeffs.len(),
+                b.agreement
+                    .iter()
+                    .map(|a| format!("{a:.1e}"))
+                    .collect::<Vec<_>>()
+            ),
             None => "none".into(),
         },
-        ops.arithmetic(), ops.transcendental(), ops.calls,
+        ops.arithmetic(),
+        ops.transcendental(),
+        ops.calls,
         d.controller.variants.len(),
         name = d.spec.name,
     )
@@ -57,7 +90,11 @@ fn generated_modules_and_reports() {
         let code = emit_module(&d, &ModuleOptions::default()).expect("emits");
         // Deterministic: a second derivation prints byte-identical code.
         let again = derive(&d.spec).expect("design");
-        assert_eq!(code, emit_module(&again, &ModuleOptions::default()).expect("emits"), "{name}: output not deterministic");
+        assert_eq!(
+            code,
+            emit_module(&again, &ModuleOptions::default()).expect("emits"),
+            "{name}: output not deterministic"
+        );
         insta::assert_snapshot!(format!("module_{name}"), code);
         insta::assert_snapshot!(format!("report_{name}"), report(&d));
     }
@@ -73,10 +110,19 @@ fn rectangular_control_law_op_budget() {
 
 #[test]
 fn explicit_gains_are_checked_and_the_failing_condition_named() {
-    let src = builtin_devices()[0].1.replace("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
+    let src = builtin_devices()[0]
+        .1
+        .replace("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
     let d = derive(&parse_spec(&src).expect("spec")).expect("design");
     // c1 = 1e5 is below (18)'s bound for every σ1 that (19) allows with c2 = 2e5.
     let failing = d.conditions.failing();
-    assert!(failing.contains(&"(18)") || failing.contains(&"(19)"), "{failing:?}");
-    assert!(d.failures().iter().any(|f| f.contains("gain condition")), "{:?}", d.failures());
+    assert!(
+        failing.contains(&"(18)") || failing.contains(&"(19)"),
+        "{failing:?}"
+    );
+    assert!(
+        d.failures().iter().any(|f| f.contains("gain condition")),
+        "{:?}",
+        d.failures()
+    );
 }

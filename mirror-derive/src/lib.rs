@@ -52,8 +52,14 @@ pub fn device_file(input: TokenStream) -> TokenStream {
 
 /// `key = value` or `section { entries }`.
 enum Entry {
-    Value { key: Ident, value: Expr },
-    Section { key: Ident, entries: Punctuated<Entry, Token![,]> },
+    Value {
+        key: Ident,
+        value: Box<Expr>,
+    },
+    Section {
+        key: Ident,
+        entries: Punctuated<Entry, Token![,]>,
+    },
 }
 
 impl Parse for Entry {
@@ -67,7 +73,10 @@ impl Parse for Entry {
         } else {
             input.parse::<Token![=]>()?;
             let value: Expr = input.parse()?;
-            Ok(Entry::Value { key, value })
+            Ok(Entry::Value {
+                key,
+                value: Box::new(value),
+            })
         }
     }
 }
@@ -84,7 +93,14 @@ impl Parse for Spec {
     }
 }
 
-const SECTIONS: [&str; 6] = ["geometry", "helpers", "mechanics", "electrical", "operation", "controller"];
+const SECTIONS: [&str; 6] = [
+    "geometry",
+    "helpers",
+    "mechanics",
+    "electrical",
+    "operation",
+    "controller",
+];
 const EXPR_KEYS: [&str; 2] = ["gamma", "c0"];
 
 /// A TOML document under construction, remembering which token each line came from.
@@ -133,11 +149,17 @@ fn toml_string(s: &str) -> String {
 fn number(e: &Expr) -> Option<String> {
     match e {
         Expr::Lit(l) => match &l.lit {
-            syn::Lit::Float(f) if f.suffix().is_empty() => f.base10_parse::<f64>().ok().map(|v| format!("{v:?}")),
-            syn::Lit::Int(i) if i.suffix().is_empty() => i.base10_parse::<f64>().ok().map(|v| format!("{v:?}")),
+            syn::Lit::Float(f) if f.suffix().is_empty() => {
+                f.base10_parse::<f64>().ok().map(|v| format!("{v:?}"))
+            }
+            syn::Lit::Int(i) if i.suffix().is_empty() => {
+                i.base10_parse::<f64>().ok().map(|v| format!("{v:?}"))
+            }
             _ => None,
         },
-        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => number(&u.expr).map(|s| format!("-{s}")),
+        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => {
+            number(&u.expr).map(|s| format!("-{s}"))
+        }
         Expr::Paren(p) => number(&p.expr),
         _ => None,
     }
@@ -152,14 +174,29 @@ fn value_toml(e: &Expr, as_expr: bool) -> syn::Result<String> {
     }
     match e {
         Expr::Array(a) => {
-            let items: syn::Result<Vec<String>> = a.elems.iter().map(|x| value_toml(x, false)).collect();
+            let items: syn::Result<Vec<String>> =
+                a.elems.iter().map(|x| value_toml(x, false)).collect();
             Ok(format!("[{}]", items?.join(", ")))
         }
-        Expr::Lit(syn::ExprLit { lit: syn::Lit::Bool(b), .. }) => Ok(b.value.to_string()),
-        Expr::Lit(syn::ExprLit { lit: syn::Lit::Str(s), .. }) => Ok(toml_string(&s.value())),
-        Expr::Path(p) if p.path.get_ident().is_some() => Ok(toml_string(&p.path.segments[0].ident.to_string())),
-        Expr::Lit(l) => Err(syn::Error::new_spanned(l, "invalid number: write a plain decimal literal such as `3.9e-6` (no suffix)")),
-        other => Err(syn::Error::new_spanned(other, "expected a number, an array of numbers, a string or a boolean")),
+        Expr::Lit(syn::ExprLit {
+            lit: syn::Lit::Bool(b),
+            ..
+        }) => Ok(b.value.to_string()),
+        Expr::Lit(syn::ExprLit {
+            lit: syn::Lit::Str(s),
+            ..
+        }) => Ok(toml_string(&s.value())),
+        Expr::Path(p) if p.path.get_ident().is_some() => {
+            Ok(toml_string(&p.path.segments[0].ident.to_string()))
+        }
+        Expr::Lit(l) => Err(syn::Error::new_spanned(
+            l,
+            "invalid number: write a plain decimal literal such as `3.9e-6` (no suffix)",
+        )),
+        other => Err(syn::Error::new_spanned(
+            other,
+            "expected a number, an array of numbers, a string or a boolean",
+        )),
     }
 }
 
@@ -193,7 +230,11 @@ fn check_expressions(spec: &Spec) -> Vec<syn::Error> {
                     }
                 }
             }
-            Entry::Value { key, value } if EXPR_KEYS.contains(&key.to_string().as_str()) && number(value).is_none() => exprs.push(value),
+            Entry::Value { key, value }
+                if EXPR_KEYS.contains(&key.to_string().as_str()) && number(value).is_none() =>
+            {
+                exprs.push(value)
+            }
             _ => {}
         }
     }
@@ -207,7 +248,10 @@ fn check_expressions(spec: &Spec) -> Vec<syn::Error> {
 }
 
 fn to_toml(spec: &Spec) -> syn::Result<Toml> {
-    let mut t = Toml { text: String::new(), lines: Vec::new() };
+    let mut t = Toml {
+        text: String::new(),
+        lines: Vec::new(),
+    };
     let mut errs = Vec::new();
     let mut device = Vec::new();
     let mut cap = Vec::new();
@@ -233,13 +277,22 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
                 if SECTIONS.contains(&key.to_string().as_str()) {
                     sections.push((key, entries));
                 } else {
-                    errs.push(syn::Error::new(key.span(), format!("unknown section `{key}`: expected one of {}", SECTIONS.join(", "))));
+                    errs.push(syn::Error::new(
+                        key.span(),
+                        format!(
+                            "unknown section `{key}`: expected one of {}",
+                            SECTIONS.join(", ")
+                        ),
+                    ));
                 }
             }
         }
     }
     if !has_gamma {
-        errs.push(syn::Error::new(Span::call_site(), "missing `gamma = <expression in theta>`: the capacitance scaling γ(θ) is required"));
+        errs.push(syn::Error::new(
+            Span::call_site(),
+            "missing `gamma = <expression in theta>`: the capacitance scaling γ(θ) is required",
+        ));
     }
     t.line("device".into(), Span::call_site(), "[device]".into());
     for (k, v) in device {
@@ -248,11 +301,19 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
             Err(e) => errs.push(e),
         }
     }
-    t.line("capacitance".into(), Span::call_site(), "[capacitance]".into());
+    t.line(
+        "capacitance".into(),
+        Span::call_site(),
+        "[capacitance]".into(),
+    );
     for (k, v) in cap {
         let as_expr = EXPR_KEYS.contains(&k.to_string().as_str()) && number(v).is_none();
         match value_toml(v, as_expr) {
-            Ok(s) => t.line(format!("capacitance.{k}"), syn::spanned::Spanned::span(v), format!("{k} = {s}")),
+            Ok(s) => t.line(
+                format!("capacitance.{k}"),
+                syn::spanned::Spanned::span(v),
+                format!("{k} = {s}"),
+            ),
             Err(e) => errs.push(e),
         }
     }
@@ -261,10 +322,16 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
         for x in entries {
             match x {
                 Entry::Value { key, value } => match value_toml(value, *sec == "helpers") {
-                    Ok(s) => t.line(format!("{sec}.{key}"), syn::spanned::Spanned::span(value), format!("{key} = {s}")),
+                    Ok(s) => t.line(
+                        format!("{sec}.{key}"),
+                        syn::spanned::Spanned::span(value),
+                        format!("{key} = {s}"),
+                    ),
                     Err(e) => errs.push(e),
                 },
-                Entry::Section { key, .. } => errs.push(syn::Error::new(key.span(), "sections do not nest")),
+                Entry::Section { key, .. } => {
+                    errs.push(syn::Error::new(key.span(), "sections do not nest"))
+                }
             }
         }
     }
@@ -274,7 +341,10 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
     }
 }
 
-fn design_module(spec: &mirror_codegen::DeviceSpec, locate: &dyn Fn(&str, usize) -> Span) -> syn::Result<TokenStream2> {
+fn design_module(
+    spec: &mirror_codegen::DeviceSpec,
+    locate: &dyn Fn(&str, usize) -> Span,
+) -> syn::Result<TokenStream2> {
     let opts = ModuleOptions::default();
     // Expression strings are parsed with proc-macro2's fallback spans so that errors map to
     // positions inside the string; those tokens never reach the output.
@@ -284,7 +354,12 @@ fn design_module(spec: &mirror_codegen::DeviceSpec, locate: &dyn Fn(&str, usize)
     let design = derived.map_err(|es| {
         combine(
             es.iter()
-                .map(|e| syn::Error::new(locate(&e.key, e.location.map(|l| l.0).unwrap_or(0)), e.to_string()))
+                .map(|e| {
+                    syn::Error::new(
+                        locate(&e.key, e.location.map(|l| l.0).unwrap_or(0)),
+                        e.to_string(),
+                    )
+                })
                 .collect(),
         )
         .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design failed"))
@@ -306,7 +381,8 @@ fn design_module(spec: &mirror_codegen::DeviceSpec, locate: &dyn Fn(&str, usize)
                 syn::Error::new(locate(key, 0), f)
             })
             .collect();
-        return Err(combine(errs).unwrap_or_else(|| syn::Error::new(Span::call_site(), "design check failed")));
+        return Err(combine(errs)
+            .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design check failed")));
     }
     Ok(module_tokens(&design, &opts))
 }
@@ -317,8 +393,17 @@ fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
     }
     let toml = to_toml(&spec)?;
     let parsed = parse_spec(&toml.text).map_err(|es| {
-        combine(es.iter().map(|e| syn::Error::new(toml.span_for(e.line, &e.key), format!("{} (key `{}`)", e.message, e.key))).collect())
-            .unwrap_or_else(|| syn::Error::new(Span::call_site(), "invalid spec"))
+        combine(
+            es.iter()
+                .map(|e| {
+                    syn::Error::new(
+                        toml.span_for(e.line, &e.key),
+                        format!("{} (key `{}`)", e.message, e.key),
+                    )
+                })
+                .collect(),
+        )
+        .unwrap_or_else(|| syn::Error::new(Span::call_site(), "invalid spec"))
     })?;
     // A design error names a key; `theta_max` may have been written as `theta_max_deg`.
     let locate = |key: &str, _line: usize| -> Span {
@@ -335,14 +420,20 @@ fn expand_file(lit: &syn::LitStr) -> syn::Result<TokenStream2> {
     let rel = lit.value();
     let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
     let path = std::path::Path::new(&root).join(&rel);
-    let text = std::fs::read_to_string(&path).map_err(|e| syn::Error::new(lit.span(), format!("cannot read {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| syn::Error::new(lit.span(), format!("cannot read {}: {e}", path.display())))?;
     let spec = parse_spec(&text).map_err(|es| {
-        combine(es.iter().map(|e| syn::Error::new(lit.span(), e.render(&rel))).collect())
-            .unwrap_or_else(|| syn::Error::new(lit.span(), "invalid spec"))
+        combine(
+            es.iter()
+                .map(|e| syn::Error::new(lit.span(), e.render(&rel)))
+                .collect(),
+        )
+        .unwrap_or_else(|| syn::Error::new(lit.span(), "invalid spec"))
     })?;
     let span = lit.span();
     let locate = move |_: &str, _: usize| span;
-    let module = design_module(&spec, &locate).map_err(|e| syn::Error::new(lit.span(), format!("{rel}: {e}")))?;
+    let module = design_module(&spec, &locate)
+        .map_err(|e| syn::Error::new(lit.span(), format!("{rel}: {e}")))?;
     let abs = path.display().to_string();
     Ok(quote::quote! {
         // Makes the compiler rebuild this crate when the spec changes.

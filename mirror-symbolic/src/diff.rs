@@ -118,7 +118,12 @@ impl Graph {
                         continue;
                     }
                     let mut parts: Vec<NodeId> = Vec::with_capacity(fs.len());
-                    parts.extend(fs.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, &f)| f));
+                    parts.extend(
+                        fs.iter()
+                            .enumerate()
+                            .filter(|(j, _)| *j != i)
+                            .map(|(_, &f)| f),
+                    );
                     parts.push(di);
                     terms.push(self.product(&parts));
                 }

@@ -185,53 +185,53 @@ const F32_CONSTS: [(&str, f32); 19] = {
 /// possibly with a leading unary minus.
 pub fn literal(c: f64, float: FloatTy) -> TokenStream {
     match float {
-            FloatTy::F64 => {
-                if c.is_nan() {
-                    return quote!(f64::NAN);
-                }
-                let neg = c.is_sign_negative();
-                let a = c.abs();
-                let body = if a.is_infinite() {
-                    quote!(f64::INFINITY)
-                } else if let Some((name, _)) = F64_CONSTS.iter().find(|(_, v)| *v == a) {
-                    let name = format_ident!("{}", name);
-                    quote!(::core::f64::consts::#name)
-                } else {
-                    let s = format!("{}_f64", decimal(&format!("{a:e}")));
-                    let lit = syn::LitFloat::new(&s, Span::call_site());
-                    quote!(#lit)
-                };
-                if neg {
-                    quote!(-#body)
-                } else {
-                    body
-                }
+        FloatTy::F64 => {
+            if c.is_nan() {
+                return quote!(f64::NAN);
             }
-            FloatTy::F32 => {
-                let c = c as f32;
-                if c.is_nan() {
-                    return quote!(f32::NAN);
-                }
-                let neg = c.is_sign_negative();
-                let a = c.abs();
-                let body = if a.is_infinite() {
-                    quote!(f32::INFINITY)
-                } else if let Some((name, _)) = F32_CONSTS.iter().find(|(_, v)| *v == a) {
-                    let name = format_ident!("{}", name);
-                    quote!(::core::f32::consts::#name)
-                } else {
-                    let s = format!("{}_f32", decimal(&format!("{a:e}")));
-                    let lit = syn::LitFloat::new(&s, Span::call_site());
-                    quote!(#lit)
-                };
-                if neg {
-                    quote!(-#body)
-                } else {
-                    body
-                }
+            let neg = c.is_sign_negative();
+            let a = c.abs();
+            let body = if a.is_infinite() {
+                quote!(f64::INFINITY)
+            } else if let Some((name, _)) = F64_CONSTS.iter().find(|(_, v)| *v == a) {
+                let name = format_ident!("{}", name);
+                quote!(::core::f64::consts::#name)
+            } else {
+                let s = format!("{}_f64", decimal(&format!("{a:e}")));
+                let lit = syn::LitFloat::new(&s, Span::call_site());
+                quote!(#lit)
+            };
+            if neg {
+                quote!(-#body)
+            } else {
+                body
+            }
+        }
+        FloatTy::F32 => {
+            let c = c as f32;
+            if c.is_nan() {
+                return quote!(f32::NAN);
+            }
+            let neg = c.is_sign_negative();
+            let a = c.abs();
+            let body = if a.is_infinite() {
+                quote!(f32::INFINITY)
+            } else if let Some((name, _)) = F32_CONSTS.iter().find(|(_, v)| *v == a) {
+                let name = format_ident!("{}", name);
+                quote!(::core::f32::consts::#name)
+            } else {
+                let s = format!("{}_f32", decimal(&format!("{a:e}")));
+                let lit = syn::LitFloat::new(&s, Span::call_site());
+                quote!(#lit)
+            };
+            if neg {
+                quote!(-#body)
+            } else {
+                body
             }
         }
     }
+}
 
 /// Shortest round-trip digits of a positive finite value, written plainly for moderate
 /// exponents (`0.5`, `1234.0`, `0.00012`, from 1e-4 below 1e16) and in scientific form otherwise (`1.2e-5`,

@@ -49,7 +49,9 @@ pub fn design_kernel(
     let scale = (hi - lo).abs().max(1e-300);
     let mut branches = Vec::new();
     for b in breakdowns.iter().filter(|b| b.removable) {
-        branches.push(design_branch(graph, def.body, def.var, b.x, max_order, eps, scale)?);
+        branches.push(design_branch(
+            graph, def.body, def.var, b.x, max_order, eps, scale,
+        )?);
     }
     Ok(KernelDesign {
         function: f,
@@ -72,9 +74,19 @@ pub fn family_program(
     let x: NodeId = graph.sym(var);
     let outputs: Vec<(String, NodeId)> = (0..=max_order)
         .map(|n| {
-            let name = if n == 0 { def.name.clone() } else { format!("d{n}{}", def.name) };
+            let name = if n == 0 {
+                def.name.clone()
+            } else {
+                format!("d{n}{}", def.name)
+            };
             (name, graph.apply(design.function, n, x))
         })
         .collect();
-    lower(graph, &[(input.to_string(), var)], &outputs, &[design.lowering_branches()], opts)
+    lower(
+        graph,
+        &[(input.to_string(), var)],
+        &outputs,
+        &[design.lowering_branches()],
+        opts,
+    )
 }

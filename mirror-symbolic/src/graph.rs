@@ -464,7 +464,9 @@ impl Graph {
         match self.node(id) {
             Node::Const(_) | Node::Sym(_) => vec![],
             Node::Add(xs) | Node::Mul(xs) => xs.to_vec(),
-            Node::Pow(a, _) | Node::Call(_, a) | Node::Apply(_, _, a) | Node::Poly(a, _) => vec![*a],
+            Node::Pow(a, _) | Node::Call(_, a) | Node::Apply(_, _, a) | Node::Poly(a, _) => {
+                vec![*a]
+            }
             Node::Powf(a, b) => vec![*a, *b],
         }
     }
@@ -496,15 +498,17 @@ impl Graph {
 
     /// Whether `id` depends on symbol `s`.
     pub fn depends_on(&self, id: NodeId, s: SymbolId) -> bool {
-        self.topo_order(&[id]).into_iter().any(|n| match self.node(n) {
-            Node::Sym(x) => *x == s,
-            Node::Apply(f, _, _) => {
-                // A kernel's body is closed over its own variable only.
-                let _ = f;
-                false
-            }
-            _ => false,
-        })
+        self.topo_order(&[id])
+            .into_iter()
+            .any(|n| match self.node(n) {
+                Node::Sym(x) => *x == s,
+                Node::Apply(f, _, _) => {
+                    // A kernel's body is closed over its own variable only.
+                    let _ = f;
+                    false
+                }
+                _ => false,
+            })
     }
 
     /// The free symbols of `id`, in id order.

@@ -7,8 +7,8 @@
 
 pub mod diff;
 pub mod emit;
-pub mod family;
 pub mod eval;
+pub mod family;
 pub mod graph;
 pub mod lower;
 pub mod parse;
@@ -23,4 +23,7 @@ pub use graph::{FnId, Graph, Node, NodeId, SymbolId};
 pub use lower::{lower, KernelBranches, LowerError, LowerOptions};
 pub use parse::{parse_expr, parse_str, ExprError, Scope};
 pub use program::{Block, Func, Guard, Let, Op, OpCounts, Operand, Program, Variant};
-pub use series::{breakdown_points, design_branch, taylor, Breakdown, BreakdownKind, Series, SeriesBranch, SeriesError};
+pub use series::{
+    breakdown_points, design_branch, taylor, Breakdown, BreakdownKind, Series, SeriesBranch,
+    SeriesError,
+};

@@ -26,9 +26,14 @@ pub enum LowerError {
 impl std::fmt::Display for LowerError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            LowerError::FreeSymbol(s) => write!(f, "`{s}` is neither an input nor a known parameter"),
+            LowerError::FreeSymbol(s) => {
+                write!(f, "`{s}` is neither an input nor a known parameter")
+            }
             LowerError::NonAffineKernelArgument(s) => {
-                write!(f, "kernel argument `{s}` must be affine in one input for its series branch")
+                write!(
+                    f,
+                    "kernel argument `{s}` must be affine in one input for its series branch"
+                )
             }
             LowerError::BadName(s) => write!(f, "bad name `{s}`"),
         }
@@ -93,7 +98,11 @@ pub fn lower(
     if sorted.windows(2).any(|w| w[0] == w[1]) {
         return Err(LowerError::BadName("duplicate input".into()));
     }
-    let input_index: HashMap<SymbolId, u32> = inputs.iter().enumerate().map(|(i, (_, s))| (*s, i as u32)).collect();
+    let input_index: HashMap<SymbolId, u32> = inputs
+        .iter()
+        .enumerate()
+        .map(|(i, (_, s))| (*s, i as u32))
+        .collect();
     let roots: Vec<NodeId> = outputs.iter().map(|o| o.1).collect();
 
     // Closed-form block.
@@ -113,12 +122,17 @@ pub fn lower(
     // (input, θ*) → radius in θ
     let mut points: Vec<(u32, f64, f64)> = Vec::new();
     for (f, _, a) in &apps {
-        let Some(kb) = kernels.iter().find(|k| k.function == *f) else { continue };
+        let Some(kb) = kernels.iter().find(|k| k.function == *f) else {
+            continue;
+        };
         let (inp, alpha, beta) = affine(graph, *a, &input_index)?;
         for b in &kb.branches {
             let t = (b.center - beta) / alpha;
             let r = b.radius / alpha.abs();
-            match points.iter_mut().find(|p| p.0 == inp && (p.1 - t).abs() <= 1e-15 * (1.0 + t.abs())) {
+            match points
+                .iter_mut()
+                .find(|p| p.0 == inp && (p.1 - t).abs() <= 1e-15 * (1.0 + t.abs()))
+            {
                 Some(p) => p.2 = p.2.min(r),
                 None => points.push((inp, t, r)),
             }
@@ -129,13 +143,19 @@ pub fn lower(
     for &(inp, t, r) in &points {
         let mut repl: BTreeMap<NodeId, NodeId> = BTreeMap::new();
         for &(f, n, a) in &apps {
-            let Some(kb) = kernels.iter().find(|k| k.function == f) else { continue };
+            let Some(kb) = kernels.iter().find(|k| k.function == f) else {
+                continue;
+            };
             let (ai, alpha, beta) = affine(graph, a, &input_index)?;
             if ai != inp {
                 continue;
             }
             let at = alpha * t + beta;
-            if let Some(b) = kb.branches.iter().find(|b| (b.center - at).abs() <= 1e-15 * (1.0 + at.abs())) {
+            if let Some(b) = kb
+                .branches
+                .iter()
+                .find(|b| (b.center - at).abs() <= 1e-15 * (1.0 + at.abs()))
+            {
                 let c = graph.constant(b.center);
                 let h = graph.sub(a, c);
                 let coeffs = b.derivative_coeffs(n as usize);
@@ -156,7 +176,11 @@ pub fn lower(
         let outs = prepare(graph, &outs, opts);
         let block = lower_block(graph, &outs, &input_index, opts)?;
         variants.push(Variant {
-            guard: Guard { input: inp, center: t, radius: r },
+            guard: Guard {
+                input: inp,
+                center: t,
+                radius: r,
+            },
             block,
         });
     }
@@ -169,20 +193,30 @@ pub fn lower(
 }
 
 /// Writes `a` as `α·x + β` for one input `x`.
-fn affine(graph: &mut Graph, a: NodeId, inputs: &HashMap<SymbolId, u32>) -> Result<(u32, f64, f64), LowerError> {
+fn affine(
+    graph: &mut Graph,
+    a: NodeId,
+    inputs: &HashMap<SymbolId, u32>,
+) -> Result<(u32, f64, f64), LowerError> {
     let bad = |g: &Graph| LowerError::NonAffineKernelArgument(g.to_source(a));
     let syms = graph.free_symbols(a);
     if syms.len() != 1 {
         return Err(bad(graph));
     }
     let s = syms[0];
-    let Some(&inp) = inputs.get(&s) else { return Err(bad(graph)) };
+    let Some(&inp) = inputs.get(&s) else {
+        return Err(bad(graph));
+    };
     let d = graph.derivative(a, s);
-    let Some(alpha) = graph.as_const(d) else { return Err(bad(graph)) };
+    let Some(alpha) = graph.as_const(d) else {
+        return Err(bad(graph));
+    };
     let x = graph.sym(s);
     let ax = graph.scale(alpha, x);
     let rest = graph.sub(a, ax);
-    let Some(beta) = graph.as_const(rest) else { return Err(bad(graph)) };
+    let Some(beta) = graph.as_const(rest) else {
+        return Err(bad(graph));
+    };
     if alpha == 0.0 {
         return Err(bad(graph));
     }
@@ -218,7 +252,9 @@ fn accurate_ln(g: &mut Graph, a: NodeId) -> Option<NodeId> {
             None
         }
         Node::Mul(fs) => {
-            let (num, den): (Vec<NodeId>, Vec<NodeId>) = fs.iter().partition(|&&f| !matches!(g.node(f), Node::Pow(_, n) if *n < 0));
+            let (num, den): (Vec<NodeId>, Vec<NodeId>) = fs
+                .iter()
+                .partition(|&&f| !matches!(g.node(f), Node::Pow(_, n) if *n < 0));
             if den.is_empty() || num.is_empty() {
                 return None;
             }
@@ -248,10 +284,20 @@ fn accurate_expm1(g: &mut Graph, ts: &[NodeId]) -> Option<NodeId> {
     if !ts.contains(&m1) {
         return None;
     }
-    let e = ts.iter().copied().find(|&t| matches!(g.node(t), Node::Call(Func::Exp, _)))?;
-    let Node::Call(_, x) = g.node(e).clone() else { return None };
+    let e = ts
+        .iter()
+        .copied()
+        .find(|&t| matches!(g.node(t), Node::Call(Func::Exp, _)))?;
+    let Node::Call(_, x) = g.node(e).clone() else {
+        return None;
+    };
     let em1 = g.call(Func::ExpM1, x);
-    let rest: Vec<NodeId> = ts.iter().copied().filter(|&t| t != m1 && t != e).chain([em1]).collect();
+    let rest: Vec<NodeId> = ts
+        .iter()
+        .copied()
+        .filter(|&t| t != m1 && t != e)
+        .chain([em1])
+        .collect();
     Some(g.sum(&rest))
 }
 
@@ -308,7 +354,10 @@ fn lower_block(
     for &r in roots {
         outputs.push(b.node(r)?);
     }
-    Ok(Block { lets: b.lets, outputs })
+    Ok(Block {
+        lets: b.lets,
+        outputs,
+    })
 }
 
 impl Builder<'_, '_> {
@@ -354,7 +403,11 @@ impl Builder<'_, '_> {
             Node::Const(b) => Operand::Const(f64::from_bits(b)),
             Node::Sym(s) => match self.inputs.get(&s) {
                 Some(&i) => Operand::Input(i),
-                None => return Err(LowerError::FreeSymbol(self.graph.symbol_name(s).to_string())),
+                None => {
+                    return Err(LowerError::FreeSymbol(
+                        self.graph.symbol_name(s).to_string(),
+                    ))
+                }
             },
             Node::Add(ts) => {
                 let mut pos = Vec::new();

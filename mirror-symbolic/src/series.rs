@@ -7,6 +7,10 @@
 //! truncated series replaces the closed form: large enough that the closed form is accurate
 //! outside it, small enough that the truncation error stays at the working precision.
 
+// Series recurrences index several coefficient arrays at related offsets; explicit index
+// loops read like the textbook formulas.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::HashMap;
 
 use crate::graph::{Graph, Node, NodeId, SymbolId};
@@ -28,7 +32,9 @@ pub enum SeriesError {
 impl std::fmt::Display for SeriesError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            SeriesError::Pole => f.write_str("a denominator vanishes faster than its numerator (a pole)"),
+            SeriesError::Pole => {
+                f.write_str("a denominator vanishes faster than its numerator (a pole)")
+            }
             SeriesError::NotAnalytic(w) => write!(f, "`{w}` is not analytic at this point"),
             SeriesError::FreeSymbol(s) => write!(f, "free symbol `{s}` in a series expansion"),
             SeriesError::Unexpanded => f.write_str("unexpanded kernel in a series expansion"),
@@ -163,7 +169,10 @@ impl Series {
             }
             e[k] = s / k as f64;
         }
-        Series { c: e, valid: self.valid }
+        Series {
+            c: e,
+            valid: self.valid,
+        }
     }
 
     fn ln(&self) -> Result<Series, SeriesError> {
@@ -181,7 +190,10 @@ impl Series {
             }
             l[k] = (self.c[k] - s / k as f64) / a0;
         }
-        Ok(Series { c: l, valid: self.valid })
+        Ok(Series {
+            c: l,
+            valid: self.valid,
+        })
     }
 
     /// (sin, cos) or, with `hyperbolic`, (sinh, cosh) of a series.
@@ -209,8 +221,14 @@ impl Series {
             c[k] = sign * cc / k as f64;
         }
         (
-            Series { c: s, valid: self.valid },
-            Series { c, valid: self.valid },
+            Series {
+                c: s,
+                valid: self.valid,
+            },
+            Series {
+                c,
+                valid: self.valid,
+            },
         )
     }
 
@@ -229,7 +247,10 @@ impl Series {
             }
             r[k] = s / (2.0 * r[0]);
         }
-        Ok(Series { c: r, valid: self.valid })
+        Ok(Series {
+            c: r,
+            valid: self.valid,
+        })
     }
 
     fn powi(&self, n: i32, scale: f64) -> Result<Series, SeriesError> {
@@ -255,7 +276,10 @@ impl Series {
 
     /// Evaluates `Σ c[k] h^k` over the valid coefficients (Horner).
     pub fn eval(&self, h: f64) -> f64 {
-        self.c[..self.valid].iter().rev().fold(0.0, |acc, &k| acc * h + k)
+        self.c[..self.valid]
+            .iter()
+            .rev()
+            .fold(0.0, |acc, &k| acc * h + k)
     }
 }
 
@@ -272,113 +296,122 @@ pub fn taylor(
     scale: f64,
 ) -> Result<Series, SeriesError> {
     let order = graph.topo_order(&[root]);
-    let mut memo: HashMap<NodeId, Result<Series, SeriesError>> = HashMap::with_capacity(order.len());
+    let mut memo: HashMap<NodeId, Result<Series, SeriesError>> =
+        HashMap::with_capacity(order.len());
     // Failures are stored, not raised: a reciprocal 1/θ alone is a pole, but a product
     // sin(θ)·θ⁻¹ that uses only its base is fine.
-    let get = |memo: &HashMap<NodeId, Result<Series, SeriesError>>, id: &NodeId| -> Result<Series, SeriesError> {
-        memo[id].clone()
-    };
+    let get = |memo: &HashMap<NodeId, Result<Series, SeriesError>>,
+               id: &NodeId|
+     -> Result<Series, SeriesError> { memo[id].clone() };
     for id in order {
-        let s = (|| -> Result<Series, SeriesError> { Ok(match graph.node(id) {
-            Node::Const(b) => Series::constant(f64::from_bits(*b), n),
-            Node::Sym(s) if *s == var => {
-                let mut c = Series::constant(x0, n);
-                if n > 1 {
-                    c.c[1] = 1.0;
+        let s = (|| -> Result<Series, SeriesError> {
+            Ok(match graph.node(id) {
+                Node::Const(b) => Series::constant(f64::from_bits(*b), n),
+                Node::Sym(s) if *s == var => {
+                    let mut c = Series::constant(x0, n);
+                    if n > 1 {
+                        c.c[1] = 1.0;
+                    }
+                    c
                 }
-                c
-            }
-            Node::Sym(s) => return Err(SeriesError::FreeSymbol(graph.symbol_name(*s).to_string())),
-            Node::Add(ts) => {
-                let mut acc = get(&memo, &ts[0])?;
-                for t in &ts[1..] {
-                    acc = acc.add(&get(&memo, t)?, 1.0);
+                Node::Sym(s) => {
+                    return Err(SeriesError::FreeSymbol(graph.symbol_name(*s).to_string()))
                 }
-                acc
-            }
-            Node::Mul(fs) => {
-                // Numerator and denominator are formed separately and divided once, so that
-                // a common valuation (sin θ / θ) cancels instead of reading as a pole.
-                let mut num = Series::constant(1.0, n);
-                let mut den = Series::constant(1.0, n);
-                for f in fs.iter() {
-                    match graph.node(*f) {
-                        Node::Pow(b, k) if *k < 0 => den = den.mul(&get(&memo, b)?.powi(-k, scale)?, scale),
-                        _ => num = num.mul(&get(&memo, f)?, scale),
+                Node::Add(ts) => {
+                    let mut acc = get(&memo, &ts[0])?;
+                    for t in &ts[1..] {
+                        acc = acc.add(&get(&memo, t)?, 1.0);
                     }
+                    acc
                 }
-                num.div(&den, scale)?
-            }
-            Node::Pow(b, k) => get(&memo, b)?.powi(*k, scale)?,
-            Node::Powf(a, b) => {
-                let l = get(&memo, a)?.ln()?;
-                l.mul(&get(&memo, b)?, scale).exp()
-            }
-            Node::Call(f, a) => {
-                let a = &get(&memo, a)?;
-                match f {
-                    Func::Sin => a.sin_cos(false).0,
-                    Func::Cos => a.sin_cos(false).1,
-                    Func::Tan => {
-                        let (s, c) = a.sin_cos(false);
-                        s.div(&c, scale)?
-                    }
-                    Func::Sinh => a.sin_cos(true).0,
-                    Func::Cosh => a.sin_cos(true).1,
-                    Func::Tanh => {
-                        let (s, c) = a.sin_cos(true);
-                        s.div(&c, scale)?
-                    }
-                    Func::Exp => a.exp(),
-                    Func::ExpM1 => {
-                        let mut e = a.exp();
-                        e.c[0] = a.c[0].exp_m1();
-                        e
-                    }
-                    Func::Ln => a.ln()?,
-                    Func::Ln1p => a.add(&Series::constant(1.0, n), 1.0).ln()?,
-                    Func::Log10 => a.ln()?.scale(1.0 / std::f64::consts::LN_10),
-                    Func::Sqrt => a.sqrt()?,
-                    Func::Abs => {
-                        if a.c[0] == 0.0 {
-                            return Err(SeriesError::NotAnalytic("abs"));
-                        }
-                        a.scale(a.c[0].signum())
-                    }
-                    Func::Asin | Func::Acos | Func::Atan => {
-                        if a.c[0].abs() >= 1.0 && *f != Func::Atan {
-                            return Err(SeriesError::NotAnalytic(f.name()));
-                        }
-                        let one = Series::constant(1.0, n);
-                        let a2 = a.mul(a, scale);
-                        let dinner = if *f == Func::Atan {
-                            Series::constant(1.0, n).div(&one.add(&a2, 1.0), scale)?
-                        } else {
-                            Series::constant(1.0, n).div(&one.add(&a2, -1.0).sqrt()?, scale)?
-                        };
-                        let g = a.derivative().mul(&dinner, scale);
-                        let s = g.integral(f.apply(a.c[0]));
-                        if *f == Func::Acos {
-                            // acos' = −asin'; integral() used asin's derivative.
-                            let mut neg = g.scale(-1.0).integral(a.c[0].acos());
-                            neg.valid = s.valid;
-                            neg
-                        } else {
-                            s
+                Node::Mul(fs) => {
+                    // Numerator and denominator are formed separately and divided once, so that
+                    // a common valuation (sin θ / θ) cancels instead of reading as a pole.
+                    let mut num = Series::constant(1.0, n);
+                    let mut den = Series::constant(1.0, n);
+                    for f in fs.iter() {
+                        match graph.node(*f) {
+                            Node::Pow(b, k) if *k < 0 => {
+                                den = den.mul(&get(&memo, b)?.powi(-k, scale)?, scale)
+                            }
+                            _ => num = num.mul(&get(&memo, f)?, scale),
                         }
                     }
+                    num.div(&den, scale)?
                 }
-            }
-            Node::Poly(x, c) => {
-                let x = &get(&memo, x)?;
-                let mut acc = Series::constant(0.0, n);
-                for k in c.iter().rev() {
-                    acc = acc.mul(x, scale).add(&Series::constant(f64::from_bits(*k), n), 1.0);
+                Node::Pow(b, k) => get(&memo, b)?.powi(*k, scale)?,
+                Node::Powf(a, b) => {
+                    let l = get(&memo, a)?.ln()?;
+                    l.mul(&get(&memo, b)?, scale).exp()
                 }
-                acc
-            }
-            Node::Apply(..) => return Err(SeriesError::Unexpanded),
-        })})();
+                Node::Call(f, a) => {
+                    let a = &get(&memo, a)?;
+                    match f {
+                        Func::Sin => a.sin_cos(false).0,
+                        Func::Cos => a.sin_cos(false).1,
+                        Func::Tan => {
+                            let (s, c) = a.sin_cos(false);
+                            s.div(&c, scale)?
+                        }
+                        Func::Sinh => a.sin_cos(true).0,
+                        Func::Cosh => a.sin_cos(true).1,
+                        Func::Tanh => {
+                            let (s, c) = a.sin_cos(true);
+                            s.div(&c, scale)?
+                        }
+                        Func::Exp => a.exp(),
+                        Func::ExpM1 => {
+                            let mut e = a.exp();
+                            e.c[0] = a.c[0].exp_m1();
+                            e
+                        }
+                        Func::Ln => a.ln()?,
+                        Func::Ln1p => a.add(&Series::constant(1.0, n), 1.0).ln()?,
+                        Func::Log10 => a.ln()?.scale(1.0 / std::f64::consts::LN_10),
+                        Func::Sqrt => a.sqrt()?,
+                        Func::Abs => {
+                            if a.c[0] == 0.0 {
+                                return Err(SeriesError::NotAnalytic("abs"));
+                            }
+                            a.scale(a.c[0].signum())
+                        }
+                        Func::Asin | Func::Acos | Func::Atan => {
+                            if a.c[0].abs() >= 1.0 && *f != Func::Atan {
+                                return Err(SeriesError::NotAnalytic(f.name()));
+                            }
+                            let one = Series::constant(1.0, n);
+                            let a2 = a.mul(a, scale);
+                            let dinner = if *f == Func::Atan {
+                                Series::constant(1.0, n).div(&one.add(&a2, 1.0), scale)?
+                            } else {
+                                Series::constant(1.0, n).div(&one.add(&a2, -1.0).sqrt()?, scale)?
+                            };
+                            let g = a.derivative().mul(&dinner, scale);
+                            let s = g.integral(f.apply(a.c[0]));
+                            if *f == Func::Acos {
+                                // acos' = −asin'; integral() used asin's derivative.
+                                let mut neg = g.scale(-1.0).integral(a.c[0].acos());
+                                neg.valid = s.valid;
+                                neg
+                            } else {
+                                s
+                            }
+                        }
+                    }
+                }
+                Node::Poly(x, c) => {
+                    let x = &get(&memo, x)?;
+                    let mut acc = Series::constant(0.0, n);
+                    for k in c.iter().rev() {
+                        acc = acc
+                            .mul(x, scale)
+                            .add(&Series::constant(f64::from_bits(*k), n), 1.0);
+                    }
+                    acc
+                }
+                Node::Apply(..) => return Err(SeriesError::Unexpanded),
+            })
+        })();
         memo.insert(id, s);
     }
     memo.remove(&root).unwrap_or(Err(SeriesError::Unexpanded))
@@ -421,12 +454,20 @@ impl PointEval {
                 Node::Pow(b, n) => EvalOp::Pow(pos[b], *n),
                 Node::Powf(a, b) => EvalOp::Powf(pos[a], pos[b]),
                 Node::Call(f, a) => EvalOp::Call(*f, pos[a]),
-                Node::Poly(x, c) => EvalOp::Poly(pos[x], c.iter().map(|b| f64::from_bits(*b)).collect()),
+                Node::Poly(x, c) => {
+                    EvalOp::Poly(pos[x], c.iter().map(|b| f64::from_bits(*b)).collect())
+                }
             })
             .collect();
         let roots = roots.iter().map(|r| pos[r]).collect();
         let n = order.len();
-        PointEval { order, roots, var, vals: vec![0.0; n], ops }
+        PointEval {
+            order,
+            roots,
+            var,
+            vals: vec![0.0; n],
+            ops,
+        }
     }
 
     /// The values of the roots at `x`.
@@ -494,13 +535,21 @@ pub struct Breakdown {
 /// Finds the points of `[lo, hi]` where a denominator, a log argument or a square-root
 /// argument of `root` (kernels expanded) reaches zero, and classifies each as removable
 /// (finite limit, proven by a Taylor expansion) or not. Sorted by position.
-pub fn breakdown_points(graph: &mut Graph, root: NodeId, var: SymbolId, lo: f64, hi: f64) -> Vec<Breakdown> {
+pub fn breakdown_points(
+    graph: &mut Graph,
+    root: NodeId,
+    var: SymbolId,
+    lo: f64,
+    hi: f64,
+) -> Vec<Breakdown> {
     let root = graph.expand_kernels(root);
     let mut cands: Vec<(NodeId, BreakdownKind)> = Vec::new();
     for id in graph.topo_order(&[root]) {
         match graph.node(id) {
             Node::Pow(b, n) if *n < 0 => cands.push((*b, BreakdownKind::ZeroDenominator)),
-            Node::Call(Func::Ln | Func::Log10, a) => cands.push((*a, BreakdownKind::LogArgumentZero)),
+            Node::Call(Func::Ln | Func::Log10, a) => {
+                cands.push((*a, BreakdownKind::LogArgumentZero))
+            }
             Node::Call(Func::Sqrt, a) => cands.push((*a, BreakdownKind::SqrtArgumentZero)),
             Node::Call(Func::Tan, a) => {
                 // tan has poles where cos(a) = 0.
@@ -513,13 +562,15 @@ pub fn breakdown_points(graph: &mut Graph, root: NodeId, var: SymbolId, lo: f64,
     cands.retain(|(c, _)| graph.depends_on(*c, var));
     cands.sort();
     cands.dedup();
-    if cands.is_empty() || !(lo < hi) {
+    if cands.is_empty() || lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
         return vec![];
     }
     let nodes: Vec<NodeId> = cands.iter().map(|c| c.0).collect();
     let mut pe = PointEval::new(graph, &nodes, var);
     const GRID: usize = 4096;
-    let mut xs: Vec<f64> = (0..=GRID).map(|i| lo + (hi - lo) * i as f64 / GRID as f64).collect();
+    let mut xs: Vec<f64> = (0..=GRID)
+        .map(|i| lo + (hi - lo) * i as f64 / GRID as f64)
+        .collect();
     if lo < 0.0 && hi > 0.0 {
         xs.push(0.0);
     }
@@ -556,7 +607,11 @@ pub fn breakdown_points(graph: &mut Graph, root: NodeId, var: SymbolId, lo: f64,
                             b = m;
                         }
                     }
-                    let x = if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() { a } else { b };
+                    let x = if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() {
+                        a
+                    } else {
+                        b
+                    };
                     found.push((x, kind));
                 }
             }
@@ -634,10 +689,16 @@ pub fn design_branch(
     let body = graph.expand_kernels(body);
     let work = 64;
     let full = taylor(graph, body, var, center, work, scale)?;
-    let derivs: Vec<NodeId> = (0..=max_order).map(|m| graph.derivative_n(body, var, m)).collect();
+    let derivs: Vec<NodeId> = (0..=max_order)
+        .map(|m| graph.derivative_n(body, var, m))
+        .collect();
     let mut pe = PointEval::new(graph, &derivs, var);
     let eps64 = f64::EPSILON / 2.0;
-    let candidates: &[usize] = if eps > 1e-10 { &[6, 8, 10, 12, 14, 16] } else { &[12, 16, 20, 24, 28, 32, 40, 48] };
+    let candidates: &[usize] = if eps > 1e-10 {
+        &[6, 8, 10, 12, 14, 16]
+    } else {
+        &[12, 16, 20, 24, 28, 32, 40, 48]
+    };
     let mut best: Option<(f64, SeriesBranch)> = None;
     for &terms in candidates {
         let terms = terms.min(full.valid);
@@ -654,12 +715,15 @@ pub fn design_branch(
             agreement: vec![],
             eps,
         };
-        let dcs: Vec<Vec<f64>> = (0..=max_order).map(|m| proto.derivative_coeffs(m)).collect();
+        let dcs: Vec<Vec<f64>> = (0..=max_order)
+            .map(|m| proto.derivative_coeffs(m))
+            .collect();
         let trunc = |h: f64| -> Vec<f64> {
             dcs.iter()
                 .map(|d| {
                     let k = d.len() - 1;
-                    let tail = d[k].abs() * h.powi(k as i32) + d[k - 1].abs() * h.powi(k as i32 - 1);
+                    let tail =
+                        d[k].abs() * h.powi(k as i32) + d[k - 1].abs() * h.powi(k as i32 - 1);
                     let mag = poly_eval(d, h).abs().min(poly_eval(d, -h).abs());
                     if tail == 0.0 {
                         0.0

@@ -5,8 +5,8 @@
 mod support;
 
 use mirror_symbolic::{
-    design_kernel, emit_fn, family_program, format_items, parse_str, EmitOptions, Evaluator,
-    Graph, KernelDesign, LowerOptions, Program, Scope,
+    design_kernel, emit_fn, family_program, format_items, parse_str, EmitOptions, Evaluator, Graph,
+    KernelDesign, LowerOptions, Program, Scope,
 };
 
 const GAMMA: &str = "d / (L * sin(theta)) * ln((d - 0.5 * l * tan(theta)) / (d - L * sin(theta)))";
@@ -24,7 +24,14 @@ fn rect_family(max_order: u8) -> (Program, KernelDesign) {
     let var = g.find_symbol("theta").expect("theta");
     let f = g.define_function("gamma", var, body);
     let design = design_kernel(&mut g, f, -0.0475, 0.0475, 3, f64::EPSILON / 2.0).expect("design");
-    let p = family_program(&mut g, &design, "theta", max_order, &LowerOptions::default()).expect("lower");
+    let p = family_program(
+        &mut g,
+        &design,
+        "theta",
+        max_order,
+        &LowerOptions::default(),
+    )
+    .expect("lower");
     (p, design)
 }
 
@@ -34,7 +41,10 @@ fn reference() -> Vec<[f64; 5]> {
         .skip(1)
         .filter(|l| !l.trim().is_empty())
         .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.trim().parse().expect("number")).collect();
+            let v: Vec<f64> = l
+                .split(',')
+                .map(|x| x.trim().parse().expect("number"))
+                .collect();
             [v[0], v[1], v[2], v[3], v[4]]
         })
         .collect()
@@ -64,7 +74,10 @@ fn the_removable_singularity_is_found_and_proven() {
     assert!(b.radius > 1e-3 && b.radius < 0.05, "radius {}", b.radius);
     // The two branches agree at the switch-over to near machine precision, order by order.
     for (k, a) in b.agreement.iter().enumerate() {
-        assert!(*a <= [1e-15, 1e-14, 1e-13, 1e-12][k], "order {k}: agreement {a:e}");
+        assert!(
+            *a <= [1e-15, 1e-14, 1e-13, 1e-12][k],
+            "order {k}: agreement {a:e}"
+        );
     }
     assert!(d.genuine_singularities().is_empty());
 }
@@ -84,7 +97,12 @@ fn evaluator_matches_the_high_precision_reference() {
 #[test]
 fn emitted_code_matches_the_high_precision_reference() {
     let (p, _) = rect_family(3);
-    let f = emit_fn(&p, "gamma_family", "γ, γ′, γ″, γ‴ of the rectangular mirror.", &EmitOptions::default());
+    let f = emit_fn(
+        &p,
+        "gamma_family",
+        "γ, γ′, γ″, γ‴ of the rectangular mirror.",
+        &EmitOptions::default(),
+    );
     let code = format_items(&f).expect("formats");
     let refs = reference();
     let thetas: Vec<String> = refs.iter().map(|r| format!("{:e}_f64", r[0])).collect();
@@ -102,7 +120,11 @@ fn emitted_code_matches_the_high_precision_reference() {
         // And the two back ends agree with each other.
         let e = ev.eval_vec(&[r[0]]);
         for k in 0..4 {
-            assert!(((got[k] - e[k]) / e[k]).abs() <= 1e-15, "backends differ at {:e}", r[0]);
+            assert!(
+                ((got[k] - e[k]) / e[k]).abs() <= 1e-15,
+                "backends differ at {:e}",
+                r[0]
+            );
         }
     }
 }
@@ -114,11 +136,16 @@ fn no_nan_or_infinity_on_a_dense_grid() {
     let (lo, hi) = (-0.005f64, 0.0475f64);
     let n = 100_000;
     let mut out = [0.0; 4];
-    let mut xs: Vec<f64> = (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).collect();
+    let mut xs: Vec<f64> = (0..=n)
+        .map(|i| lo + (hi - lo) * i as f64 / n as f64)
+        .collect();
     xs.extend([0.0, -0.0, 1e-300, -1e-300, f64::MIN_POSITIVE]);
     for x in xs {
         ev.eval(&[x], &mut out);
-        assert!(out.iter().all(|v| v.is_finite()), "non-finite at θ = {x:e}: {out:?}");
+        assert!(
+            out.iter().all(|v| v.is_finite()),
+            "non-finite at θ = {x:e}: {out:?}"
+        );
     }
 }
 
