@@ -11,7 +11,10 @@ fn errors(src: &str) -> Vec<(String, Option<std::ops::Range<usize>>)> {
     }
     match parse_str(&mut g, src, &scope) {
         Ok(id) => panic!("`{src}` parsed as {}", g.to_source(id)),
-        Err(es) => es.into_iter().map(|e| (e.full_message(), e.range)).collect(),
+        Err(es) => es
+            .into_iter()
+            .map(|e| (e.full_message(), e.range))
+            .collect(),
     }
 }
 
@@ -32,18 +35,30 @@ fn malformed_expressions_name_the_construct_and_its_span() {
         ("(theta]", "mismatched brackets", "(theta]"),
         ("\"abc\"", "string literals", "\""),
         ("|x| x + 1", "closures are not supported", "|x| x + 1"),
-        ("sin(theta, 1)", "takes 1 argument, found 2", "sin(theta, 1)"),
+        (
+            "sin(theta, 1)",
+            "takes 1 argument, found 2",
+            "sin(theta, 1)",
+        ),
         ("powi(theta)", "takes 2 arguments", "powi(theta)"),
         ("powi(theta, 0.5)", "integer literal exponent", "0.5"),
         ("theta / 0", "division by zero", "0"),
         ("theta / (2 - 2)", "division by zero", "(2 - 2)"),
         ("1e999 * theta", "not a finite f64", "1e999"),
         ("theta % 2", "operator `%` is not supported", "%"),
-        ("if theta { 1 } else { 2 }", "`if` expressions are not supported", "if theta { 1 } else { 2 }"),
+        (
+            "if theta { 1 } else { 2 }",
+            "`if` expressions are not supported",
+            "if theta { 1 } else { 2 }",
+        ),
         ("theta as f32", "casts (`as`)", "theta as f32"),
         ("theta[0]", "indexing", "theta[0]"),
         ("2.0f32 * theta", "type suffix `f32`", "2.0f32"),
-        ("std::f64::consts::PI * theta", "paths", "std::f64::consts::PI"),
+        (
+            "std::f64::consts::PI * theta",
+            "paths",
+            "std::f64::consts::PI",
+        ),
         ("PI * theta", "write `pi`", "PI"),
         ("log(theta)", "ln(x)", "log"),
         ("ln(0)", "evaluates to -inf", "ln(0)"),
@@ -60,7 +75,11 @@ fn malformed_expressions_name_the_construct_and_its_span() {
         assert!(m.contains(msg), "`{src}`: message `{m}` lacks `{msg}`");
         let range = range.clone().unwrap_or_else(|| panic!("`{src}`: no span"));
         if !covered.is_empty() {
-            assert_eq!(&src[range.clone()], *covered, "`{src}`: span {range:?} for `{m}`");
+            assert_eq!(
+                &src[range.clone()],
+                *covered,
+                "`{src}`: span {range:?} for `{m}`"
+            );
         }
     }
 }
