@@ -324,6 +324,19 @@ pub fn derive(spec: &DeviceSpec) -> Result<Design, Vec<DesignError>> {
 
 /// As [`derive`], with series branches designed for unit roundoff `eps` (f32: 2⁻²⁴).
 pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
+    derive_inner(spec, eps).map_err(|es| {
+        es.into_iter()
+            .map(|mut e| {
+                if e.location.is_none() {
+                    e.location = spec.location(&e.key).map(|l| (l.line, l.column));
+                }
+                e
+            })
+            .collect()
+    })
+}
+
+fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     let mut g = Graph::new();
     let (gamma_body, c0, _scope) = build_expressions(spec, &mut g)?;
     let theta_s = g.symbol("theta");
@@ -726,23 +739,57 @@ impl Design {
         self.kernel.branches.iter().find(|b| b.center == 0.0)
     }
 
-    /// Whether every design check and gain condition passes.
+    /// The failed design checks and gain conditions, as messages (empty when all pass).
     pub fn failures(&self) -> Vec<String> {
+        self.failure_errors()
+            .into_iter()
+            .map(|e| e.message)
+            .collect()
+    }
+
+    /// The failed design checks and gain conditions, each naming the spec key it concerns
+    /// and where that key is written.
+    pub fn failure_errors(&self) -> Vec<DesignError> {
         let mut v = Vec::new();
+        let mut push = |key: &str, message: String| {
+            v.push(DesignError {
+                key: key.to_string(),
+                message,
+                location: self.spec.location(key).map(|l| (l.line, l.column)),
+            });
+        };
         let ch = &self.checks;
         if !ch.structural_assumption_holds {
-            v.push(format!(
-                "structural assumption fails: the operating range reaches {:.4}° but the model breaks down (touch) at {:.4}°",
-                self.params.theta_max.max(-self.params.theta_min).to_degrees(),
-                ch.touch_angle.unwrap_or(f64::NAN).min(ch.touch_angle_negative.unwrap_or(f64::INFINITY)).to_degrees()
-            ));
+            let key = if self.params.theta_max >= -self.params.theta_min {
+                "operation.theta_max"
+            } else {
+                "operation.theta_min"
+            };
+            push(
+                key,
+                format!(
+                    "structural assumption fails: the operating range reaches {:.4}° but the model breaks down (touch) at {:.4}°",
+                    self.params.theta_max.max(-self.params.theta_min).to_degrees(),
+                    ch.touch_angle
+                        .unwrap_or(f64::NAN)
+                        .min(ch.touch_angle_negative.unwrap_or(f64::INFINITY))
+                        .to_degrees()
+                ),
+            );
         }
         if !ch.dgamma_ok {
-            v.push(format!(
-                "γ′ must be finite and nonzero of one sign on [θ_min, θ_max]; its range is [{:e}, {:e}]",
-                ch.dgamma_range[0], ch.dgamma_range[1]
-            ));
+            push(
+                &self.spec.capacitance.gamma.key,
+                format!(
+                    "γ′ must be finite and nonzero of one sign on [θ_min, θ_max]; its range is [{:e}, {:e}]",
+                    ch.dgamma_range[0], ch.dgamma_range[1]
+                ),
+            );
         }
+        let gains_key = match self.gains.source {
+            GainSource::Given => "controller.c",
+            GainSource::Synthesised => "controller.sigma",
+        };
         for n in self.conditions.failing() {
             let c = match n {
                 "(18)" => &self.conditions.eq18,
@@ -750,16 +797,22 @@ impl Design {
                 "(25)" => &self.conditions.eq25,
                 _ => &self.conditions.eq26,
             };
-            v.push(format!(
-                "gain condition {n} fails: {:.6e} < required {:.6e}",
-                c.value, c.bound
-            ));
+            push(
+                gains_key,
+                format!(
+                    "gain condition {n} fails: {:.6e} < required {:.6e}",
+                    c.value, c.bound
+                ),
+            );
         }
         if ch.infeasible_static_angles > 0 {
-            v.push(format!(
-                "{} angles of the range cannot be held statically at V_B = {} V (no real V_ap)",
-                ch.infeasible_static_angles, self.params.v_bias
-            ));
+            push(
+                "operation.v_bias",
+                format!(
+                    "{} angles of the range cannot be held statically at V_B = {} V (no real V_ap)",
+                    ch.infeasible_static_angles, self.params.v_bias
+                ),
+            );
         }
         v
     }

@@ -9,6 +9,7 @@
 //! Invariants: nothing here iterates a `HashMap`; geometry and helpers keep file order; no
 //! user input can make this module panic.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -242,9 +243,27 @@ pub struct DeviceSpec {
     pub operation: Operation,
     /// Controller parameters.
     pub controller: Controller,
+    /// Where each key is written in the source (key path → line, column), for errors found
+    /// after parsing (design checks). Empty for specs built in code.
+    pub locations: BTreeMap<String, SourceLoc>,
 }
 
 impl DeviceSpec {
+    /// Where key `path` (or its `_deg` variant, or its table) is written, if known.
+    pub fn location(&self, path: &str) -> Option<SourceLoc> {
+        self.locations
+            .get(path)
+            .or_else(|| self.locations.get(&format!("{path}_deg")))
+            .or_else(|| {
+                let table = path.split('.').next().unwrap_or(path);
+                self.locations
+                    .iter()
+                    .find(|(k, _)| k.split('.').next() == Some(table))
+                    .map(|(_, l)| l)
+            })
+            .copied()
+    }
+
     /// The value of geometry parameter `name`, if defined.
     pub fn geometry_value(&self, name: &str) -> Option<f64> {
         self.geometry
@@ -375,6 +394,7 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
         lines: LineIndex::new(source),
         errors: Vec::new(),
         suggested: Vec::new(),
+        locations: BTreeMap::new(),
     };
     let root: Raw = match toml::from_str(source) {
         Ok(r) => r,
@@ -383,7 +403,10 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
             return Err(cx.finish_err());
         }
     };
-    let spec = cx.device(root);
+    let spec = cx.device(root).map(|mut s| {
+        s.locations = std::mem::take(&mut cx.locations);
+        s
+    });
     match spec {
         Some(spec) if cx.errors.is_empty() => Ok(spec),
         _ => {
@@ -846,6 +869,8 @@ struct Cx<'a> {
     /// Key paths an unknown key was suggested as ("did you mean"); their absence is not
     /// reported again.
     suggested: Vec<String>,
+    /// Where each key that was read is written (for later, design-level errors).
+    locations: BTreeMap<String, SourceLoc>,
 }
 
 /// A table being validated: its key path, the span to blame for missing keys, its entries.
@@ -1075,7 +1100,14 @@ impl<'a> Cx<'a> {
         ok
     }
 
+    /// Remembers where key `path` is written.
+    fn note(&mut self, path: &str, k: &Key, n: &Node) {
+        let loc = self.lines.loc(self.src, key_span(k, n).start);
+        self.locations.insert(path.to_string(), loc);
+    }
+
     fn as_number(&mut self, path: &str, k: &Key, n: &Node, bound: Bound) -> Option<f64> {
+        self.note(path, k, n);
         let span = node_span(k, n);
         let v = match &n.value {
             Raw::Float(v) => *v,
@@ -1170,6 +1202,7 @@ impl<'a> Cx<'a> {
             }
             Some(e) => e,
         };
+        self.note(&path, k, n);
         let items = match &n.value {
             Raw::Array(items) => items,
             other => {
@@ -1210,6 +1243,7 @@ impl<'a> Cx<'a> {
     }
 
     fn expr(&mut self, path: &str, k: &Key, n: &Node) -> Option<ExprSource> {
+        self.note(path, k, n);
         let text = match &n.value {
             Raw::Str(s) => s,
             other => {
@@ -1310,6 +1344,7 @@ impl<'a> Cx<'a> {
             electrical: electrical?,
             operation: operation?,
             controller: controller?,
+            locations: BTreeMap::new(),
         })
     }
 

@@ -7,7 +7,7 @@ use mirror::codegen::Design;
 use mirror::symbolic::Program;
 use serde_json::{json, Value};
 
-use super::device::{load, Loaded};
+use super::device::{load_unchecked, Loaded};
 use super::{print_json, CliError, DeviceArgs};
 
 /// Arguments of `mirror check`.
@@ -22,21 +22,20 @@ pub struct CheckArgs {
 
 /// Runs `mirror check`.
 pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
-    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let dev = load_unchecked(args.device.file.as_deref(), args.device.device.as_deref())?;
     if args.json {
         print_json(&report_json(&dev));
     } else {
         print!("{}", report_text(&dev));
     }
-    let failures = dev.design.failures();
+    // The report shows what holds and what fails; failed checks then exit 2 (bad input),
+    // one line each at the spec key they concern.
+    let failures = dev.design.failure_errors();
     if failures.is_empty() {
         Ok(0)
     } else {
-        Err(CliError::failed(
-            failures
-                .iter()
-                .map(|f| format!("{}: check failed: {f}", dev.label))
-                .collect(),
+        Err(CliError::inputs(
+            failures.iter().map(|e| e.render(&dev.label)).collect(),
         ))
     }
 }

@@ -176,7 +176,22 @@ pub fn load_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpec
 
 /// Loads and derives `file` if given, else the built-in device `name`; built-in devices use
 /// their compiled code, files the interpreter.
+/// Like [`load_unchecked`], but a design whose checks fail is bad input (exit 2), reported
+/// one line per failed check at the spec key it concerns.
 pub fn load(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError> {
+    let dev = load_unchecked(file, name)?;
+    let fails = dev.design.failure_errors();
+    if fails.is_empty() {
+        Ok(dev)
+    } else {
+        Err(CliError::inputs(
+            fails.iter().map(|e| e.render(&dev.label)).collect(),
+        ))
+    }
+}
+
+/// Parses and derives a device (a file, or a built-in), without requiring its checks to pass.
+pub fn load_unchecked(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError> {
     let SourceSpec {
         label,
         spec,

@@ -59,13 +59,10 @@ pub fn run(args: &GenerateArgs) -> Result<i32, CliError> {
     };
     let design = derive_for(&src.spec, &opts)
         .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&src.label)).collect()))?;
-    let failures = design.failures();
+    let failures = design.failure_errors();
     if !failures.is_empty() {
-        return Err(CliError::failed(
-            failures
-                .iter()
-                .map(|f| format!("{}: check failed: {f}", src.label))
-                .collect(),
+        return Err(CliError::inputs(
+            failures.iter().map(|e| e.render(&src.label)).collect(),
         ));
     }
     let code =

@@ -15,7 +15,8 @@ use clap::{Args, Parser, Subcommand};
 /// An error for the user: one line per problem on stderr, and the process exit code.
 #[derive(Debug)]
 pub struct CliError {
-    /// 2 for bad input (parse/spec/design errors, bad options), 1 for failed checks or runs.
+    /// 2 for bad input (parse/spec/design errors, failed design checks, bad options), 1 for
+    /// failed runs.
     pub code: i32,
     /// The lines to print on stderr.
     pub lines: Vec<String>,
