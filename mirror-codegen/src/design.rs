@@ -373,12 +373,14 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     if let Some(bad) = probe.genuine_singularities().first() {
         // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
         // (a gap or log argument reaches 0, typically the touch angle) inside it.
-        let key = if bad.x.abs() >= o.theta_max.min(-o.theta_min) && o.theta_max >= -o.theta_min {
-            "operation.theta_max"
-        } else if bad.x.abs() >= o.theta_max.min(-o.theta_min) {
-            "operation.theta_min"
-        } else {
+        // Near the edge of the range it is the range that is too wide (a touch angle);
+        // well inside, it is γ that is undefined.
+        let key = if bad.x.abs() < 0.5 * span {
             gkey.as_str()
+        } else if o.theta_max >= -o.theta_min {
+            "operation.theta_max"
+        } else {
+            "operation.theta_min"
         };
         return Err(vec![DesignError::at(
             key,

@@ -1,0 +1,66 @@
+# Generates the bad-input corpus from geometries/rectangular.toml; run from the repository root.
+# Each case is the paper's device with one defect. Expected errors are in EXPECTED.
+import re, os
+base = open('geometries/rectangular.toml').read()
+# strip comments for compact cases
+lines = [l for l in base.splitlines() if not l.strip().startswith('#')]
+base = "\n".join(l.split('  #')[0].rstrip() if '#' in l and not l.strip().startswith('gamma') else l for l in lines) + "\n"
+def sub(old, new, count=1):
+    assert old in base, old
+    return base.replace(old, new, count)
+G = 'gamma = "d / (L * sin(theta)) * ln((d - 0.5 * l * tan(theta)) / (d - L * sin(theta)))"'
+assert G in base
+cases = {
+ "syntax_unclosed_table_header": base.replace("[mechanics]", "[mechanics"),
+ "syntax_double_equals": sub("k = 3.9e-6", "k = = 3.9e-6"),
+ "syntax_unterminated_string": sub(G, 'gamma = "d / (L * sin(theta))'),
+ "unknown_key": sub("zeta = 0.2", "zeta = 0.2\nzetta = 0.3"),
+ "unknown_table": base + "\n[extras]\nx = 1.0\n",
+ "duplicate_key": sub("k = 3.9e-6", "k = 3.9e-6\nk = 4.0e-6"),
+ "missing_key": sub("k = 3.9e-6\n", ""),
+ "missing_table": re.sub(r"\[electrical\]\n(?:[a-z]+ = [^\n]*\n)+", "", base),
+ "wrong_type_quoted_number": sub("k = 3.9e-6", 'k = "3.9e-6"'),
+ "wrong_type_scalar_for_array": sub("kappa = [0.0035, 1.0, 25.0]", "kappa = 0.0035"),
+ "wrong_array_length": sub("kappa = [0.0035, 1.0, 25.0]", "kappa = [0.0035, 1.0]"),
+ "zero_stiffness": sub("k = 3.9e-6", "k = 0.0"),
+ "negative_resistance": sub("r = 100.0", "r = -100.0"),
+ "nan_natural_frequency": sub("omega_n = 26500.0", "omega_n = nan"),
+ "infinite_capacitance": sub("cp = 3.0e-7", "cp = inf"),
+ "absurd_bias": sub("v_bias = 200.0", "v_bias = 1e40"),
+ "sigma_out_of_range": sub("sigma = [0.5, 0.5]", "sigma = [1.5, 0.5]"),
+ "negative_kappa": sub("kappa = [0.0035, 1.0, 25.0]", "kappa = [-0.0035, 1.0, 25.0]"),
+ "both_omega_n_and_j": sub("omega_n = 26500.0", "omega_n = 26500.0\nj = 5.5e-15"),
+ "neither_zeta_nor_b": sub("zeta = 0.2\n", ""),
+ "theta_min_above_theta_max": sub("theta_min_deg = -0.2", "theta_min_deg = 2.8"),
+ "theta_max_beyond_touch": sub("theta_max_deg = 2.7", "theta_max_deg = 3.5"),
+ "theta_in_radians_looks_like_degrees": sub("theta_max_deg = 2.7", "theta_max = 2.7"),
+ "theta_range_excludes_flat": sub("theta_min_deg = -0.2", "theta_min_deg = 0.5"),
+ "gamma_caret_power": sub(G, 'gamma = "1.0 + theta ^ 2"'),
+ "gamma_unknown_function": sub(G, 'gamma = "d / (L * sinh2(theta))"'),
+ "gamma_unknown_name": sub(G, 'gamma = "d / (Lx * sin(theta)) * ln(d / (d - L * sin(theta)))"'),
+ "gamma_number_glued_to_name": sub(G, 'gamma = "1.0 + 2theta"'),
+ "gamma_empty": sub(G, 'gamma = ""'),
+ "gamma_constant": sub(G, 'gamma = "d / L"'),
+ "gamma_derivative_changes_sign": sub(G, 'gamma = "1.0 + powi(theta - 0.01, 2)"'),
+ "gamma_undefined_in_range": sub(G, 'gamma = "1.0 + ln(theta - 0.01)"'),
+ "gamma_pole_in_range": sub(G, 'gamma = "1.0 + 1.0 / theta"'),
+ "gamma_closure": sub(G, 'gamma = "|x| x + theta"'),
+ "gamma_string_literal": sub(G, "gamma = 'sin(\"theta\")'"),
+ "c0_negative": sub('c0 = "eps * W * L / d"', 'c0 = "-eps * W * L / d"'),
+ "c0_depends_on_theta": sub('c0 = "eps * W * L / d"', 'c0 = "eps * W * L / d * theta"'),
+ "gains_violate_conditions": sub("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]"),
+ "static_bias_too_low": sub("v_bias = 200.0", "v_bias = 50.0"),
+ "deep_nesting_1000": sub(G, 'gamma = "' + "(" * 1000 + "theta" + ")" * 1000 + '"'),
+ "huge_expression_10k_nodes": sub(G, 'gamma = "' + " + ".join(f"{i}.0 * sin(theta)" for i in range(1, 5001)) + ' + nope"'),
+ "inject_rust_in_device_name": sub('name = "rectangular"', 'name = "x; pub fn evil() {}"'),
+ "inject_rust_in_parameter_name": sub("[geometry]\n", '[geometry]\n"a}; fn evil() {" = 1.0\n'),
+ "inject_rust_in_gamma": sub(G, 'gamma = "theta } fn evil() { 1.0"'),
+ "unicode_identifier": sub(G, 'gamma = "1.0 + θ"'),
+ "unicode_key": base.replace("[geometry]\n", "[geometry]\nγ = 1.0\n"),
+ "helper_cycle": sub("[capacitance]", '[helpers]\na = "b + theta"\nb = "a * 2.0"\n\n[capacitance]'),
+ "empty_file": "",
+}
+for name, text in cases.items():
+    open(f"tests/bad-inputs/{name}.toml", "w").write(text)
+open("tests/bad-inputs/binary_file.toml", "wb").write(bytes([0x00, 0xff, 0xfe, 0x7f, 0x80, 0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a]) * 8)
+print(len(cases) + 1)
