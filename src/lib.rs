@@ -2,6 +2,7 @@
 pub mod analyze;
 pub mod builtin;
 pub mod paper;
+pub mod robust;
 
 pub use mirror_codegen as codegen;
 pub use mirror_runtime as runtime;

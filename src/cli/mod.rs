@@ -6,6 +6,7 @@ mod device;
 mod eval;
 mod generate;
 mod paper_cmd;
+mod robust_cmd;
 mod simulate;
 
 use std::path::PathBuf;
@@ -77,6 +78,8 @@ enum Command {
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Emit the specialised Rust module of a device.
     Generate(generate::GenerateArgs),
+    /// Robustness: the nominal controller against perturbed plants, noise, sampling, limits.
+    Robust(Box<robust_cmd::RobustArgs>),
 }
 
 /// Parses the arguments, runs the command and returns the exit code.
@@ -97,6 +100,7 @@ pub fn run() -> i32 {
         Some(Command::Paper(a)) => paper_cmd::run(&a),
         Some(Command::Analyze(a)) => analyze_cmd::run(&a),
         Some(Command::Generate(a)) => generate::run(&a),
+        Some(Command::Robust(a)) => robust_cmd::run(&a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,374 @@
+//! `mirror robust`: the nominal controller against perturbed plants, measurement noise,
+//! sampled-data control and an amplifier limit, as a seeded Monte Carlo.
+
+use std::io::{IsTerminal, Write as _};
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use mirror::codegen::derive;
+use mirror::paper::Scenario;
+use mirror::robust::{self, Report, Settings, NPARAMS, PARAMS};
+
+use super::device::load_source;
+use super::{print_json, CliError, DeviceArgs};
+
+/// The reference kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RobustScenario {
+    /// Sine scan (31), one period; the steady-state error is the tracking error at the end.
+    Scan,
+    /// Holds and quintic moves (32); the steady-state error is the mean over the final hold.
+    Setpoint,
+}
+
+/// Arguments of `mirror robust`.
+#[derive(Args, Debug)]
+pub struct RobustArgs {
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Reference trajectory.
+    #[arg(long, value_enum, default_value = "setpoint")]
+    scenario: RobustScenario,
+    /// Scan peak-to-peak amplitude A, in degrees.
+    #[arg(
+        long,
+        value_name = "A",
+        default_value_t = 2.5,
+        allow_negative_numbers = true
+    )]
+    amplitude_deg: f64,
+    /// Scan period T, in ms.
+    #[arg(long, value_name = "T", default_value_t = 20.0)]
+    period_ms: f64,
+    /// Set-points in degrees, visited in turn starting from 0.
+    #[arg(
+        long,
+        value_name = "DEG,...",
+        value_delimiter = ',',
+        default_value = "2.5,0",
+        allow_negative_numbers = true
+    )]
+    setpoints_deg: Vec<f64>,
+    /// Duration of each set-point move, in ms.
+    #[arg(long, value_name = "MS", default_value_t = 5.0)]
+    move_ms: f64,
+    /// Duration of each hold, in ms.
+    #[arg(long, value_name = "MS", default_value_t = 2.0)]
+    hold_ms: f64,
+    /// Number of Monte Carlo samples.
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    samples: usize,
+    /// Seed of the sample draws and of the noise.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// Relative tolerance on the stiffness k (at fixed J and b).
+    #[arg(
+        long,
+        value_name = "TOL",
+        default_value_t = 0.1,
+        allow_negative_numbers = true
+    )]
+    k_tol: f64,
+    /// Relative tolerance on C0.
+    #[arg(
+        long,
+        value_name = "TOL",
+        default_value_t = 0.1,
+        allow_negative_numbers = true
+    )]
+    c0_tol: f64,
+    /// Relative tolerance on Cp.
+    #[arg(
+        long,
+        value_name = "TOL",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    cp_tol: f64,
+    /// Relative tolerance on R.
+    #[arg(
+        long,
+        value_name = "TOL",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    r_tol: f64,
+    /// Relative tolerance on ζ (through b).
+    #[arg(
+        long,
+        value_name = "TOL",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    zeta_tol: f64,
+    /// Relative tolerance on the air gap d (a geometry value; changes γ and C0).
+    #[arg(
+        long,
+        value_name = "TOL",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    d_tol: f64,
+    /// Fixed plant factors, the center of the draws: NAME=F with NAME in k, c0, cp, r, zeta, d
+    /// (e.g. `--scale r=10,cp=2`).
+    #[arg(long, value_name = "NAME=F,...", value_delimiter = ',')]
+    scale: Vec<String>,
+    /// Measurement noise σ on θ, in rad.
+    #[arg(
+        long,
+        value_name = "RAD",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    noise_theta: f64,
+    /// Measurement noise σ on ω, in rad/s.
+    #[arg(
+        long,
+        value_name = "RAD_S",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    noise_omega: f64,
+    /// Measurement noise σ on V_ap, in V.
+    #[arg(
+        long,
+        value_name = "V",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    noise_vap: f64,
+    /// Sampled-data control at this rate (zero-order hold on u); continuous when absent,
+    /// except with noise (then 1 MHz).
+    #[arg(long, value_name = "F", allow_negative_numbers = true)]
+    sample_rate_hz: Option<f64>,
+    /// Amplifier limit |V_sp| = |u + V_B| ≤ V_max, in V.
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
+    vmax: Option<f64>,
+    /// Worker threads (default: the available cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// Print the summary and the per-sample rows as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Write the per-sample rows as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(CliError::input(format!(
+            "error: {name} must be finite and > 0, got {v}"
+        )))
+    }
+}
+
+fn scenario(a: &RobustArgs) -> Result<Scenario, CliError> {
+    let rad = std::f64::consts::PI / 180.0;
+    match a.scenario {
+        RobustScenario::Scan => {
+            if !a.amplitude_deg.is_finite() {
+                return Err(CliError::input("error: --amplitude-deg must be finite"));
+            }
+            let period = positive("--period-ms", a.period_ms)? * 1e-3;
+            Ok(Scenario::scan(
+                format!("scan_{}ms", a.period_ms),
+                a.amplitude_deg * rad,
+                period,
+                1.0,
+            ))
+        }
+        RobustScenario::Setpoint => {
+            if a.setpoints_deg.is_empty() || a.setpoints_deg.iter().any(|v| !v.is_finite()) {
+                return Err(CliError::input(
+                    "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
+                ));
+            }
+            let move_time = positive("--move-ms", a.move_ms)? * 1e-3;
+            if !(a.hold_ms.is_finite() && a.hold_ms >= 0.0) {
+                return Err(CliError::input(format!(
+                    "error: --hold-ms must be finite and ≥ 0, got {}",
+                    a.hold_ms
+                )));
+            }
+            let targets: Vec<f64> = a.setpoints_deg.iter().map(|d| d * rad).collect();
+            Scenario::setpoints("setpoint", &targets, move_time, a.hold_ms * 1e-3)
+                .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
+        }
+    }
+}
+
+fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
+    let mut s = [1.0; NPARAMS];
+    for item in list {
+        let bad = || {
+            CliError::input(format!(
+                "error: --scale expects NAME=F with NAME in {} and F > 0, got `{item}`",
+                PARAMS.join(", ")
+            ))
+        };
+        let (name, value) = item.split_once('=').ok_or_else(bad)?;
+        let i = PARAMS
+            .iter()
+            .position(|p| *p == name.trim())
+            .ok_or_else(bad)?;
+        let v: f64 = value.trim().parse().map_err(|_| bad())?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad());
+        }
+        s[i] = v;
+    }
+    Ok(s)
+}
+
+/// The settings described by the arguments (validated).
+fn settings(a: &RobustArgs) -> Result<Settings, CliError> {
+    let mut s = Settings::new(scenario(a)?, a.samples);
+    s.seed = a.seed;
+    s.tol = [a.k_tol, a.c0_tol, a.cp_tol, a.r_tol, a.zeta_tol, a.d_tol];
+    s.scale = scales(&a.scale)?;
+    s.noise = [a.noise_theta, a.noise_omega, a.noise_vap];
+    s.sample_rate_hz = a.sample_rate_hz;
+    s.vmax = a.vmax;
+    if let Some(t) = a.threads {
+        s.threads = t;
+    }
+    s.validate()
+        .map_err(|e| CliError::input(format!("error: {e}")))?;
+    Ok(s)
+}
+
+/// Runs `mirror robust`.
+pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
+    let s = settings(a)?;
+    let src = load_source(a.device.file.as_deref(), a.device.device.as_deref())?;
+    let design = derive(&src.spec)
+        .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&src.label)).collect()))?;
+    if (s.tol[5] > 0.0 || s.scale[5] != 1.0) && !robust::has_gap(&design.spec) {
+        return Err(CliError::input(format!(
+            "{}: error: the device has no geometry parameter `d`; --d-tol and --scale d=F need one",
+            src.label
+        )));
+    }
+    if s.noisy() && s.sample_rate_hz.is_none() {
+        eprintln!(
+            "note: measurement noise needs sampled-data control; the controller runs at {} Hz \
+             with a zero-order hold on u (set --sample-rate-hz to change)",
+            robust::DEFAULT_NOISE_RATE_HZ
+        );
+    }
+    let interactive = std::io::stderr().is_terminal();
+    let progress = |done: usize, total: usize| {
+        if interactive {
+            let mut e = std::io::stderr().lock();
+            let _ = write!(e, "\rrobust: {done}/{total} runs");
+            if done == total {
+                let _ = writeln!(e);
+            }
+        }
+    };
+    let report =
+        robust::run(&design, &s, &progress).map_err(|e| CliError::input(format!("error: {e}")))?;
+    if let Some(p) = &a.csv {
+        std::fs::write(p, report.to_csv()).map_err(|e| {
+            CliError::failed(vec![format!(
+                "{}: error: cannot write CSV: {e}",
+                p.display()
+            )])
+        })?;
+    }
+    if a.json {
+        print_json(&report.to_json());
+    } else {
+        print_text(&report, &src.label);
+    }
+    Ok(0)
+}
+
+fn pct(x: f64) -> String {
+    format!("{}%", (x * 1e4).round() / 1e2)
+}
+
+fn print_text(r: &Report, label: &str) {
+    let s = &r.settings;
+    println!(
+        "{} on {label} (nominal controller, interpreted), {} samples, seed {}",
+        s.scenario.description, s.samples, s.seed
+    );
+    let mut pert = Vec::new();
+    for (i, p) in PARAMS.iter().enumerate() {
+        if s.tol[i] > 0.0 || s.scale[i] != 1.0 {
+            let center = if s.scale[i] != 1.0 {
+                format!("×{}", s.scale[i])
+            } else {
+                String::new()
+            };
+            pert.push(format!("{p} {center}±{}", pct(s.tol[i])));
+        }
+    }
+    println!(
+        "  plant                {}",
+        if pert.is_empty() {
+            "nominal".to_string()
+        } else {
+            pert.join(", ")
+        }
+    );
+    match s.effective_rate_hz() {
+        Some(f) => println!("  control              sampled at {f} Hz (zero-order hold on u)"),
+        None => println!("  control              continuous"),
+    }
+    if s.noisy() {
+        println!(
+            "  noise σ              θ {:e} rad, ω {:e} rad/s, V_ap {:e} V",
+            s.noise[0], s.noise[1], s.noise[2]
+        );
+    }
+    if let Some(v) = s.vmax {
+        println!(
+            "  amplifier            |V_sp| ≤ {v} V ({} samples saturated)",
+            r.saturated_count()
+        );
+    }
+    let c = &r.center;
+    println!(
+        "  center run           {} ({}), max |z_i|/κ_i [{:.3e}, {:.3e}, {:.3e}]",
+        if c.ok { "ok" } else { "BROKEN" },
+        c.stop_reason,
+        c.max_z_over_kappa[0],
+        c.max_z_over_kappa[1],
+        c.max_z_over_kappa[2]
+    );
+    println!(
+        "  fraction ok          {:.4} ({}/{})",
+        r.fraction_ok(),
+        r.ok_count(),
+        r.rows.len()
+    );
+    println!(
+        "  fraction tracking ok {:.4} (completed, θ in range, |z1| < κ1)",
+        r.fraction_tracking_ok()
+    );
+    let w = r.worst_max_z_over_kappa();
+    println!(
+        "  worst max |z_i|/κ_i  [{:.3e}, {:.3e}, {:.3e}]",
+        w[0], w[1], w[2]
+    );
+    match r.worst_steady_state_error() {
+        Some(e) => println!("  worst steady error   {e:.3e} rad"),
+        None => println!("  worst steady error   – (no run completed)"),
+    }
+    let reasons: Vec<String> = r
+        .stop_reasons()
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    println!("  stop reasons         {}", reasons.join(", "));
+    let viol = r.violations();
+    if !viol.is_empty() {
+        let v: Vec<String> = viol.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        println!("  broken constraints   {}", v.join(", "));
+    }
+}
