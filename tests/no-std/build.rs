@@ -1,0 +1,20 @@
+//! Generates every built-in device twice, as `no_std` code: `devices_f64.rs` and
+//! `devices_f32.rs` (the f32 one with series branches re-derived for f32).
+fn main() {
+    const DEVICES: [&str; 3] = [
+        "../../geometries/rectangular.toml",
+        "../../geometries/parallel_plate.toml",
+        "../../geometries/partial_electrode.toml",
+    ];
+    for (f32, file) in [(false, "devices_f64.rs"), (true, "devices_f32.rs")] {
+        DEVICES
+            .iter()
+            .fold(mirror_codegen::Builder::new(), |b, d| b.device(d))
+            .no_std(true)
+            .f32(f32)
+            .runtime_path("::mirror_runtime")
+            .file_name(file)
+            .compile()
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+}
