@@ -1,5 +1,6 @@
 //! mirror: backstepping–barrier controllers for electrostatic torsional micro-mirrors.
 pub mod analyze;
+pub mod bench;
 pub mod builtin;
 pub mod paper;
 pub mod robust;

@@ -1,6 +1,7 @@
 //! Command-line parsing, dispatch and error reporting of the `mirror` binary.
 
 mod analyze_cmd;
+mod bench_cmd;
 mod check;
 mod device;
 mod eval;
@@ -80,6 +81,8 @@ enum Command {
     Generate(generate::GenerateArgs),
     /// Robustness: the nominal controller against perturbed plants, noise, sampling, limits.
     Robust(Box<robust_cmd::RobustArgs>),
+    /// Performance medians: control law, γ family, scan, code generation and its scaling.
+    Bench(bench_cmd::BenchArgs),
 }
 
 /// Parses the arguments, runs the command and returns the exit code.
@@ -101,6 +104,7 @@ pub fn run() -> i32 {
         Some(Command::Analyze(a)) => analyze_cmd::run(&a),
         Some(Command::Generate(a)) => generate::run(&a),
         Some(Command::Robust(a)) => robust_cmd::run(&a),
+        Some(Command::Bench(a)) => bench_cmd::run(&a),
     };
     match result {
         Ok(code) => code,
