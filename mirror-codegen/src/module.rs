@@ -41,61 +41,11 @@ impl ModuleOptions {
     }
 }
 
-/// Truncation targets tried for f32 series branches (loosest first; see [`derive_for`]).
-const F32_TRUNCATION: [f64; 4] = [f32::EPSILON as f64 / 2.0, 1e-9, 1e-11, 1e-13];
-
-/// Derives the design for these options (re-deriving series branches for f32).
-///
-/// f32 branches are not the f64 ones cast: the series is designed for several truncation
-/// targets at or below 2⁻²⁴ and the design whose predicted f32 error at the switch-over is
-/// smallest is kept. Truncating at 2⁻²⁴ alone gives a radius (~3e-3 rad) where the closed
-/// form of γ″, γ‴ loses most of its f32 digits to cancellation; more terms move the
-/// switch-over out, as far as the coefficients of γ…γ‴ stay in f32 range.
+/// Derives the design for these options: f32 designs get series branches designed for f32
+/// (more terms, truncation below 2⁻²⁴, see `mirror_symbolic::design_branch`), not the f64
+/// ones cast.
 pub fn derive_for(spec: &DeviceSpec, opts: &ModuleOptions) -> Result<Design, Vec<DesignError>> {
-    if opts.float == FloatTy::F64 {
-        return derive_with(spec, opts.eps());
-    }
-    let first = derive_with(spec, F32_TRUNCATION[0])?;
-    let Some(err) = f32_switch_error(&first, opts.eps()) else {
-        return Ok(first); // no series branch: the target does not matter
-    };
-    let mut best = (err, first);
-    for &eps in &F32_TRUNCATION[1..] {
-        // A tighter target that cannot be designed is skipped, not an error.
-        let Ok(d) = derive_with(spec, eps) else {
-            continue;
-        };
-        let err = f32_switch_error(&d, opts.eps()).unwrap_or(f64::INFINITY);
-        if err < best.0 {
-            best = (err, d);
-        }
-    }
-    Ok(best.1)
-}
-
-/// The predicted worst f32 relative error of γ…γ‴ at the switch-overs of `d`'s series
-/// branches (the closed form's cancellation, measured in f64 and scaled to `u`, or the
-/// truncation), infinite if a coefficient overflows f32; `None` without branches.
-fn f32_switch_error(d: &Design, u: f64) -> Option<f64> {
-    let max = |v: &[f64]| v.iter().fold(0.0f64, |a, &x| a.max(x));
-    let branches = &d.kernel.branches;
-    (!branches.is_empty()).then(|| {
-        branches
-            .iter()
-            .map(|b| {
-                let fits = (0..=b.max_order).all(|m| {
-                    b.derivative_coeffs(m)
-                        .iter()
-                        .all(|c| (*c as f32).is_finite())
-                });
-                if !fits {
-                    return f64::INFINITY;
-                }
-                let cancel = max(&b.agreement) * (u / (f64::EPSILON / 2.0));
-                cancel.max(max(&b.truncation)).max(u)
-            })
-            .fold(0.0, f64::max)
-    })
+    derive_with(spec, opts.eps())
 }
 
 /// The module as tokens.
@@ -172,7 +122,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             " Radius of γ's Taylor branch at θ = 0 (ERRATA 2: the closed form is 0/0 there): {} terms, designed for f32 (unit roundoff {:e}; truncation below {:e}, so that the closed form's f32 cancellation at the switch-over is small).",
             b.coeffs.len(),
             opts.eps(),
-            b.eps
+            b.truncation_target
         ),
         Some(b) => format!(
             " Radius of γ's Taylor branch at θ = 0 (ERRATA 2: the closed form is 0/0 there): {} terms, designed for unit roundoff {:e}.",

@@ -648,6 +648,9 @@ pub struct SeriesBranch {
     pub agreement: Vec<f64>,
     /// The unit roundoff the branch was designed for.
     pub eps: f64,
+    /// The truncation bound the radius was chosen for (≤ `eps`; tighter for f32, where
+    /// more terms push the switch-over out of the closed form's cancellation region).
+    pub truncation_target: f64,
 }
 
 impl SeriesBranch {
@@ -673,10 +676,12 @@ fn poly_eval(c: &[f64], h: f64) -> f64 {
 /// Designs the series branch of `body` (a function of `var`) at a removable point `center`,
 /// for derivatives up to `max_order`, at unit roundoff `eps` (f64: 2⁻⁵³; f32: 2⁻²⁴).
 ///
-/// For each candidate number of terms it takes the largest radius at which the estimated
-/// truncation error of every derivative stays below `eps`, measures how well the closed
-/// form agrees with the series there (scaling the f64 cancellation error to `eps`), and
-/// keeps the candidate with the best agreement.
+/// For each candidate number of terms and truncation target (`eps` itself; for f32 also
+/// tighter ones) it takes the largest radius at which the estimated truncation error of every
+/// derivative stays below the target, measures how well the f64 closed form agrees with the
+/// series there, scales that cancellation error to `eps`, and keeps the candidate whose
+/// predicted error at the switch-over is smallest. Coefficients must be finite in the target
+/// precision (f32 coefficients of γ‴ overflow for long series).
 pub fn design_branch(
     graph: &mut Graph,
     body: NodeId,
@@ -694,13 +699,17 @@ pub fn design_branch(
         .collect();
     let mut pe = PointEval::new(graph, &derivs, var);
     let eps64 = f64::EPSILON / 2.0;
-    let candidates: &[usize] = if eps > 1e-10 {
-        &[6, 8, 10, 12, 14, 16]
+    let single = eps > 1e-10;
+    let targets: &[f64] = if single {
+        &[eps, 1e-9, 1e-11, 1e-13]
     } else {
-        &[12, 16, 20, 24, 28, 32, 40, 48]
+        &[eps]
     };
     let mut best: Option<(f64, SeriesBranch)> = None;
-    for &terms in candidates {
+    let candidates = targets
+        .iter()
+        .flat_map(|&t| [12usize, 16, 20, 24, 28, 32, 40, 48].map(|n| (n, t)));
+    for (terms, target) in candidates {
         let terms = terms.min(full.valid);
         if terms <= max_order + 2 {
             continue;
@@ -714,6 +723,7 @@ pub fn design_branch(
             truncation: vec![],
             agreement: vec![],
             eps,
+            truncation_target: target,
         };
         let dcs: Vec<Vec<f64>> = (0..=max_order)
             .map(|m| proto.derivative_coeffs(m))
@@ -733,7 +743,10 @@ pub fn design_branch(
                 })
                 .collect()
         };
-        let ok = |h: f64| trunc(h).iter().all(|t| *t <= eps);
+        if single && dcs.iter().flatten().any(|c| !(*c as f32).is_finite()) {
+            continue;
+        }
+        let ok = |h: f64| trunc(h).iter().all(|t| *t <= target);
         // Radius of convergence estimate from the coefficient growth.
         let rho = (1..terms)
             .rev()
@@ -778,7 +791,9 @@ pub fn design_branch(
             ..proto
         };
         let worst = agreement.iter().fold(0.0f64, |a, &b| a.max(b)) * (eps / eps64);
-        let score = worst.max(eps);
+        let score = worst
+            .max(eps)
+            .max(branch.truncation.iter().fold(0.0, |a: f64, &b| a.max(b)));
         if best.as_ref().is_none_or(|(s, _)| score < *s * 0.5) {
             best = Some((score, branch));
         }
