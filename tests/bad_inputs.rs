@@ -34,7 +34,15 @@ fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
         vec!["check", file, "--json"],
         vec!["eval", file, "--theta", "0.01"],
         vec!["generate", file, "-o", &o],
-        vec!["simulate", file, "--scenario", "setpoint", "--duration-ms", "0.2", "--json"],
+        vec![
+            "simulate",
+            file,
+            "--scenario",
+            "setpoint",
+            "--duration-ms",
+            "0.2",
+            "--json",
+        ],
         vec!["analyze", file, "--bias-steps", "2", "--json"],
     ]
     .into_iter()
@@ -99,7 +107,15 @@ fn every_bad_input_is_rejected_by_every_command() {
                 })
             })
             .collect();
-        handles.into_iter().flat_map(|h| h.join().expect("worker")).collect()
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("worker"))
+            .collect()
     });
-    assert!(failures.is_empty(), "{} problems:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} problems:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }

@@ -110,7 +110,11 @@ pub fn parse_str(graph: &mut Graph, src: &str, scope: &Scope) -> Result<NodeId, 
         Err(e) => {
             let mut err = ExprError::new(e.span(), format!("syntax error: {e}"));
             err.range = span_range(src, e.span());
-            if err.range.as_ref().is_some_and(|r| r.start >= src.trim_end().len()) {
+            if err
+                .range
+                .as_ref()
+                .is_some_and(|r| r.start >= src.trim_end().len())
+            {
                 err.message = format!("syntax error: {e} (the expression ends too early)");
             }
             return Err(vec![err]);
@@ -159,7 +163,10 @@ fn precheck(src: &str) -> Option<ExprError> {
     if src.len() > MAX_SOURCE_LEN {
         return Some(at(
             0..0,
-            format!("expression is {} bytes long; the limit is {MAX_SOURCE_LEN}", src.len()),
+            format!(
+                "expression is {} bytes long; the limit is {MAX_SOURCE_LEN}",
+                src.len()
+            ),
         ));
     }
     let mut stack: Vec<(char, usize)> = Vec::new();
@@ -168,11 +175,13 @@ fn precheck(src: &str) -> Option<ExprError> {
             '(' | '[' | '{' => {
                 stack.push((c, i));
                 if stack.len() > MAX_DEPTH {
-                    return Some(at(
-                        i..i + 1,
-                        format!("expression nested deeper than {MAX_DEPTH} levels"),
-                    )
-                    .hint("name intermediate results as helpers"));
+                    return Some(
+                        at(
+                            i..i + 1,
+                            format!("expression nested deeper than {MAX_DEPTH} levels"),
+                        )
+                        .hint("name intermediate results as helpers"),
+                    );
                 }
             }
             ')' | ']' | '}' => {
@@ -193,7 +202,10 @@ fn precheck(src: &str) -> Option<ExprError> {
                 }
             }
             '"' => {
-                return Some(at(i..i + 1, "string literals are not allowed in expressions".into()))
+                return Some(at(
+                    i..i + 1,
+                    "string literals are not allowed in expressions".into(),
+                ))
             }
             _ => {}
         }
@@ -306,7 +318,7 @@ fn distance(a: &str, b: &str) -> usize {
 fn suggest<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Option<String> {
     candidates
         .map(|c| (distance(name, c), c))
-        .filter(|(d, c)| *d <= 2.max(c.len() / 3) && *d < name.len().max(1))
+        .filter(|(d, c)| *d <= 2.max(c.len() / 3) && *d < name.chars().count().max(2))
         .min()
         .map(|(_, c)| c.to_string())
 }
@@ -335,8 +347,11 @@ impl Parser<'_, '_> {
     fn expr(&mut self, e: &Expr, depth: usize) -> Option<NodeId> {
         if depth > MAX_DEPTH {
             return self.err(
-                ExprError::new(e.span(), format!("expression nested deeper than {MAX_DEPTH} levels"))
-                    .hint("name intermediate results as helpers"),
+                ExprError::new(
+                    e.span(),
+                    format!("expression nested deeper than {MAX_DEPTH} levels"),
+                )
+                .hint("name intermediate results as helpers"),
             );
         }
         match e {
@@ -350,7 +365,10 @@ impl Parser<'_, '_> {
                     Some(self.graph.neg(a))
                 }
                 UnOp::Not(_) => self.err(ExprError::new(u.op.span(), "`!` is not supported")),
-                _ => self.err(ExprError::new(u.op.span(), "dereference `*` is not supported")),
+                _ => self.err(ExprError::new(
+                    u.op.span(),
+                    "dereference `*` is not supported",
+                )),
             },
             Expr::Binary(_) => self.binary_chain(e, depth),
             Expr::Call(c) => {
@@ -370,7 +388,10 @@ impl Parser<'_, '_> {
             }
             Expr::MethodCall(m) => {
                 if let Some(t) = &m.turbofish {
-                    return self.err(ExprError::new(t.span(), "turbofish `::<>` is not supported"));
+                    return self.err(ExprError::new(
+                        t.span(),
+                        "turbofish `::<>` is not supported",
+                    ));
                 }
                 let name = m.method.to_string();
                 let mut args: Vec<&Expr> = vec![&m.receiver];
@@ -379,7 +400,10 @@ impl Parser<'_, '_> {
             }
             other => {
                 let what = construct_name(other);
-                let mut err = ExprError::new(other.span(), format!("{what} are not supported in expressions"));
+                let mut err = ExprError::new(
+                    other.span(),
+                    format!("{what} are not supported in expressions"),
+                );
                 if matches!(other, Expr::Closure(_) | Expr::Block(_)) {
                     err = err.hint("name intermediate results as helpers instead");
                 }
@@ -421,8 +445,9 @@ impl Parser<'_, '_> {
                 }
                 BinOp::BitXor(_) => {
                     acc = self.err(
-                        ExprError::new(op.span(), "`^` is bitwise XOR in Rust, not a power")
-                            .hint("write powi(x, 2) or x.powi(2), or powf(x, y) for a real exponent"),
+                        ExprError::new(op.span(), "`^` is bitwise XOR in Rust, not a power").hint(
+                            "write powi(x, 2) or x.powi(2), or powf(x, y) for a real exponent",
+                        ),
                     );
                     continue;
                 }
@@ -442,24 +467,47 @@ impl Parser<'_, '_> {
 
     fn literal(&mut self, lit: &Lit) -> Option<NodeId> {
         let (digits, suffix, span) = match lit {
-            Lit::Int(i) => (i.base10_digits().to_string(), i.suffix().to_string(), i.span()),
-            Lit::Float(f) => (f.base10_digits().to_string(), f.suffix().to_string(), f.span()),
+            Lit::Int(i) => (
+                i.base10_digits().to_string(),
+                i.suffix().to_string(),
+                i.span(),
+            ),
+            Lit::Float(f) => (
+                f.base10_digits().to_string(),
+                f.suffix().to_string(),
+                f.span(),
+            ),
             Lit::Str(s) => {
-                return self.err(ExprError::new(s.span(), "string literals are not allowed in expressions"))
+                return self.err(ExprError::new(
+                    s.span(),
+                    "string literals are not allowed in expressions",
+                ))
             }
             Lit::Bool(b) => {
-                return self.err(ExprError::new(b.span(), "booleans are not allowed in expressions"))
+                return self.err(ExprError::new(
+                    b.span(),
+                    "booleans are not allowed in expressions",
+                ))
             }
             other => {
-                return self.err(ExprError::new(other.span(), "only numeric literals are allowed"))
+                return self.err(ExprError::new(
+                    other.span(),
+                    "only numeric literals are allowed",
+                ))
             }
         };
         if !suffix.is_empty() {
-            let numeric = ["f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16", "u32", "u64", "u128", "usize"];
+            let numeric = [
+                "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16", "u32",
+                "u64", "u128", "usize",
+            ];
             return if numeric.contains(&suffix.as_str()) {
                 self.err(
-                    ExprError::new(span, format!("type suffix `{suffix}` on a literal is not supported"))
-                        .hint(format!("write `{digits}`")),
+                    ExprError::new(
+                        span,
+                        format!("type suffix `{suffix}` on a literal is not supported"),
+                    )
+                    .hint(format!("write `{digits}`")),
                 )
             } else {
                 self.err(
@@ -473,13 +521,21 @@ impl Parser<'_, '_> {
         }
         match digits.parse::<f64>() {
             Ok(v) if v.is_finite() => Some(self.graph.constant(v)),
-            _ => self.err(ExprError::new(span, format!("literal `{digits}` is not a finite f64"))),
+            _ => self.err(ExprError::new(
+                span,
+                format!("literal `{digits}` is not a finite f64"),
+            )),
         }
     }
 
     fn path(&mut self, p: &syn::ExprPath) -> Option<NodeId> {
         if p.qself.is_some() || p.path.segments.len() != 1 || p.path.leading_colon.is_some() {
-            let last = p.path.segments.last().map(|s| s.ident.to_string()).unwrap_or_default();
+            let last = p
+                .path
+                .segments
+                .last()
+                .map(|s| s.ident.to_string())
+                .unwrap_or_default();
             let mut e = ExprError::new(p.span(), "paths (`a::b`) are not supported");
             if last == "PI" {
                 e = e.hint("write `pi`");
@@ -488,7 +544,10 @@ impl Parser<'_, '_> {
         }
         let seg = &p.path.segments[0];
         if !seg.arguments.is_none() {
-            return self.err(ExprError::new(seg.arguments.span(), "generic arguments are not supported"));
+            return self.err(ExprError::new(
+                seg.arguments.span(),
+                "generic arguments are not supported",
+            ));
         }
         let name = seg.ident.to_string();
         if let Some(&id) = self.scope.get(&name) {
@@ -500,9 +559,12 @@ impl Parser<'_, '_> {
         let mut e = ExprError::new(seg.ident.span(), format!("unknown name `{name}`"));
         if name == "PI" {
             e = e.hint("write `pi`");
+        } else if name == "θ" {
+            e = e.hint("write `theta`");
         } else if FUNC_NAMES.contains(&name.as_str()) {
             e = e.hint(format!("`{name}` is a function: write `{name}(x)`"));
-        } else if let Some(s) = suggest(&name, self.scope.keys().map(|s| s.as_str()).chain(["pi"])) {
+        } else if let Some(s) = suggest(&name, self.scope.keys().map(|s| s.as_str()).chain(["pi"]))
+        {
             e = e.hint(format!("did you mean `{s}`?"));
         } else {
             let known: Vec<&str> = self.scope.keys().map(|s| s.as_str()).collect();
@@ -525,10 +587,16 @@ impl Parser<'_, '_> {
             _ => {
                 let mut e = ExprError::new(name_span, format!("unknown function `{name}`"));
                 let h = match name {
-                    "log" => Some("write `ln(x)` for the natural logarithm or `log10(x)`".to_string()),
-                    "pow" => Some("write `powi(x, n)` for an integer or `powf(x, y)` for a real exponent".into()),
+                    "log" => {
+                        Some("write `ln(x)` for the natural logarithm or `log10(x)`".to_string())
+                    }
+                    "pow" => Some(
+                        "write `powi(x, n)` for an integer or `powf(x, y)` for a real exponent"
+                            .into(),
+                    ),
                     "sqr" | "square" => Some("write `powi(x, 2)`".into()),
-                    _ => suggest(name, FUNC_NAMES.iter().copied()).map(|s| format!("did you mean `{s}`?")),
+                    _ => suggest(name, FUNC_NAMES.iter().copied())
+                        .map(|s| format!("did you mean `{s}`?")),
                 };
                 if let Some(h) = h {
                     e = e.hint(h);
@@ -573,14 +641,18 @@ impl Parser<'_, '_> {
             Expr::Paren(p) => &*p.expr,
             x => x,
         };
-        if let Expr::Lit(syn::ExprLit { lit: Lit::Int(i), .. }) = inner {
+        if let Expr::Lit(syn::ExprLit {
+            lit: Lit::Int(i), ..
+        }) = inner
+        {
             if i.suffix().is_empty() {
+                // Any i32: the graph merges powers into exponents of that range (`(x^625)^2`
+                // is `x^1250`), and printed graphs must parse back.
                 if let Ok(v) = i.base10_parse::<i32>() {
-                    if v.unsigned_abs() <= 1024 {
-                        return Some(if neg { -v } else { v });
-                    }
+                    return Some(if neg { -v } else { v });
                 }
-                self.errors.push(ExprError::new(i.span(), "powi exponent must be within ±1024"));
+                self.errors
+                    .push(ExprError::new(i.span(), "powi exponent must fit in an i32"));
                 return None;
             }
         }

@@ -51,12 +51,25 @@ impl Graph {
             }
             Node::Sym(s) => (self.symbol_name(*s).to_string(), Prec::Atom),
             Node::Add(ts) => {
-                // Constant last reads more naturally: `x + 1`.
-                let mut order: Vec<NodeId> = ts.iter().copied().filter(|t| self.as_const(*t).is_none()).collect();
-                order.extend(ts.iter().copied().filter(|t| self.as_const(*t).is_some()));
+                // Constant last reads more naturally: `x + 1`. The other terms are ordered by
+                // their text, not by node id, so that the printed form does not depend on the
+                // order in which the graph was built (printing is then a fixpoint of
+                // parse ∘ print in any graph, not only in the one that built the expression).
+                let mut terms: Vec<(bool, String)> = ts
+                    .iter()
+                    .copied()
+                    .filter(|t| self.as_const(*t).is_none())
+                    .map(|t| self.negated(t))
+                    .collect();
+                terms.sort_by(|a, b| (&a.1, a.0).cmp(&(&b.1, b.0)));
+                terms.extend(
+                    ts.iter()
+                        .copied()
+                        .filter(|t| self.as_const(*t).is_some())
+                        .map(|t| self.negated(t)),
+                );
                 let mut out = String::new();
-                for (i, t) in order.into_iter().enumerate() {
-                    let (neg, body) = self.negated(t);
+                for (i, (neg, body)) in terms.into_iter().enumerate() {
                     match (i, neg) {
                         (0, false) => out.push_str(&body),
                         (0, true) => {
@@ -82,17 +95,28 @@ impl Graph {
             }
             Node::Pow(b, n) => {
                 if *n < 0 {
-                    let inner = if *n == -1 { self.wrap(*b, Prec::Unary) } else { format!("powi({}, {})", self.to_source(*b), -n) };
+                    let inner = if *n == -1 {
+                        self.wrap(*b, Prec::Unary)
+                    } else {
+                        format!("powi({}, {})", self.to_source(*b), -n)
+                    };
                     (format!("1.0 / {inner}"), Prec::Product)
                 } else {
                     (format!("powi({}, {n})", self.to_source(*b)), Prec::Atom)
                 }
             }
-            Node::Powf(a, b) => (format!("powf({}, {})", self.to_source(*a), self.to_source(*b)), Prec::Atom),
+            Node::Powf(a, b) => (
+                format!("powf({}, {})", self.to_source(*a), self.to_source(*b)),
+                Prec::Atom,
+            ),
             Node::Call(f, a) => (format!("{}({})", f.name(), self.to_source(*a)), Prec::Atom),
             Node::Apply(f, n, a) => {
                 let name = &self.function(*f).name;
-                let d = if *n == 0 { String::new() } else { format!("_d{n}") };
+                let d = if *n == 0 {
+                    String::new()
+                } else {
+                    format!("_d{n}")
+                };
                 (format!("{name}{d}({})", self.to_source(*a)), Prec::Atom)
             }
             Node::Poly(x, c) => {
@@ -100,7 +124,11 @@ impl Graph {
                 let mut s = String::new();
                 let k: Vec<f64> = c.iter().map(|b| f64::from_bits(*b)).collect();
                 for (i, v) in k.iter().enumerate() {
-                    let lit = if *v < 0.0 { format!("-{}", float_literal(*v)) } else { float_literal(*v) };
+                    let lit = if *v < 0.0 {
+                        format!("-{}", float_literal(*v))
+                    } else {
+                        float_literal(*v)
+                    };
                     if i + 1 == k.len() {
                         s.push_str(&lit);
                         s.push_str(&")".repeat(i));
@@ -137,6 +165,9 @@ impl Graph {
                         _ => num.push(self.wrap(f, Prec::Product)),
                     }
                 }
+                // By text, not by node id (see `Node::Add` in `print`).
+                num.sort();
+                den.sort();
                 let neg = coeff < 0.0;
                 let mag = coeff.abs();
                 if mag != 1.0 || num.is_empty() {
