@@ -16,6 +16,8 @@
 //! }
 //! // From a TOML file relative to CARGO_MANIFEST_DIR (rebuilt when the file changes).
 //! mirror_derive::device_file!("geometries/rectangular.toml");
+//! // The Builder's emission options, in either form: `no_std = true`, `f32 = true`.
+//! mirror_derive::device_file!("geometries/rectangular.toml", no_std = true, f32 = true);
 //! ```
 //!
 //! The macro is a thin shell: the inline tokens are checked (expressions at their own
@@ -43,8 +45,8 @@ pub fn device(input: TokenStream) -> TokenStream {
 /// Generates a device module from a TOML file, relative to `CARGO_MANIFEST_DIR`.
 #[proc_macro]
 pub fn device_file(input: TokenStream) -> TokenStream {
-    let lit = syn::parse_macro_input!(input as syn::LitStr);
-    match expand_file(&lit) {
+    let args = syn::parse_macro_input!(input as FileArgs);
+    match expand_file(&args) {
         Ok(t) => t.into(),
         Err(e) => e.to_compile_error().into(),
     }
@@ -263,6 +265,8 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
                 let k = key.to_string();
                 match k.as_str() {
                     "name" | "description" => device.push((key, value)),
+                    // Emission options, the same as the Builder's.
+                    "no_std" | "f32" => {}
                     "gamma" | "c0" | "normalize" => {
                         has_gamma |= k == "gamma";
                         cap.push((key, value));
@@ -343,13 +347,13 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
 
 fn design_module(
     spec: &mirror_codegen::DeviceSpec,
+    opts: &ModuleOptions,
     locate: &dyn Fn(&str, usize) -> Span,
 ) -> syn::Result<TokenStream2> {
-    let opts = ModuleOptions::default();
     // Expression strings are parsed with proc-macro2's fallback spans so that errors map to
     // positions inside the string; those tokens never reach the output.
     proc_macro2::fallback::force();
-    let derived = derive_for(spec, &opts);
+    let derived = derive_for(spec, opts);
     proc_macro2::fallback::unforce();
     let design = derived.map_err(|es| {
         combine(
@@ -384,7 +388,7 @@ fn design_module(
         return Err(combine(errs)
             .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design check failed")));
     }
-    Ok(module_tokens(&design, &opts))
+    Ok(module_tokens(&design, opts))
 }
 
 fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
@@ -413,10 +417,80 @@ fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
             toml.span_for(0, &format!("{key}_deg"))
         }
     };
-    design_module(&parsed, &locate)
+    design_module(&parsed, &inline_options(&spec)?, &locate)
 }
 
-fn expand_file(lit: &syn::LitStr) -> syn::Result<TokenStream2> {
+/// `no_std = true` and `f32 = true` at the top level of the inline form.
+fn inline_options(spec: &Spec) -> syn::Result<ModuleOptions> {
+    let mut opts = ModuleOptions::default();
+    for e in &spec.entries {
+        if let Entry::Value { key, value } = e {
+            if key == "no_std" || key == "f32" {
+                set_option(&mut opts, key, value)?;
+            }
+        }
+    }
+    Ok(opts)
+}
+
+fn set_option(opts: &mut ModuleOptions, key: &Ident, value: &Expr) -> syn::Result<()> {
+    let on = match value {
+        Expr::Lit(syn::ExprLit {
+            lit: syn::Lit::Bool(b),
+            ..
+        }) => b.value,
+        other => {
+            return Err(syn::Error::new_spanned(
+                other,
+                format!("`{key}` takes `true` or `false`"),
+            ))
+        }
+    };
+    if key == "no_std" {
+        opts.no_std = on;
+    } else if key == "f32" {
+        opts.float = if on {
+            mirror_symbolic::FloatTy::F32
+        } else {
+            mirror_symbolic::FloatTy::F64
+        };
+    } else {
+        return Err(syn::Error::new(
+            key.span(),
+            format!("unknown option `{key}`: expected `no_std` or `f32`"),
+        ));
+    }
+    Ok(())
+}
+
+/// `"path.toml"` followed by optional `, no_std = true, f32 = true`.
+struct FileArgs {
+    path: syn::LitStr,
+    options: Vec<(Ident, Expr)>,
+}
+
+impl Parse for FileArgs {
+    fn parse(input: ParseStream) -> syn::Result<Self> {
+        let path: syn::LitStr = input.parse()?;
+        let mut options = Vec::new();
+        while input.parse::<Option<Token![,]>>()?.is_some() {
+            if input.is_empty() {
+                break;
+            }
+            let k: Ident = input.parse()?;
+            input.parse::<Token![=]>()?;
+            options.push((k, input.parse()?));
+        }
+        Ok(FileArgs { path, options })
+    }
+}
+
+fn expand_file(args: &FileArgs) -> syn::Result<TokenStream2> {
+    let lit = &args.path;
+    let mut opts = ModuleOptions::default();
+    for (k, v) in &args.options {
+        set_option(&mut opts, k, v)?;
+    }
     let rel = lit.value();
     let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
     let path = std::path::Path::new(&root).join(&rel);
@@ -432,7 +506,7 @@ fn expand_file(lit: &syn::LitStr) -> syn::Result<TokenStream2> {
     })?;
     let span = lit.span();
     let locate = move |_: &str, _: usize| span;
-    let module = design_module(&spec, &locate)
+    let module = design_module(&spec, &opts, &locate)
         .map_err(|e| syn::Error::new(lit.span(), format!("{rel}: {e}")))?;
     let abs = path.display().to_string();
     Ok(quote::quote! {
