@@ -366,6 +366,12 @@ fn print_text(r: &Report, label: &str) {
         .map(|(k, v)| format!("{k} {v}"))
         .collect();
     println!("  stop reasons         {}", reasons.join(", "));
+    if let Some(e) = std::iter::once(&r.center)
+        .chain(&r.rows)
+        .find_map(|row| row.error.as_ref())
+    {
+        println!("  first run error      {e}");
+    }
     let viol = r.violations();
     if !viol.is_empty() {
         let v: Vec<String> = viol.iter().map(|(k, n)| format!("{k} {n}")).collect();
