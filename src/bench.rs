@@ -213,10 +213,20 @@ pub struct SimBench {
     pub interpreted_ms: f64,
     /// Accepted DP45 steps.
     pub steps: u64,
+    /// Rejected DP45 steps.
+    pub rejected_steps: u64,
     /// Right-hand-side evaluations.
     pub rhs_evaluations: u64,
-    /// Controller evaluations.
+    /// Controller evaluations outside the right-hand side (monitors and samples).
     pub controller_evaluations: u64,
+    /// Max tracking error |θ − y_d| of the run, rad.
+    pub max_abs_error: f64,
+    /// Compiled, tolerances 100× looser (rtol and atol), median ms.
+    pub loose_compiled_ms: f64,
+    /// Accepted steps at the looser tolerances.
+    pub loose_steps: u64,
+    /// Max tracking error at the looser tolerances, rad.
+    pub loose_max_abs_error: f64,
 }
 
 /// The whole report.
@@ -763,12 +773,27 @@ fn scan20(reps: usize, design: &Design) -> Result<SimBench, String> {
         simulate(&idev, &idev, &scenario.reference, &so, &mut NoObserver)
     });
     ri.map_err(|e| e.to_string())?;
+    // The same run at 100× looser tolerances: does accuracy or stability set the step count?
+    let mut loose = so;
+    loose.dp45.rtol *= 100.0;
+    for a in loose.dp45.atol.iter_mut() {
+        *a *= 100.0;
+    }
+    let (l_ms, rl) = time_ms(reps, || {
+        simulate(&dev, &dev, &scenario.reference, &loose, &mut NoObserver)
+    });
+    let rl: SimResult = rl.map_err(|e| e.to_string())?;
     Ok(SimBench {
         compiled_ms: c_ms,
         interpreted_ms: i_ms,
         steps: r.metrics.stats.accepted,
+        rejected_steps: r.metrics.stats.rejected,
         rhs_evaluations: r.metrics.stats.rhs_evals,
         controller_evaluations: r.metrics.controller_evals,
+        loose_compiled_ms: l_ms,
+        loose_steps: rl.metrics.stats.accepted,
+        loose_max_abs_error: rl.metrics.max_abs_error,
+        max_abs_error: r.metrics.max_abs_error,
     })
 }
 
@@ -870,7 +895,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
     for &n in &opts.scaling_terms {
         say(&format!("scaling n = {n}"));
         let src = with_gamma(&synthetic_gamma(n), &format!("synthetic_{n}"))?;
-        let reps = if n >= 16 { 1 } else { opts.run_repeats.min(3) };
+        let reps = opts.run_repeats.min(3);
         scaling.push((n, codegen(&src, reps)?));
     }
 
@@ -970,6 +995,13 @@ impl BenchReport {
                 "compiled": self.sim_scan20ms.compiled_ms,
                 "interpreted": self.sim_scan20ms.interpreted_ms,
                 "steps": self.sim_scan20ms.steps,
+                "rejected_steps": self.sim_scan20ms.rejected_steps,
+                "max_abs_error": self.sim_scan20ms.max_abs_error,
+                "loose_tolerances_x100": {
+                    "compiled": self.sim_scan20ms.loose_compiled_ms,
+                    "steps": self.sim_scan20ms.loose_steps,
+                    "max_abs_error": self.sim_scan20ms.loose_max_abs_error,
+                },
                 "rhs_evaluations": self.sim_scan20ms.rhs_evaluations,
                 "controller_evaluations": self.sim_scan20ms.controller_evaluations,
                 "compiled_ns_per_rhs": self.sim_scan20ms.compiled_ms * 1e6 / self.sim_scan20ms.rhs_evaluations.max(1) as f64,
@@ -1069,6 +1101,11 @@ impl BenchReport {
             "20 ms scan (Fig. 6): compiled {:.2} ms, interpreted {:.2} ms; {} steps, {} rhs evaluations ({:.0} ns each, compiled), {} extra controller evaluations",
             sb.compiled_ms, sb.interpreted_ms, sb.steps, sb.rhs_evaluations,
             sb.compiled_ms * 1e6 / sb.rhs_evaluations.max(1) as f64, sb.controller_evaluations
+        );
+        let _ = writeln!(
+            s,
+            "  at 100× looser tolerances: compiled {:.2} ms, {} steps, max |e| {:.2e} rad (vs {:.2e})",
+            sb.loose_compiled_ms, sb.loose_steps, sb.loose_max_abs_error, sb.max_abs_error
         );
         let _ = writeln!(
             s,
