@@ -436,6 +436,20 @@ impl<'p> Cx<'p> {
                     self.libm_call(f.libm_name(), &[a])
                 }
             },
+            Op::Poly(a, c) if c.len() > 4 => {
+                // Long series: the coefficients one per line in a const array, Horner's rule
+                // as a fold (same operations, same order, as the nested form below; LLVM
+                // unrolls it), so that a reviewer reads a table, not 40 levels of brackets.
+                let x = self.operand(*a);
+                let ty = self.ty();
+                let n = proc_macro2::Literal::usize_unsuffixed(c.len());
+                let cs: Vec<TokenStream> = c.iter().map(|&k| self.constant(k)).collect();
+                let zero = self.constant(0.0);
+                quote!({
+                    const C: [#ty; #n] = [#(#cs),*];
+                    C.iter().rev().fold(#zero, |acc, &c| acc * #x + c)
+                })
+            }
             Op::Poly(a, c) => {
                 let x = self.operand(*a);
                 let mut it = c.iter().rev();

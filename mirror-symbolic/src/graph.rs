@@ -44,7 +44,8 @@ pub enum Node {
     Add(Box<[NodeId]>),
     /// A product of ≥ 2 factors, sorted by id, no nested products, at most one constant.
     Mul(Box<[NodeId]>),
-    /// `base^n` for an integer `n ∉ {0, 1}`; the base is neither a constant nor a product.
+    /// `base^n` for an integer `n ∉ {0, 1, i32::MIN}`; the base is not a constant, and is a
+    /// product only when distributing the power would overflow its coefficient.
     Pow(NodeId, i32),
     /// `base^exponent` for a real exponent.
     Powf(NodeId, NodeId),
@@ -314,7 +315,8 @@ impl Graph {
             if n == 0 {
                 continue;
             }
-            let n = n.clamp(i32::MIN as i64, i32::MAX as i64) as i32;
+            // ±i32::MAX, never i32::MIN: printing and lowering negate exponents.
+            let n = n.clamp(-(i32::MAX as i64), i32::MAX as i64) as i32;
             let p = self.powi(base, n);
             match self.node(p).clone() {
                 // Folding can produce constants or products (e.g. sqrt(x)^2 → x·…).
@@ -373,10 +375,17 @@ impl Graph {
         match self.node(a).clone() {
             Node::Const(b) => self.constant(f64::from_bits(b).powi(n)),
             Node::Pow(base, m) => match m.checked_mul(n) {
-                Some(k) => self.powi(base, k),
-                None => self.intern(Node::Pow(a, n)),
+                Some(k) if k != i32::MIN => self.powi(base, k),
+                _ => self.intern(Node::Pow(a, n)),
             },
             Node::Mul(fs) => {
+                // (c·x)^n = cⁿ·xⁿ, unless cⁿ overflows (or underflows to 0), which would turn a
+                // finite value into inf·0 = NaN: then the power stays undistributed.
+                let c: f64 = fs.iter().filter_map(|&f| self.as_const(f)).product();
+                let cn = c.powi(n);
+                if !cn.is_finite() || cn == 0.0 {
+                    return self.intern(Node::Pow(a, n));
+                }
                 let parts: Vec<NodeId> = fs.iter().map(|&f| self.powi(f, n)).collect();
                 self.product(&parts)
             }

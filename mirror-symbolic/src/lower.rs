@@ -159,7 +159,7 @@ pub fn lower(
                 let c = graph.constant(b.center);
                 let h = graph.sub(a, c);
                 let coeffs = b.derivative_coeffs(n as usize);
-                let p = graph.poly(h, &coeffs);
+                let p = even_odd_poly(graph, h, &coeffs);
                 repl.insert(graph.apply(f, n, a), p);
             }
         }
@@ -190,6 +190,18 @@ pub fn lower(
         variants,
         fallback,
     })
+}
+
+/// `Σ c_k h^k` as `E(h²) + h·O(h²)`. The two halves depend on h² only, so a kernel applied
+/// at θ and at −θ (γ(θ) and γ(−θ) about 0) shares them and pays one extra multiply-add.
+fn even_odd_poly(graph: &mut Graph, h: NodeId, coeffs: &[f64]) -> NodeId {
+    let even: Vec<f64> = coeffs.iter().step_by(2).copied().collect();
+    let odd: Vec<f64> = coeffs.iter().skip(1).step_by(2).copied().collect();
+    let h2 = graph.powi(h, 2);
+    let e = graph.poly(h2, &even);
+    let o = graph.poly(h2, &odd);
+    let ho = graph.mul(h, o);
+    graph.add(e, ho)
 }
 
 /// Writes `a` as `α·x + β` for one input `x`.

@@ -97,3 +97,21 @@ fn deep_nesting_and_long_sums_do_not_overflow() {
     let id = parse_str(&mut g, &long, &scope).expect("long sums parse");
     assert_eq!(g.to_source(id), "10000.0 * theta");
 }
+
+#[test]
+fn overflowing_coefficients_are_not_distributed_into_powers() {
+    // sinh(625)·x squared: distributing would give inf·x², NaN for tiny x.
+    let mut g = Graph::new();
+    let mut scope = Scope::new();
+    let v = g.var("x");
+    scope.insert("x".into(), v);
+    let id = parse_str(&mut g, "powi(sinh(625.0) * x, 2)", &scope).expect("parses");
+    let s = g.find_symbol("x").expect("x");
+    let mut env = std::collections::BTreeMap::new();
+    env.insert(s, 1e-200);
+    let val = g.eval(id, &env);
+    assert!(val.is_finite(), "{val}");
+    let src = g.to_source(id);
+    assert!(!src.contains("inf"), "{src}");
+    parse_str(&mut g, &src, &scope).expect("prints back");
+}
