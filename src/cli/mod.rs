@@ -7,6 +7,7 @@ mod device;
 mod eval;
 mod generate;
 mod paper_cmd;
+mod reference;
 mod robust_cmd;
 mod simulate;
 

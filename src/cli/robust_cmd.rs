@@ -4,22 +4,13 @@
 use std::io::{IsTerminal, Write as _};
 use std::path::PathBuf;
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 use mirror::codegen::derive;
-use mirror::paper::Scenario;
 use mirror::robust::{self, Report, Settings, NPARAMS, PARAMS};
 
 use super::device::load_source;
+use super::reference::{ReferenceArgs, ScenarioKind};
 use super::{print_json, CliError, DeviceArgs};
-
-/// The reference kind.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum RobustScenario {
-    /// Sine scan (31), one period; the steady-state error is the tracking error at the end.
-    Scan,
-    /// Holds and quintic moves (32); the steady-state error is the mean over the final hold.
-    Setpoint,
-}
 
 /// Arguments of `mirror robust`.
 #[derive(Args, Debug)]
@@ -28,33 +19,9 @@ pub struct RobustArgs {
     device: DeviceArgs,
     /// Reference trajectory.
     #[arg(long, value_enum, default_value = "setpoint")]
-    scenario: RobustScenario,
-    /// Scan peak-to-peak amplitude A, in degrees.
-    #[arg(
-        long,
-        value_name = "A",
-        default_value_t = 2.5,
-        allow_negative_numbers = true
-    )]
-    amplitude_deg: f64,
-    /// Scan period T, in ms.
-    #[arg(long, value_name = "T", default_value_t = 20.0)]
-    period_ms: f64,
-    /// Set-points in degrees, visited in turn starting from 0.
-    #[arg(
-        long,
-        value_name = "DEG,...",
-        value_delimiter = ',',
-        default_value = "2.5,0",
-        allow_negative_numbers = true
-    )]
-    setpoints_deg: Vec<f64>,
-    /// Duration of each set-point move, in ms.
-    #[arg(long, value_name = "MS", default_value_t = 5.0)]
-    move_ms: f64,
-    /// Duration of each hold, in ms.
-    #[arg(long, value_name = "MS", default_value_t = 2.0)]
-    hold_ms: f64,
+    scenario: ScenarioKind,
+    #[command(flatten)]
+    reference: ReferenceArgs,
     /// Number of Monte Carlo samples.
     #[arg(long, value_name = "N", default_value_t = 64)]
     samples: usize,
@@ -155,51 +122,6 @@ pub struct RobustArgs {
     csv: Option<PathBuf>,
 }
 
-fn positive(name: &str, v: f64) -> Result<f64, CliError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(CliError::input(format!(
-            "error: {name} must be finite and > 0, got {v}"
-        )))
-    }
-}
-
-fn scenario(a: &RobustArgs) -> Result<Scenario, CliError> {
-    let rad = std::f64::consts::PI / 180.0;
-    match a.scenario {
-        RobustScenario::Scan => {
-            if !a.amplitude_deg.is_finite() {
-                return Err(CliError::input("error: --amplitude-deg must be finite"));
-            }
-            let period = positive("--period-ms", a.period_ms)? * 1e-3;
-            Ok(Scenario::scan(
-                format!("scan_{}ms", a.period_ms),
-                a.amplitude_deg * rad,
-                period,
-                1.0,
-            ))
-        }
-        RobustScenario::Setpoint => {
-            if a.setpoints_deg.is_empty() || a.setpoints_deg.iter().any(|v| !v.is_finite()) {
-                return Err(CliError::input(
-                    "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
-                ));
-            }
-            let move_time = positive("--move-ms", a.move_ms)? * 1e-3;
-            if !(a.hold_ms.is_finite() && a.hold_ms >= 0.0) {
-                return Err(CliError::input(format!(
-                    "error: --hold-ms must be finite and ≥ 0, got {}",
-                    a.hold_ms
-                )));
-            }
-            let targets: Vec<f64> = a.setpoints_deg.iter().map(|d| d * rad).collect();
-            Scenario::setpoints("setpoint", &targets, move_time, a.hold_ms * 1e-3)
-                .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
-        }
-    }
-}
-
 fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
     let mut s = [1.0; NPARAMS];
     for item in list {
@@ -225,7 +147,7 @@ fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
 
 /// The settings described by the arguments (validated).
 fn settings(a: &RobustArgs) -> Result<Settings, CliError> {
-    let mut s = Settings::new(scenario(a)?, a.samples);
+    let mut s = Settings::new(a.reference.scenario(a.scenario)?, a.samples);
     s.seed = a.seed;
     s.tol = [a.k_tol, a.c0_tol, a.cp_tol, a.r_tol, a.zeta_tol, a.d_tol];
     s.scale = scales(&a.scale)?;

@@ -8,16 +8,8 @@ use mirror::runtime::{plot, SimError, SimResult, Start, StopReason};
 use serde_json::{json, Value};
 
 use super::device::load;
+use super::reference::{positive, ReferenceArgs, ScenarioKind};
 use super::{print_json, CliError, DeviceArgs};
-
-/// The reference kind.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ScenarioKind {
-    /// Sine scan (31) from 0 to A and back each period.
-    Scan,
-    /// Holds and quintic moves (32) through the set-points (ERRATA 14).
-    Setpoint,
-}
 
 /// The initial state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -36,33 +28,8 @@ pub struct SimulateArgs {
     /// Reference trajectory.
     #[arg(long, value_enum, default_value = "scan")]
     scenario: ScenarioKind,
-    /// Scan peak-to-peak amplitude A, in degrees.
-    #[arg(
-        long,
-        value_name = "A",
-        default_value_t = 2.5,
-        allow_negative_numbers = true
-    )]
-    amplitude_deg: f64,
-    /// Scan period T, in ms.
-    #[arg(long, value_name = "T", default_value_t = 20.0)]
-    period_ms: f64,
-    /// Set-points in degrees, visited in turn starting from 0 (a list that starts with a
-    /// negative angle needs `=`: `--setpoints-deg=-0.1,0`).
-    #[arg(
-        long,
-        value_name = "DEG,...",
-        value_delimiter = ',',
-        default_value = "2.5,0",
-        allow_negative_numbers = true
-    )]
-    setpoints_deg: Vec<f64>,
-    /// Duration of each set-point move, in ms.
-    #[arg(long, value_name = "MS", default_value_t = 5.0)]
-    move_ms: f64,
-    /// Duration of each hold (before, between and after the moves), in ms.
-    #[arg(long, value_name = "MS", default_value_t = 2.0)]
-    hold_ms: f64,
+    #[command(flatten)]
+    reference: ReferenceArgs,
     /// Simulated time, in ms (default: one scan period, or the whole set-point time line).
     #[arg(long, value_name = "D")]
     duration_ms: Option<f64>,
@@ -84,52 +51,6 @@ pub struct SimulateArgs {
     /// Write the response figure as SVG.
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<PathBuf>,
-}
-
-fn positive(name: &str, v: f64) -> Result<f64, CliError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(CliError::input(format!(
-            "error: {name} must be finite and > 0, got {v}"
-        )))
-    }
-}
-
-/// The scenario described by the arguments.
-fn scenario(args: &SimulateArgs) -> Result<Scenario, CliError> {
-    let rad = std::f64::consts::PI / 180.0;
-    match args.scenario {
-        ScenarioKind::Scan => {
-            if !args.amplitude_deg.is_finite() {
-                return Err(CliError::input("error: --amplitude-deg must be finite"));
-            }
-            let period = positive("--period-ms", args.period_ms)? * 1e-3;
-            Ok(Scenario::scan(
-                format!("scan_{}ms", args.period_ms),
-                args.amplitude_deg * rad,
-                period,
-                1.0,
-            ))
-        }
-        ScenarioKind::Setpoint => {
-            if args.setpoints_deg.is_empty() || args.setpoints_deg.iter().any(|v| !v.is_finite()) {
-                return Err(CliError::input(
-                    "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
-                ));
-            }
-            let move_time = positive("--move-ms", args.move_ms)? * 1e-3;
-            if !(args.hold_ms.is_finite() && args.hold_ms >= 0.0) {
-                return Err(CliError::input(format!(
-                    "error: --hold-ms must be finite and ≥ 0, got {}",
-                    args.hold_ms
-                )));
-            }
-            let targets: Vec<f64> = args.setpoints_deg.iter().map(|d| d * rad).collect();
-            Scenario::setpoints("setpoint", &targets, move_time, args.hold_ms * 1e-3)
-                .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
-        }
-    }
 }
 
 fn range(r: &mirror::runtime::Range) -> [f64; 2] {
@@ -180,7 +101,7 @@ fn sim_error(e: SimError) -> CliError {
 
 /// Runs `mirror simulate`.
 pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
-    let sc = scenario(args)?;
+    let sc = args.reference.scenario(args.scenario)?;
     let mut opts = RunOptions::new([0.0, 0.0]);
     opts.start = match args.start {
         StartKind::Rest => Start::Rest,
