@@ -184,52 +184,47 @@ const F32_CONSTS: [(&str, f32); 19] = {
 /// A literal (or `core` constant path) for `c` in the given precision, exact round trip,
 /// possibly with a leading unary minus.
 pub fn literal(c: f64, float: FloatTy) -> TokenStream {
-    match float {
+    // The value in the target precision, its shortest round-trip digits in that precision,
+    // and the `core::{f64,f32}::consts` constant it equals exactly, if any.
+    let (ty, suffix, v, sci, named) = match float {
         FloatTy::F64 => {
-            if c.is_nan() {
-                return quote!(f64::NAN);
-            }
-            let neg = c.is_sign_negative();
-            let a = c.abs();
-            let body = if a.is_infinite() {
-                quote!(f64::INFINITY)
-            } else if let Some((name, _)) = F64_CONSTS.iter().find(|(_, v)| *v == a) {
-                let name = format_ident!("{}", name);
-                quote!(::core::f64::consts::#name)
-            } else {
-                let s = format!("{}_f64", decimal(&format!("{a:e}")));
-                let lit = syn::LitFloat::new(&s, Span::call_site());
-                quote!(#lit)
-            };
-            if neg {
-                quote!(-#body)
-            } else {
-                body
-            }
+            let named = F64_CONSTS
+                .iter()
+                .find(|(_, k)| *k == c.abs())
+                .map(|(n, _)| *n);
+            (quote!(f64), "f64", c, format!("{:e}", c.abs()), named)
         }
         FloatTy::F32 => {
-            let c = c as f32;
-            if c.is_nan() {
-                return quote!(f32::NAN);
-            }
-            let neg = c.is_sign_negative();
-            let a = c.abs();
-            let body = if a.is_infinite() {
-                quote!(f32::INFINITY)
-            } else if let Some((name, _)) = F32_CONSTS.iter().find(|(_, v)| *v == a) {
-                let name = format_ident!("{}", name);
-                quote!(::core::f32::consts::#name)
-            } else {
-                let s = format!("{}_f32", decimal(&format!("{a:e}")));
-                let lit = syn::LitFloat::new(&s, Span::call_site());
-                quote!(#lit)
-            };
-            if neg {
-                quote!(-#body)
-            } else {
-                body
-            }
+            let x = c as f32;
+            let named = F32_CONSTS
+                .iter()
+                .find(|(_, k)| *k == x.abs())
+                .map(|(n, _)| *n);
+            (
+                quote!(f32),
+                "f32",
+                x as f64,
+                format!("{:e}", x.abs()),
+                named,
+            )
         }
+    };
+    if v.is_nan() {
+        return quote!(#ty::NAN);
+    }
+    let body = if v.is_infinite() {
+        quote!(#ty::INFINITY)
+    } else if let Some(name) = named {
+        let name = format_ident!("{}", name);
+        quote!(::core::#ty::consts::#name)
+    } else {
+        let lit = syn::LitFloat::new(&format!("{}_{suffix}", decimal(&sci)), Span::call_site());
+        quote!(#lit)
+    };
+    if v.is_sign_negative() {
+        quote!(-#body)
+    } else {
+        body
     }
 }
 
