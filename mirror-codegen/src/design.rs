@@ -342,7 +342,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let theta_s = g.symbol("theta");
     let m = &spec.mechanics;
     let o = &spec.operation;
-    let mut params = Params {
+    let params = Params {
         c0,
         k: m.k,
         j: m.j,
@@ -648,7 +648,6 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         vap_static_range: [vmin, vmax],
         infeasible_static_angles: infeasible,
     };
-    params.c0 = c0;
     Ok(Design {
         spec: spec.clone(),
         params,

@@ -505,19 +505,11 @@ impl Graph {
         out
     }
 
-    /// Whether `id` depends on symbol `s`.
+    /// Whether `id` depends on symbol `s` (kernel applications through their arguments).
     pub fn depends_on(&self, id: NodeId, s: SymbolId) -> bool {
         self.topo_order(&[id])
             .into_iter()
-            .any(|n| match self.node(n) {
-                Node::Sym(x) => *x == s,
-                Node::Apply(f, _, _) => {
-                    // A kernel's body is closed over its own variable only.
-                    let _ = f;
-                    false
-                }
-                _ => false,
-            })
+            .any(|n| matches!(self.node(n), Node::Sym(x) if *x == s))
     }
 
     /// The free symbols of `id`, in id order.
