@@ -345,48 +345,31 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
     }
 }
 
+/// Derives and checks the design; every error (derivation or failed check) is placed at
+/// `locate(key)` with the text `render(error)`.
 fn design_module(
     spec: &mirror_codegen::DeviceSpec,
     opts: &ModuleOptions,
-    locate: &dyn Fn(&str, usize) -> Span,
+    locate: &dyn Fn(&str) -> Span,
+    render: &dyn Fn(&mirror_codegen::DesignError) -> String,
 ) -> syn::Result<TokenStream2> {
+    let to_syn = |es: &[mirror_codegen::DesignError]| {
+        combine(
+            es.iter()
+                .map(|e| syn::Error::new(locate(&e.key), render(e)))
+                .collect(),
+        )
+        .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design failed"))
+    };
     // Expression strings are parsed with proc-macro2's fallback spans so that errors map to
     // positions inside the string; those tokens never reach the output.
     proc_macro2::fallback::force();
     let derived = derive_for(spec, opts);
     proc_macro2::fallback::unforce();
-    let design = derived.map_err(|es| {
-        combine(
-            es.iter()
-                .map(|e| {
-                    syn::Error::new(
-                        locate(&e.key, e.location.map(|l| l.0).unwrap_or(0)),
-                        e.to_string(),
-                    )
-                })
-                .collect(),
-        )
-        .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design failed"))
-    })?;
-    let fails = design.failures();
+    let design = derived.map_err(|es| to_syn(&es))?;
+    let fails = design.failure_errors();
     if !fails.is_empty() {
-        let errs = fails
-            .iter()
-            .map(|f| {
-                let key = if f.contains("structural") {
-                    "operation.theta_max"
-                } else if f.contains("gain condition") {
-                    "controller"
-                } else if f.contains("statically") {
-                    "operation.v_bias"
-                } else {
-                    "capacitance.gamma"
-                };
-                syn::Error::new(locate(key, 0), f)
-            })
-            .collect();
-        return Err(combine(errs)
-            .unwrap_or_else(|| syn::Error::new(Span::call_site(), "design check failed")));
+        return Err(to_syn(&fails));
     }
     Ok(module_tokens(&design, opts))
 }
@@ -410,14 +393,16 @@ fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
         .unwrap_or_else(|| syn::Error::new(Span::call_site(), "invalid spec"))
     })?;
     // A design error names a key; `theta_max` may have been written as `theta_max_deg`.
-    let locate = |key: &str, _line: usize| -> Span {
+    let locate = |key: &str| -> Span {
         if toml.lines.iter().any(|(_, k, _)| k == key) {
             toml.span_for(0, key)
         } else {
             toml.span_for(0, &format!("{key}_deg"))
         }
     };
-    design_module(&parsed, &inline_options(&spec)?, &locate)
+    design_module(&parsed, &inline_options(&spec)?, &locate, &|e| {
+        e.to_string()
+    })
 }
 
 /// `no_std = true` and `f32 = true` at the top level of the inline form.
@@ -494,8 +479,12 @@ fn expand_file(args: &FileArgs) -> syn::Result<TokenStream2> {
     let rel = lit.value();
     let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
     let path = std::path::Path::new(&root).join(&rel);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| syn::Error::new(lit.span(), format!("cannot read {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        syn::Error::new(
+            lit.span(),
+            format!("{rel}: error: cannot read device spec: {e}"),
+        )
+    })?;
     let spec = parse_spec(&text).map_err(|es| {
         combine(
             es.iter()
@@ -504,14 +493,51 @@ fn expand_file(args: &FileArgs) -> syn::Result<TokenStream2> {
         )
         .unwrap_or_else(|| syn::Error::new(lit.span(), "invalid spec"))
     })?;
+    // Errors point at the path literal and say where in the file, as the CLI does.
     let span = lit.span();
-    let locate = move |_: &str, _: usize| span;
-    let module = design_module(&spec, &opts, &locate)
-        .map_err(|e| syn::Error::new(lit.span(), format!("{rel}: {e}")))?;
+    let module = design_module(&spec, &opts, &|_| span, &|e| e.render(&rel))?;
     let abs = path.display().to_string();
     Ok(quote::quote! {
         // Makes the compiler rebuild this crate when the spec changes.
         const _: &str = include_str!(#abs);
         #module
     })
+}
+
+#[cfg(test)]
+mod tests {
+    //! The macro's TOML form reports the bad-input corpus exactly as the CLI does.
+
+    use super::{expand_file, FileArgs};
+
+    #[test]
+    fn the_file_form_gives_the_cli_errors_for_the_whole_corpus() {
+        let expected = include_str!("../../tests/bad-inputs/EXPECTED");
+        let mut n = 0;
+        for line in expected
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        {
+            let mut parts = line.splitn(3, " | ");
+            let (name, loc, msg) = (
+                parts.next().unwrap_or(""),
+                parts.next().unwrap_or(""),
+                parts.next().unwrap_or(""),
+            );
+            let rel = format!("../tests/bad-inputs/{name}.toml");
+            let args: FileArgs = syn::parse_str(&format!("{rel:?}")).expect("path literal");
+            let err = expand_file(&args).expect_err(name).to_string();
+            let want = if loc == "-" {
+                format!("{rel}: error: {msg}")
+            } else {
+                format!("{rel}:{loc}: error: {msg}")
+            };
+            assert!(
+                err.starts_with(&want),
+                "{name}:\n  {err}\nexpected to start with\n  {want}"
+            );
+            n += 1;
+        }
+        assert!(n >= 40);
+    }
 }
