@@ -129,57 +129,37 @@ fn ident(name: &str) -> Ident {
     }
 }
 
-/// The `core::f64::consts` names, checked for exact equality.
-const F64_CONSTS: [(&str, f64); 19] = {
-    use core::f64::consts as c;
-    [
-        ("PI", c::PI),
-        ("TAU", c::TAU),
-        ("FRAC_PI_2", c::FRAC_PI_2),
-        ("FRAC_PI_3", c::FRAC_PI_3),
-        ("FRAC_PI_4", c::FRAC_PI_4),
-        ("FRAC_PI_6", c::FRAC_PI_6),
-        ("FRAC_PI_8", c::FRAC_PI_8),
-        ("FRAC_1_PI", c::FRAC_1_PI),
-        ("FRAC_2_PI", c::FRAC_2_PI),
-        ("FRAC_2_SQRT_PI", c::FRAC_2_SQRT_PI),
-        ("SQRT_2", c::SQRT_2),
-        ("FRAC_1_SQRT_2", c::FRAC_1_SQRT_2),
-        ("E", c::E),
-        ("LOG2_E", c::LOG2_E),
-        ("LOG2_10", c::LOG2_10),
-        ("LOG10_E", c::LOG10_E),
-        ("LOG10_2", c::LOG10_2),
-        ("LN_2", c::LN_2),
-        ("LN_10", c::LN_10),
-    ]
-};
+/// The `core::{f64,f32}::consts` constants (names listed once), checked for exact equality
+/// so that a literal equal to one prints as its path (clippy's `approx_constant` would flag
+/// the digits).
+macro_rules! core_consts {
+    ($($name:ident),* $(,)?) => {
+        const F64_CONSTS: &[(&str, f64)] = &[$((stringify!($name), core::f64::consts::$name)),*];
+        const F32_CONSTS: &[(&str, f32)] = &[$((stringify!($name), core::f32::consts::$name)),*];
+    };
+}
 
-/// The `core::f32::consts` names, in the same order as [`F64_CONSTS`].
-const F32_CONSTS: [(&str, f32); 19] = {
-    use core::f32::consts as c;
-    [
-        ("PI", c::PI),
-        ("TAU", c::TAU),
-        ("FRAC_PI_2", c::FRAC_PI_2),
-        ("FRAC_PI_3", c::FRAC_PI_3),
-        ("FRAC_PI_4", c::FRAC_PI_4),
-        ("FRAC_PI_6", c::FRAC_PI_6),
-        ("FRAC_PI_8", c::FRAC_PI_8),
-        ("FRAC_1_PI", c::FRAC_1_PI),
-        ("FRAC_2_PI", c::FRAC_2_PI),
-        ("FRAC_2_SQRT_PI", c::FRAC_2_SQRT_PI),
-        ("SQRT_2", c::SQRT_2),
-        ("FRAC_1_SQRT_2", c::FRAC_1_SQRT_2),
-        ("E", c::E),
-        ("LOG2_E", c::LOG2_E),
-        ("LOG2_10", c::LOG2_10),
-        ("LOG10_E", c::LOG10_E),
-        ("LOG10_2", c::LOG10_2),
-        ("LN_2", c::LN_2),
-        ("LN_10", c::LN_10),
-    ]
-};
+core_consts!(
+    PI,
+    TAU,
+    FRAC_PI_2,
+    FRAC_PI_3,
+    FRAC_PI_4,
+    FRAC_PI_6,
+    FRAC_PI_8,
+    FRAC_1_PI,
+    FRAC_2_PI,
+    FRAC_2_SQRT_PI,
+    SQRT_2,
+    FRAC_1_SQRT_2,
+    E,
+    LOG2_E,
+    LOG2_10,
+    LOG10_E,
+    LOG10_2,
+    LN_2,
+    LN_10,
+);
 
 /// A literal (or `core` constant path) for `c` in the given precision, exact round trip,
 /// possibly with a leading unary minus.

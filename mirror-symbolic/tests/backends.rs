@@ -215,21 +215,7 @@ fn cases() -> Vec<Case> {
     ]
 }
 
-/// Distance in units in the last place (0 for equal values, including two NaNs).
-fn ulps(a: f64, b: f64) -> u64 {
-    if a.is_nan() && b.is_nan() {
-        return 0;
-    }
-    let key = |v: f64| {
-        let i = v.to_bits() as i64;
-        if i < 0 {
-            i64::MIN - i
-        } else {
-            i
-        }
-    };
-    key(a).abs_diff(key(b))
-}
+use support::ulps;
 
 #[test]
 fn evaluator_matches_direct_computation() {

@@ -757,21 +757,7 @@ const EMIT_POINTS: [(f64, f64); 10] = [
     (-1.1, -0.05),
 ];
 
-/// Distance in units of the last place (NaN counts as equal to NaN).
-fn ulps(a: f64, b: f64) -> u64 {
-    if a.is_nan() && b.is_nan() {
-        return 0;
-    }
-    let key = |v: f64| {
-        let i = v.to_bits() as i64;
-        if i < 0 {
-            i64::MIN - i
-        } else {
-            i
-        }
-    };
-    key(a).abs_diff(key(b))
-}
+use support::ulps;
 
 #[test]
 fn evaluator_matches_emitted_code() {

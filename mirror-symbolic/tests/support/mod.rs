@@ -39,3 +39,19 @@ pub fn compile_and_run(name: &str, source: &str) -> String {
     );
     String::from_utf8(run.stdout).expect("program output is UTF-8")
 }
+
+/// Distance in units in the last place (0 for equal values, including two NaNs).
+pub fn ulps(a: f64, b: f64) -> u64 {
+    if a.is_nan() && b.is_nan() {
+        return 0;
+    }
+    let key = |v: f64| {
+        let i = v.to_bits() as i64;
+        if i < 0 {
+            i64::MIN - i
+        } else {
+            i
+        }
+    };
+    key(a).abs_diff(key(b))
+}
