@@ -63,12 +63,21 @@ impl Series {
     }
 
     /// Index of the first coefficient that is not (numerically) zero.
+    ///
+    /// Coefficients are compared at the length `r = min(scale, ρ)`, where ρ is a root-test
+    /// estimate of the radius of convergence: beyond ρ the high orders would dominate and make
+    /// a genuine c₀ look like rounding noise.
     fn valuation(&self, scale: f64) -> usize {
+        let rho = (1..self.valid.min(24))
+            .filter(|&j| self.c[j] != 0.0)
+            .map(|j| self.c[j].abs().powf(-1.0 / j as f64))
+            .fold(f64::INFINITY, f64::min);
+        let r = scale.min(rho);
         let mag = (0..self.valid)
-            .map(|j| self.c[j].abs() * scale.powi(j as i32))
+            .map(|j| self.c[j].abs() * r.powi(j as i32))
             .fold(0.0, f64::max);
         (0..self.valid)
-            .find(|&k| self.c[k].abs() * scale.powi(k as i32) > 1e-13 * mag)
+            .find(|&k| self.c[k].abs() * r.powi(k as i32) > 1e-13 * mag)
             .unwrap_or(self.valid)
     }
 
@@ -253,11 +262,122 @@ impl Series {
         })
     }
 
-    fn powi(&self, n: i32, scale: f64) -> Result<Series, SeriesError> {
-        let len = self.n();
-        let mut result = Series::constant(1.0, len);
+    /// Evaluates `Σ c[k] h^k` over the valid coefficients (Horner).
+    pub fn eval(&self, h: f64) -> f64 {
+        self.c[..self.valid]
+            .iter()
+            .rev()
+            .fold(0.0, |acc, &k| acc * h + k)
+    }
+}
+
+/// A truncated Laurent series `Σ s.c[k]·h^(k + shift)`: intermediate results may have poles
+/// (1/θ, cot θ) that cancel in a sum, as in `1/θ − cos θ/sin θ` or an expanded logarithm
+/// `a/θ·ln d − a/θ·ln(d − Lθ)`.
+#[derive(Clone, Debug)]
+struct Laurent {
+    s: Series,
+    shift: i32,
+}
+
+impl Laurent {
+    fn analytic_part(s: Series) -> Self {
+        Laurent { s, shift: 0 }
+    }
+
+    /// Leading (numerically) zero coefficients moved into the exponent.
+    fn normalized(mut self, scale: f64) -> Self {
+        let v = self.s.valuation(scale).min(self.s.valid);
+        if v > 0 && v < self.s.valid {
+            let n = self.s.c.len();
+            self.s.c.drain(..v);
+            self.s.c.resize(n, 0.0);
+            self.s.valid -= v;
+            self.shift += v as i32;
+        }
+        self
+    }
+
+    /// As an ordinary Taylor series, or `Pole` if a negative power survives.
+    fn analytic(&self, scale: f64) -> Result<Series, SeriesError> {
+        let l = self.clone().normalized(scale);
+        if l.shift < 0 {
+            return Err(SeriesError::Pole);
+        }
+        let k = l.shift as usize;
+        let n = l.s.c.len();
+        let mut c = vec![0.0; n];
+        for (i, v) in l.s.c.iter().take(n.saturating_sub(k)).enumerate() {
+            c[i + k] = *v;
+        }
+        Ok(Series {
+            c,
+            valid: (l.s.valid + k).min(n),
+        })
+    }
+
+    fn coeff(&self, e: i32) -> f64 {
+        let k = e - self.shift;
+        if k < 0 {
+            0.0
+        } else {
+            self.s.c.get(k as usize).copied().unwrap_or(0.0)
+        }
+    }
+
+    /// Sum; a coefficient that cancels to rounding level is exactly zero (so that a pole that
+    /// cancels does not survive as noise).
+    fn add(&self, o: &Laurent) -> Laurent {
+        let n = self.s.c.len();
+        let lo = self.shift.min(o.shift);
+        let end = (self.shift + self.s.valid as i32).min(o.shift + o.s.valid as i32);
+        let mut c = vec![0.0; n];
+        for (k, slot) in c.iter_mut().enumerate() {
+            let e = lo + k as i32;
+            let (a, b) = (self.coeff(e), o.coeff(e));
+            let sum = a + b;
+            *slot = if sum.abs() <= 64.0 * f64::EPSILON * (a.abs() + b.abs()) {
+                0.0
+            } else {
+                sum
+            };
+        }
+        Laurent {
+            s: Series {
+                c,
+                valid: (end - lo).clamp(0, n as i32) as usize,
+            },
+            shift: lo,
+        }
+    }
+
+    fn mul(&self, o: &Laurent, scale: f64) -> Laurent {
+        let (a, b) = (self.clone().normalized(scale), o.clone().normalized(scale));
+        let mut p = a.s.mul(&b.s, scale);
+        p.valid = a.s.valid.min(b.s.valid).min(p.c.len());
+        Laurent {
+            s: p,
+            shift: a.shift + b.shift,
+        }
+    }
+
+    fn div(&self, o: &Laurent, scale: f64) -> Result<Laurent, SeriesError> {
+        let (a, b) = (self.clone().normalized(scale), o.clone().normalized(scale));
+        if b.s.valid == 0 || b.s.c[0] == 0.0 {
+            return Err(SeriesError::Pole);
+        }
+        let q = a.s.div(&b.s, scale)?;
+        Ok(Laurent {
+            s: q,
+            shift: a.shift - b.shift,
+        })
+    }
+
+    fn powi(&self, k: i32, scale: f64) -> Result<Laurent, SeriesError> {
+        let n = self.s.c.len();
+        let mut result = Laurent::analytic_part(Series::constant(1.0, n));
         let mut base = self.clone();
-        let mut e = n.unsigned_abs();
+        let mut e = k.unsigned_abs();
         while e > 0 {
             if e & 1 == 1 {
                 result = result.mul(&base, scale);
@@ -267,19 +387,11 @@ impl Series {
                 base = base.mul(&base, scale);
             }
         }
-        if n < 0 {
-            Series::constant(1.0, len).div(&result, scale)
+        if k < 0 {
+            Laurent::analytic_part(Series::constant(1.0, n)).div(&result, scale)
         } else {
             Ok(result)
         }
-    }
-
-    /// Evaluates `Σ c[k] h^k` over the valid coefficients (Horner).
-    pub fn eval(&self, h: f64) -> f64 {
-        self.c[..self.valid]
-            .iter()
-            .rev()
-            .fold(0.0, |acc, &k| acc * h + k)
     }
 }
 
@@ -296,16 +408,20 @@ pub fn taylor(
     scale: f64,
 ) -> Result<Series, SeriesError> {
     let order = graph.topo_order(&[root]);
-    let mut memo: HashMap<NodeId, Result<Series, SeriesError>> =
+    let mut memo: HashMap<NodeId, Result<Laurent, SeriesError>> =
         HashMap::with_capacity(order.len());
     // Failures are stored, not raised: a reciprocal 1/θ alone is a pole, but a product
     // sin(θ)·θ⁻¹ that uses only its base is fine.
-    let get = |memo: &HashMap<NodeId, Result<Series, SeriesError>>,
+    let lget = |memo: &HashMap<NodeId, Result<Laurent, SeriesError>>,
+                id: &NodeId|
+     -> Result<Laurent, SeriesError> { memo[id].clone() };
+    // Functions need analytic arguments (a pole inside sin or ln is not removable here).
+    let get = |memo: &HashMap<NodeId, Result<Laurent, SeriesError>>,
                id: &NodeId|
-     -> Result<Series, SeriesError> { memo[id].clone() };
+     -> Result<Series, SeriesError> { memo[id].clone()?.analytic(scale) };
     for id in order {
-        let s = (|| -> Result<Series, SeriesError> {
-            Ok(match graph.node(id) {
+        let s = (|| -> Result<Laurent, SeriesError> {
+            Ok(Laurent::analytic_part(match graph.node(id) {
                 Node::Const(b) => Series::constant(f64::from_bits(*b), n),
                 Node::Sym(s) if *s == var => {
                     let mut c = Series::constant(x0, n);
@@ -318,28 +434,27 @@ pub fn taylor(
                     return Err(SeriesError::FreeSymbol(graph.symbol_name(*s).to_string()))
                 }
                 Node::Add(ts) => {
-                    let mut acc = get(&memo, &ts[0])?;
+                    let mut acc = lget(&memo, &ts[0])?;
                     for t in &ts[1..] {
-                        acc = acc.add(&get(&memo, t)?, 1.0);
+                        acc = acc.add(&lget(&memo, t)?);
                     }
-                    acc
+                    return Ok(acc);
                 }
                 Node::Mul(fs) => {
-                    // Numerator and denominator are formed separately and divided once, so that
-                    // a common valuation (sin θ / θ) cancels instead of reading as a pole.
-                    let mut num = Series::constant(1.0, n);
-                    let mut den = Series::constant(1.0, n);
+                    // Numerator and denominator are formed separately and divided once.
+                    let one = Laurent::analytic_part(Series::constant(1.0, n));
+                    let (mut num, mut den) = (one.clone(), one);
                     for f in fs.iter() {
                         match graph.node(*f) {
                             Node::Pow(b, k) if *k < 0 => {
-                                den = den.mul(&get(&memo, b)?.powi(-k, scale)?, scale)
+                                den = den.mul(&lget(&memo, b)?.powi(-k, scale)?, scale)
                             }
-                            _ => num = num.mul(&get(&memo, f)?, scale),
+                            _ => num = num.mul(&lget(&memo, f)?, scale),
                         }
                     }
-                    num.div(&den, scale)?
+                    return num.div(&den, scale);
                 }
-                Node::Pow(b, k) => get(&memo, b)?.powi(*k, scale)?,
+                Node::Pow(b, k) => return lget(&memo, b)?.powi(*k, scale),
                 Node::Powf(a, b) => {
                     let l = get(&memo, a)?.ln()?;
                     l.mul(&get(&memo, b)?, scale).exp()
@@ -410,11 +525,13 @@ pub fn taylor(
                     acc
                 }
                 Node::Apply(..) => return Err(SeriesError::Unexpanded),
-            })
+            }))
         })();
         memo.insert(id, s);
     }
-    memo.remove(&root).unwrap_or(Err(SeriesError::Unexpanded))
+    memo.remove(&root)
+        .unwrap_or(Err(SeriesError::Unexpanded))?
+        .analytic(scale)
 }
 
 /// Evaluates a fixed set of nodes at many values of one variable (other symbols → NaN).

@@ -171,3 +171,48 @@ fn op_counts_of_gamma_and_two_derivatives() {
         )
     );
 }
+
+/// γ written as a sum of pole terms that cancel (an expanded logarithm, and 1/θ − cot θ):
+/// the Laurent arithmetic still proves the singularity removable and the branch matches
+/// the product form.
+#[test]
+fn removable_singularities_of_sums_of_poles() {
+    let family = |src: &str| {
+        let mut g = Graph::new();
+        let mut scope = Scope::new();
+        for (n, v) in [("d", 12e-6), ("L", 230e-6)] {
+            let c = g.constant(v);
+            scope.insert(n.to_string(), c);
+        }
+        let th = g.var("theta");
+        scope.insert("theta".into(), th);
+        let body = parse_str(&mut g, src, &scope).expect("parses");
+        let var = g.find_symbol("theta").expect("theta");
+        let f = g.define_function("gamma", var, body);
+        let design =
+            design_kernel(&mut g, f, -0.0475, 0.0475, 3, f64::EPSILON / 2.0).expect("design");
+        assert_eq!(design.branches.len(), 1, "{src}: {:?}", design.breakdowns);
+        let p =
+            family_program(&mut g, &design, "theta", 3, &LowerOptions::default()).expect("lower");
+        Evaluator::new(&p)
+    };
+    let mut product = family("d / (L * sin(theta)) * ln(d / (d - L * sin(theta)))");
+    let mut sum =
+        family("d / (L * sin(theta)) * ln(d) - d / (L * sin(theta)) * ln(d - L * sin(theta))");
+    for t in [0.0, 1e-9, -1e-6, 0.003, -0.0035, 0.01, 0.03] {
+        let (a, b) = (product.eval_vec(&[t]), sum.eval_vec(&[t]));
+        for k in 0..3 {
+            assert!(
+                ((a[k] - b[k]) / a[k]).abs() < 1e-9,
+                "γ^({k})({t}): {} vs {}",
+                a[k],
+                b[k]
+            );
+        }
+    }
+    let mut cot = family("1.0 / theta - cos(theta) / sin(theta)");
+    let v = cot.eval_vec(&[0.0]);
+    assert_eq!(v[0], 0.0);
+    assert!((v[1] - 1.0 / 3.0).abs() < 1e-14, "{v:?}");
+    assert!(v.iter().all(|x| x.is_finite()));
+}
