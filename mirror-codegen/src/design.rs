@@ -360,17 +360,16 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let gkey = spec.capacitance.gamma.key.clone();
 
     // γ as declared, or normalised by γ(0) on request (ERRATA 1).
-    let mut gamma_body = gamma_body;
     let span = o.theta_max.max(-o.theta_min);
     let (lo, hi) = (-span, span);
-    let probe_fn = g.define_function("gamma_probe", theta_s, gamma_body);
-    let probe = design_kernel(&mut g, probe_fn, lo, hi, 3, eps).map_err(|e| {
+    let mut gamma = g.define_function("gamma", theta_s, gamma_body);
+    let mut kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps).map_err(|e| {
         vec![DesignError::at(
             &gkey,
             format!("γ cannot be expanded at a singular point: {e}"),
         )]
     })?;
-    if let Some(bad) = probe.genuine_singularities().first() {
+    if let Some(bad) = kernel.genuine_singularities().first() {
         // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
         // (a gap or log argument reaches 0, typically the touch angle) inside it.
         // Near the edge of the range it is the range that is too wide (a touch angle);
@@ -394,7 +393,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         )]);
     }
     if spec.capacitance.normalize {
-        let fam = family_program(&mut g, &probe, "theta", 0, &LowerOptions::default())
+        let fam = family_program(&mut g, &kernel, "theta", 0, &LowerOptions::default())
             .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
         let g0 = mirror_symbolic::Evaluator::new(&fam).eval_vec(&[0.0])[0];
         if !(g0.is_finite() && g0 > 0.0) {
@@ -403,11 +402,12 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
                 format!("cannot normalise: γ(0) = {g0:e}"),
             )]);
         }
-        gamma_body = g.scale(1.0 / g0, gamma_body);
+        // The normalised γ has the same singular points; its branches are redesigned.
+        let scaled = g.scale(1.0 / g0, gamma_body);
+        gamma = g.define_function("gamma", theta_s, scaled);
+        kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps)
+            .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
     }
-    let gamma = g.define_function("gamma", theta_s, gamma_body);
-    let kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
     let lower_opts = LowerOptions::default();
     let branches = [kernel.lowering_branches()];
     let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts)

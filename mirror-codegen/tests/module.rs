@@ -126,3 +126,22 @@ fn explicit_gains_are_checked_and_the_failing_condition_named() {
         d.failures()
     );
 }
+
+#[test]
+fn normalize_divides_gamma_by_its_flat_value() {
+    let src = builtin_devices()[0].1;
+    let plain = derive(&parse_spec(src).expect("spec")).expect("design");
+    let norm_src = src.replace("normalize = false", "normalize = true");
+    let norm = derive(&parse_spec(&norm_src).expect("spec")).expect("design");
+    let g0 = plain.checks.gamma_at_zero[0];
+    assert!((norm.checks.gamma_at_zero[0] - 1.0).abs() < 1e-15);
+    assert!(norm.checks.gamma0_is_one && !plain.checks.gamma0_is_one);
+    for k in 1..4 {
+        let want = plain.checks.gamma_at_zero[k] / g0;
+        assert!(
+            ((norm.checks.gamma_at_zero[k] - want) / want).abs() < 1e-13,
+            "order {k}"
+        );
+    }
+    assert!(norm.branch_at_zero().is_some());
+}
