@@ -15,38 +15,24 @@ struct Dev {
     vap: [f64; 2],
 }
 
+/// A built-in device's compiled functions and range (`vap`: the V_ap span to sweep).
+macro_rules! dev {
+    ($m:ident, $vap:expr) => {
+        Dev {
+            name: stringify!($m),
+            family: builtin::$m::gamma_family,
+            controller: builtin::$m::controller,
+            range: [builtin::$m::THETA_MIN, builtin::$m::THETA_MAX],
+            vap: $vap,
+        }
+    };
+}
+
 fn devices() -> Vec<Dev> {
     vec![
-        Dev {
-            name: "rectangular",
-            family: builtin::rectangular::gamma_family,
-            controller: builtin::rectangular::controller,
-            range: [
-                builtin::rectangular::THETA_MIN,
-                builtin::rectangular::THETA_MAX,
-            ],
-            vap: [100.0, 345.0],
-        },
-        Dev {
-            name: "parallel_plate",
-            family: builtin::parallel_plate::gamma_family,
-            controller: builtin::parallel_plate::controller,
-            range: [
-                builtin::parallel_plate::THETA_MIN,
-                builtin::parallel_plate::THETA_MAX,
-            ],
-            vap: [100.0, 345.0],
-        },
-        Dev {
-            name: "partial_electrode",
-            family: builtin::partial_electrode::gamma_family,
-            controller: builtin::partial_electrode::controller,
-            range: [
-                builtin::partial_electrode::THETA_MIN,
-                builtin::partial_electrode::THETA_MAX,
-            ],
-            vap: [20.0, 420.0],
-        },
+        dev!(rectangular, [100.0, 345.0]),
+        dev!(parallel_plate, [100.0, 345.0]),
+        dev!(partial_electrode, [20.0, 420.0]),
     ]
 }
 
