@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 
 use mirror_symbolic::{
-    design_kernel, family_program, lower, parse_str, ExprError, FnId, Graph, KernelDesign,
-    LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
+    design_symmetric_kernel, family_program, lower, parse_str, ExprError, FnId, Graph,
+    KernelDesign, LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
 };
 
 use crate::spec::{C0Spec, DeviceSpec, ExprSource};
@@ -361,9 +361,8 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
 
     // γ as declared, or normalised by γ(0) on request (ERRATA 1).
     let span = o.theta_max.max(-o.theta_min);
-    let (lo, hi) = (-span, span);
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
-    let mut kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps).map_err(|e| {
+    let mut kernel = design_symmetric_kernel(&mut g, gamma, span, 3, eps).map_err(|e| {
         vec![DesignError::at(
             &gkey,
             format!("γ cannot be expanded at a singular point: {e}"),
@@ -405,13 +404,14 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         // The normalised γ has the same singular points; its branches are redesigned.
         let scaled = g.scale(1.0 / g0, gamma_body);
         gamma = g.define_function("gamma", theta_s, scaled);
-        kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps)
+        kernel = design_symmetric_kernel(&mut g, gamma, span, 3, eps)
             .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
     }
     let lower_opts = LowerOptions::default();
     let branches = [kernel.lowering_branches()];
     let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts)
         .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    check_switch_overs(&family, eps).map_err(|m| vec![DesignError::at(&gkey, m)])?;
 
     // ----- the plant (7) -----
     let s = |g: &mut Graph, n: &str| g.symbol(n);
@@ -491,8 +491,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let mut dmax = f64::NEG_INFINITY;
     let mut absmax: f64 = 0.0;
     let mut dgamma_finite = true;
-    for i in 0..=grid {
-        let t = o.theta_min + (o.theta_max - o.theta_min) * i as f64 / grid as f64;
+    for t in range_grid(&family, o.theta_min, o.theta_max, grid) {
         let d1 = fam_eval.eval_vec(&[t])[1];
         if !d1.is_finite() {
             dgamma_finite = false;
@@ -663,6 +662,68 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         graph: g,
         gamma,
     })
+}
+
+/// A uniform grid of `n + 1` points on `[lo, hi]`, plus every series-branch centre and both
+/// sides of every switch-over inside it, so that no check on the grid skips a branch.
+fn range_grid(program: &Program, lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let mut ts: Vec<f64> = (0..=n)
+        .map(|i| lo + (hi - lo) * i as f64 / n as f64)
+        .collect();
+    for v in &program.variants {
+        let (c, r) = (v.guard.center, v.guard.radius);
+        for t in [
+            c,
+            c - r * (1.0 + 1e-9),
+            c - r * (1.0 - 1e-9),
+            c + r * (1.0 - 1e-9),
+            c + r * (1.0 + 1e-9),
+        ] {
+            if t >= lo && t <= hi {
+                ts.push(t);
+            }
+        }
+    }
+    ts.sort_by(f64::total_cmp);
+    ts.dedup();
+    ts
+}
+
+/// The design's own consistency check of the γ family as lowered: at every switch-over
+/// between a series branch and the closed form, the program's values just inside and just
+/// outside the guard agree (relative to the larger magnitude, per derivative order) to
+/// √eps. A disagreement is an error, never a silent jump.
+fn check_switch_overs(family: &Program, eps: f64) -> Result<(), String> {
+    let mut ev = mirror_symbolic::Evaluator::new(family);
+    let tol = eps.sqrt();
+    for v in &family.variants {
+        let (c, r) = (v.guard.center, v.guard.radius);
+        let at_centre = ev.eval_vec(&[c]);
+        for side in [-1.0, 1.0] {
+            let inside = ev.eval_vec(&[c + side * r * (1.0 - 1e-9)]);
+            let outside = ev.eval_vec(&[c + side * r * (1.0 + 1e-9)]);
+            for m in 0..inside.len() {
+                let mag = inside[m]
+                    .abs()
+                    .max(outside[m].abs())
+                    .max(at_centre[m].abs());
+                let diff = (inside[m] - outside[m]).abs();
+                if !(diff <= tol * mag) || !at_centre[m].is_finite() {
+                    return Err(format!(
+                        "the series branch of γ at θ = {c:.6e} and the closed form disagree at \
+                         the switch-over θ = {:.6e}: γ^({m}) = {:e} inside, {:e} outside \
+                         (relative {:.1e}, at most {tol:.1e} accepted; γ^({m})({c:.6e}) = {:e})",
+                        c + side * r,
+                        inside[m],
+                        outside[m],
+                        diff / mag,
+                        at_centre[m]
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The smallest gains for the σ's (or the given ones), and the four conditions.

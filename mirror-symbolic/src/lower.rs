@@ -21,6 +21,16 @@ pub enum LowerError {
     NonAffineKernelArgument(String),
     /// Two names collide or are not identifiers.
     BadName(String),
+    /// Two series branches of one input overlap: whichever guard came first would be taken
+    /// inside the other's interval, where its closed-form parts may break down.
+    OverlappingBranches {
+        /// The input.
+        input: String,
+        /// The two centres.
+        centers: (f64, f64),
+        /// Their radii.
+        radii: (f64, f64),
+    },
 }
 
 impl std::fmt::Display for LowerError {
@@ -36,6 +46,16 @@ impl std::fmt::Display for LowerError {
                 )
             }
             LowerError::BadName(s) => write!(f, "bad name `{s}`"),
+            LowerError::OverlappingBranches {
+                input,
+                centers,
+                radii,
+            } => write!(
+                f,
+                "the series branches of `{input}` at {:.6e} (radius {:.3e}) and {:.6e} \
+                 (radius {:.3e}) overlap",
+                centers.0, radii.0, centers.1, radii.1
+            ),
         }
     }
 }
@@ -139,6 +159,16 @@ pub fn lower(
         }
     }
     points.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    for w in points.windows(2) {
+        let ((ia, ta, ra), (ib, tb, rb)) = (w[0], w[1]);
+        if ia == ib && ta + ra > tb - rb {
+            return Err(LowerError::OverlappingBranches {
+                input: inputs[ia as usize].0.clone(),
+                centers: (ta, tb),
+                radii: (ra, rb),
+            });
+        }
+    }
     let mut variants = Vec::new();
     for &(inp, t, r) in &points {
         let mut repl: BTreeMap<NodeId, NodeId> = BTreeMap::new();

@@ -27,6 +27,13 @@ pub enum SeriesError {
     FreeSymbol(String),
     /// The expression still contains unexpanded kernels.
     Unexpanded,
+    /// No series branch at a removable point agrees with the closed form where they meet.
+    NoBranch {
+        /// The removable point.
+        center: f64,
+        /// What went wrong, in words.
+        reason: String,
+    },
 }
 
 impl std::fmt::Display for SeriesError {
@@ -38,78 +45,135 @@ impl std::fmt::Display for SeriesError {
             SeriesError::NotAnalytic(w) => write!(f, "`{w}` is not analytic at this point"),
             SeriesError::FreeSymbol(s) => write!(f, "free symbol `{s}` in a series expansion"),
             SeriesError::Unexpanded => f.write_str("unexpanded kernel in a series expansion"),
+            SeriesError::NoBranch { center, reason } => write!(
+                f,
+                "no accurate series branch at the removable point θ = {center:.6e}: {reason}"
+            ),
         }
     }
 }
 
+/// Unit roundoff of the f64 arithmetic the coefficients are computed in.
+const U: f64 = f64::EPSILON / 2.0;
+
+/// A coefficient is indistinguishable from zero when it is within this many of its rounding
+/// bounds of zero.
+const ZERO_BOUNDS: f64 = 4.0;
+
 /// A truncated power series `Σ c[k]·h^k`; coefficients at index ≥ `valid` are unknown.
+///
+/// Every coefficient carries a running bound on its accumulated rounding error (`e`), so that
+/// a coefficient computed by cancellation (the high orders of `sin(θ + p)/(θ + p)` about
+/// θ = 0 are differences of terms growing like `p⁻ᵏ`) is known to be noise and is never taken
+/// for a genuine value or a genuine zero.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
     /// Coefficients (length = the working order).
     pub c: Vec<f64>,
-    /// How many leading coefficients are exact (up to rounding).
+    /// Absolute rounding-error bound of each coefficient (first order, running error analysis).
+    pub e: Vec<f64>,
+    /// How many leading coefficients are structurally known (truncation, not rounding).
     pub valid: usize,
+}
+
+/// `Σ_{i+j=k} a_i·b_j` for `k < n` with its rounding bound: (products, bounds).
+fn convolve(a: &[f64], ea: &[f64], b: &[f64], eb: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut c = vec![0.0; n];
+    let mut e = vec![0.0; n];
+    let mut abs = vec![0.0; n];
+    for i in 0..n {
+        if a[i] == 0.0 && ea[i] == 0.0 {
+            continue;
+        }
+        for j in 0..n - i {
+            c[i + j] += a[i] * b[j];
+            abs[i + j] += (a[i] * b[j]).abs();
+            e[i + j] += a[i].abs() * eb[j] + ea[i] * b[j].abs() + ea[i] * eb[j];
+        }
+    }
+    for k in 0..n {
+        e[k] += (k + 2) as f64 * U * abs[k];
+    }
+    (c, e)
 }
 
 impl Series {
     fn constant(x: f64, n: usize) -> Self {
         let mut c = vec![0.0; n];
         c[0] = x;
-        Series { c, valid: n }
+        Series {
+            c,
+            e: vec![0.0; n],
+            valid: n,
+        }
     }
 
     fn n(&self) -> usize {
         self.c.len()
     }
 
+    /// Whether coefficient `k` is indistinguishable from zero given its rounding bound.
+    fn is_noise(&self, k: usize) -> bool {
+        self.c[k] == 0.0 || self.c[k].abs() <= ZERO_BOUNDS * self.e[k]
+    }
+
+    /// Whether coefficient `k` is known to at least six significant digits.
+    pub fn trusted(&self, k: usize) -> bool {
+        k < self.valid && self.c[k] != 0.0 && self.e[k] <= 1e-6 * self.c[k].abs()
+    }
+
     /// Index of the first coefficient that is not (numerically) zero.
     ///
-    /// Coefficients are compared at the length `r = min(scale, ρ)`, where ρ is a root-test
-    /// estimate of the radius of convergence: beyond ρ the high orders would dominate and make
-    /// a genuine c₀ look like rounding noise.
+    /// A coefficient is zero when it is within a few rounding bounds of zero, or when it is
+    /// negligible (relative 1e-13) at the length `r = min(scale, ρ)`, where ρ is a root-test
+    /// estimate of the radius of convergence. Only trusted coefficients enter ρ and the
+    /// magnitude: noise in the high orders must not make a genuine c₀ look negligible.
     fn valuation(&self, scale: f64) -> usize {
         let rho = (1..self.valid.min(24))
-            .filter(|&j| self.c[j] != 0.0)
+            .filter(|&j| self.trusted(j))
             .map(|j| self.c[j].abs().powf(-1.0 / j as f64))
             .fold(f64::INFINITY, f64::min);
         let r = scale.min(rho);
         let mag = (0..self.valid)
+            .filter(|&j| self.trusted(j))
             .map(|j| self.c[j].abs() * r.powi(j as i32))
             .fold(0.0, f64::max);
         (0..self.valid)
-            .find(|&k| self.c[k].abs() * r.powi(k as i32) > 1e-13 * mag)
+            .find(|&k| !self.is_noise(k) && self.c[k].abs() * r.powi(k as i32) > 1e-13 * mag)
             .unwrap_or(self.valid)
     }
 
     fn add(&self, o: &Series, sign: f64) -> Series {
+        let c: Vec<f64> = self.c.iter().zip(&o.c).map(|(a, b)| a + sign * b).collect();
+        let e = (0..c.len())
+            .map(|k| self.e[k] + o.e[k] + U * c[k].abs())
+            .collect();
         Series {
-            c: self.c.iter().zip(&o.c).map(|(a, b)| a + sign * b).collect(),
+            c,
+            e,
             valid: self.valid.min(o.valid),
         }
     }
 
     fn scale(&self, k: f64) -> Series {
+        let c: Vec<f64> = self.c.iter().map(|a| a * k).collect();
+        let e = (0..c.len())
+            .map(|i| self.e[i] * k.abs() + U * c[i].abs())
+            .collect();
         Series {
-            c: self.c.iter().map(|a| a * k).collect(),
+            c,
+            e,
             valid: self.valid,
         }
     }
 
     fn mul(&self, o: &Series, scale: f64) -> Series {
         let n = self.n();
-        let mut c = vec![0.0; n];
-        for (i, a) in self.c.iter().enumerate() {
-            if *a == 0.0 {
-                continue;
-            }
-            for j in 0..n - i {
-                c[i + j] += a * o.c[j];
-            }
-        }
+        let (c, e) = convolve(&self.c, &self.e, &o.c, &o.e, n);
         let valid = (self.valid + o.valuation(scale))
             .min(o.valid + self.valuation(scale))
             .min(n);
-        Series { c, valid }
+        Series { c, e, valid }
     }
 
     fn div(&self, o: &Series, scale: f64) -> Result<Series, SeriesError> {
@@ -125,43 +189,58 @@ impl Series {
                 return Err(SeriesError::Pole);
             }
         }
-        let a = &self.c[v..];
-        let b = &o.c[v..];
+        let (a, ea) = (&self.c[v..], &self.e[v..]);
+        let (b, eb) = (&o.c[v..], &o.e[v..]);
         let m = n - v;
         let mut q = vec![0.0; n];
+        let mut eq = vec![0.0; n];
+        let b0 = b[0].abs();
         for k in 0..m {
             let mut s = a[k];
+            let mut es = ea[k];
+            let mut abs = a[k].abs();
             for j in 1..=k {
                 s -= b[j] * q[k - j];
+                abs += (b[j] * q[k - j]).abs();
+                es += b[j].abs() * eq[k - j] + eb[j] * q[k - j].abs();
             }
             q[k] = s / b[0];
+            eq[k] = (es + (k + 2) as f64 * U * abs) / b0 + q[k].abs() * (eb[0] / b0 + U);
         }
         let valid = self.valid.min(o.valid).saturating_sub(v).min(m);
-        Ok(Series { c: q, valid })
+        Ok(Series { c: q, e: eq, valid })
     }
 
     /// The derivative series (one fewer valid coefficient).
     pub fn derivative(&self) -> Series {
         let n = self.n();
         let mut c = vec![0.0; n];
+        let mut e = vec![0.0; n];
         for k in 0..n - 1 {
             c[k] = (k + 1) as f64 * self.c[k + 1];
+            e[k] = (k + 1) as f64 * self.e[k + 1] + U * c[k].abs();
         }
         Series {
             c,
+            e,
             valid: self.valid.saturating_sub(1),
         }
     }
 
-    fn integral(&self, c0: f64) -> Series {
+    /// The antiderivative with constant term `c0` (bound `e0`).
+    fn integral(&self, c0: f64, e0: f64) -> Series {
         let n = self.n();
         let mut c = vec![0.0; n];
+        let mut e = vec![0.0; n];
         c[0] = c0;
+        e[0] = e0;
         for k in 1..n {
             c[k] = self.c[k - 1] / k as f64;
+            e[k] = self.e[k - 1] / k as f64 + U * c[k].abs();
         }
         Series {
             c,
+            e,
             valid: (self.valid + 1).min(n),
         }
     }
@@ -169,38 +248,53 @@ impl Series {
     /// exp of a series.
     fn exp(&self) -> Series {
         let n = self.n();
-        let mut e = vec![0.0; n];
-        e[0] = self.c[0].exp();
+        let mut x = vec![0.0; n];
+        let mut ex = vec![0.0; n];
+        x[0] = self.c[0].exp();
+        ex[0] = x[0] * (self.e[0] + U);
         for k in 1..n {
-            let mut s = 0.0;
+            let (mut s, mut es, mut abs) = (0.0, 0.0, 0.0);
             for j in 1..=k {
-                s += j as f64 * self.c[j] * e[k - j];
+                let w = j as f64 / k as f64;
+                s += w * self.c[j] * x[k - j];
+                abs += (w * self.c[j] * x[k - j]).abs();
+                es += w * (self.c[j].abs() * ex[k - j] + self.e[j] * x[k - j].abs());
             }
-            e[k] = s / k as f64;
+            x[k] = s;
+            ex[k] = es + (k + 2) as f64 * U * abs;
         }
         Series {
-            c: e,
+            c: x,
+            e: ex,
             valid: self.valid,
         }
     }
 
     fn ln(&self) -> Result<Series, SeriesError> {
         let a0 = self.c[0];
-        if a0 <= 0.0 || self.valid == 0 {
+        if a0 <= 0.0 || self.valid == 0 || self.is_noise(0) {
             return Err(SeriesError::NotAnalytic("ln"));
         }
         let n = self.n();
+        let rel0 = self.e[0] / a0 + U;
         let mut l = vec![0.0; n];
+        let mut el = vec![0.0; n];
         l[0] = a0.ln();
+        el[0] = self.e[0] / a0 + U * l[0].abs();
         for k in 1..n {
-            let mut s = 0.0;
+            let (mut s, mut es, mut abs) = (self.c[k], self.e[k], self.c[k].abs());
             for j in 1..k {
-                s += j as f64 * l[j] * self.c[k - j];
+                let w = j as f64 / k as f64;
+                s -= w * l[j] * self.c[k - j];
+                abs += (w * l[j] * self.c[k - j]).abs();
+                es += w * (l[j].abs() * self.e[k - j] + el[j] * self.c[k - j].abs());
             }
-            l[k] = (self.c[k] - s / k as f64) / a0;
+            l[k] = s / a0;
+            el[k] = (es + (k + 2) as f64 * U * abs) / a0 + l[k].abs() * rel0;
         }
         Ok(Series {
             c: l,
+            e: el,
             valid: self.valid,
         })
     }
@@ -210,6 +304,8 @@ impl Series {
         let n = self.n();
         let mut s = vec![0.0; n];
         let mut c = vec![0.0; n];
+        let mut es = vec![0.0; n];
+        let mut ec = vec![0.0; n];
         let a0 = self.c[0];
         if hyperbolic {
             s[0] = a0.sinh();
@@ -218,24 +314,38 @@ impl Series {
             s[0] = a0.sin();
             c[0] = a0.cos();
         }
+        es[0] = c[0].abs() * self.e[0] + U * s[0].abs();
+        ec[0] = s[0].abs() * self.e[0] + U * c[0].abs();
         let sign = if hyperbolic { 1.0 } else { -1.0 };
         for k in 1..n {
             let (mut ss, mut cc) = (0.0, 0.0);
+            let (mut ess, mut ecc) = (0.0, 0.0);
+            let (mut as_, mut ac) = (0.0, 0.0);
             for j in 1..=k {
-                let ja = j as f64 * self.c[j];
+                let w = j as f64 / k as f64;
+                let ja = w * self.c[j];
+                let ej = w * self.e[j];
                 ss += ja * c[k - j];
                 cc += ja * s[k - j];
+                as_ += (ja * c[k - j]).abs();
+                ac += (ja * s[k - j]).abs();
+                ess += ja.abs() * ec[k - j] + ej * c[k - j].abs();
+                ecc += ja.abs() * es[k - j] + ej * s[k - j].abs();
             }
-            s[k] = ss / k as f64;
-            c[k] = sign * cc / k as f64;
+            s[k] = ss;
+            c[k] = sign * cc;
+            es[k] = ess + (k + 2) as f64 * U * as_;
+            ec[k] = ecc + (k + 2) as f64 * U * ac;
         }
         (
             Series {
                 c: s,
+                e: es,
                 valid: self.valid,
             },
             Series {
                 c,
+                e: ec,
                 valid: self.valid,
             },
         )
@@ -243,21 +353,28 @@ impl Series {
 
     fn sqrt(&self) -> Result<Series, SeriesError> {
         let a0 = self.c[0];
-        if a0 <= 0.0 {
+        if a0 <= 0.0 || self.is_noise(0) {
             return Err(SeriesError::NotAnalytic("sqrt"));
         }
         let n = self.n();
         let mut r = vec![0.0; n];
+        let mut er = vec![0.0; n];
         r[0] = a0.sqrt();
+        er[0] = self.e[0] / (2.0 * r[0]) + U * r[0];
+        let rel0 = er[0] / r[0] + U;
         for k in 1..n {
-            let mut s = self.c[k];
+            let (mut s, mut es, mut abs) = (self.c[k], self.e[k], self.c[k].abs());
             for j in 1..k {
                 s -= r[j] * r[k - j];
+                abs += (r[j] * r[k - j]).abs();
+                es += r[j].abs() * er[k - j] + er[j] * r[k - j].abs();
             }
             r[k] = s / (2.0 * r[0]);
+            er[k] = (es + (k + 2) as f64 * U * abs) / (2.0 * r[0]) + r[k].abs() * rel0;
         }
         Ok(Series {
             c: r,
+            e: er,
             valid: self.valid,
         })
     }
@@ -292,6 +409,8 @@ impl Laurent {
             let n = self.s.c.len();
             self.s.c.drain(..v);
             self.s.c.resize(n, 0.0);
+            self.s.e.drain(..v);
+            self.s.e.resize(n, 0.0);
             self.s.valid -= v;
             self.shift += v as i32;
         }
@@ -307,36 +426,47 @@ impl Laurent {
         let k = l.shift as usize;
         let n = l.s.c.len();
         let mut c = vec![0.0; n];
-        for (i, v) in l.s.c.iter().take(n.saturating_sub(k)).enumerate() {
-            c[i + k] = *v;
+        let mut e = vec![0.0; n];
+        for i in 0..n.saturating_sub(k) {
+            c[i + k] = l.s.c[i];
+            e[i + k] = l.s.e[i];
         }
         Ok(Series {
             c,
+            e,
             valid: (l.s.valid + k).min(n),
         })
     }
 
-    fn coeff(&self, e: i32) -> f64 {
-        let k = e - self.shift;
+    /// Coefficient of `h^p` and its rounding bound.
+    fn coeff(&self, p: i32) -> (f64, f64) {
+        let k = p - self.shift;
         if k < 0 {
-            0.0
+            (0.0, 0.0)
         } else {
-            self.s.c.get(k as usize).copied().unwrap_or(0.0)
+            let k = k as usize;
+            (
+                self.s.c.get(k).copied().unwrap_or(0.0),
+                self.s.e.get(k).copied().unwrap_or(0.0),
+            )
         }
     }
 
     /// Sum; a coefficient that cancels to rounding level is exactly zero (so that a pole that
-    /// cancels does not survive as noise).
+    /// cancels does not survive as noise), and keeps its rounding bound.
     fn add(&self, o: &Laurent) -> Laurent {
         let n = self.s.c.len();
         let lo = self.shift.min(o.shift);
         let end = (self.shift + self.s.valid as i32).min(o.shift + o.s.valid as i32);
         let mut c = vec![0.0; n];
-        for (k, slot) in c.iter_mut().enumerate() {
-            let e = lo + k as i32;
-            let (a, b) = (self.coeff(e), o.coeff(e));
+        let mut e = vec![0.0; n];
+        for k in 0..n {
+            let p = lo + k as i32;
+            let ((a, ea), (b, eb)) = (self.coeff(p), o.coeff(p));
             let sum = a + b;
-            *slot = if sum.abs() <= 64.0 * f64::EPSILON * (a.abs() + b.abs()) {
+            e[k] = ea + eb + U * sum.abs();
+            let noise = 64.0 * f64::EPSILON * (a.abs() + b.abs());
+            c[k] = if sum.abs() <= noise.max(ZERO_BOUNDS * e[k]) {
                 0.0
             } else {
                 sum
@@ -345,6 +475,7 @@ impl Laurent {
         Laurent {
             s: Series {
                 c,
+                e,
                 valid: (end - lo).clamp(0, n as i32) as usize,
             },
             shift: lo,
@@ -363,7 +494,7 @@ impl Laurent {
 
     fn div(&self, o: &Laurent, scale: f64) -> Result<Laurent, SeriesError> {
         let (a, b) = (self.clone().normalized(scale), o.clone().normalized(scale));
-        if b.s.valid == 0 || b.s.c[0] == 0.0 {
+        if b.s.valid == 0 || b.s.is_noise(0) {
             return Err(SeriesError::Pole);
         }
         let q = a.s.div(&b.s, scale)?;
@@ -478,6 +609,7 @@ pub fn taylor(
                         Func::ExpM1 => {
                             let mut e = a.exp();
                             e.c[0] = a.c[0].exp_m1();
+                            e.e[0] = a.c[0].exp() * a.e[0] + U * e.c[0].abs();
                             e
                         }
                         Func::Ln => a.ln()?,
@@ -502,10 +634,12 @@ pub fn taylor(
                                 Series::constant(1.0, n).div(&one.add(&a2, -1.0).sqrt()?, scale)?
                             };
                             let g = a.derivative().mul(&dinner, scale);
-                            let s = g.integral(f.apply(a.c[0]));
+                            let v0 = f.apply(a.c[0]);
+                            let e0 = dinner.c[0].abs() * a.e[0] + U * v0.abs();
+                            let s = g.integral(v0, e0);
                             if *f == Func::Acos {
                                 // acos' = −asin'; integral() used asin's derivative.
-                                let mut neg = g.scale(-1.0).integral(a.c[0].acos());
+                                let mut neg = g.scale(-1.0).integral(a.c[0].acos(), e0);
                                 neg.valid = s.valid;
                                 neg
                             } else {
@@ -790,8 +924,21 @@ fn poly_eval(c: &[f64], h: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, &k| acc * h + k)
 }
 
-/// Designs the series branch of `body` (a function of `var`) at a removable point `center`,
-/// for derivatives up to `max_order`, at unit roundoff `eps` (f64: 2⁻⁵³; f32: 2⁻²⁴).
+/// What a series branch is designed for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BranchTarget {
+    /// Highest derivative order the branch must serve.
+    pub max_order: usize,
+    /// Unit roundoff of the target precision (f64: 2⁻⁵³; f32: 2⁻²⁴).
+    pub eps: f64,
+    /// Characteristic length of the variable (the interval analysed).
+    pub scale: f64,
+    /// The largest radius allowed (half the distance to the next singular point).
+    pub max_radius: f64,
+}
+
+/// Designs the series branch of `body` (a function of `var`) at a removable point `center`
+/// for `target`: derivatives up to `max_order`, unit roundoff `eps`, radius ≤ `max_radius`.
 ///
 /// For each candidate number of terms and truncation target (`eps` itself; for f32 also
 /// tighter ones) it takes the largest radius at which the estimated truncation error of every
@@ -804,10 +951,14 @@ pub fn design_branch(
     body: NodeId,
     var: SymbolId,
     center: f64,
-    max_order: usize,
-    eps: f64,
-    scale: f64,
+    target: &BranchTarget,
 ) -> Result<SeriesBranch, SeriesError> {
+    let BranchTarget {
+        max_order,
+        eps,
+        scale,
+        max_radius,
+    } = *target;
     let body = graph.expand_kernels(body);
     let work = 64;
     let full = taylor(graph, body, var, center, work, scale)?;
@@ -864,13 +1015,15 @@ pub fn design_branch(
             continue;
         }
         let ok = |h: f64| trunc(h).iter().all(|t| *t <= target);
-        // Radius of convergence estimate from the coefficient growth.
+        // Radius of convergence estimate from the growth of the trusted coefficients (noise
+        // from cancellation in the high orders says nothing about convergence).
         let rho = (1..terms)
             .rev()
-            .find(|&k| full.c[k] != 0.0)
+            .find(|&k| full.trusted(k))
             .map(|k| full.c[k].abs().powf(-1.0 / k as f64))
             .unwrap_or(scale)
-            .min(scale);
+            .min(scale)
+            .min(max_radius);
         let (mut a, mut b) = (rho * 1e-9, rho);
         if !ok(a) {
             continue;
@@ -896,7 +1049,13 @@ pub fn design_branch(
             let closed = pe.eval(center + h);
             for m in 0..=max_order {
                 let s = poly_eval(&dcs[m], h);
-                let rel = ((closed[m] - s) / s).abs();
+                // Relative to the magnitude of the terms, so that a derivative crossing zero
+                // at the switch-over is not mistaken for a disagreement.
+                let mag = dcs[m]
+                    .iter()
+                    .rev()
+                    .fold(0.0, |acc: f64, &k| acc * h.abs() + k.abs());
+                let rel = ((closed[m] - s) / mag.max(f64::MIN_POSITIVE)).abs();
                 let rel = if rel.is_nan() { f64::INFINITY } else { rel };
                 agreement[m] = agreement[m].max(rel);
             }
@@ -915,5 +1074,30 @@ pub fn design_branch(
             best = Some((score, branch));
         }
     }
-    best.map(|b| b.1).ok_or(SeriesError::Pole)
+    let Some((_, branch)) = best else {
+        return Err(SeriesError::NoBranch {
+            center,
+            reason: "no truncation of the series is accurate at any radius".into(),
+        });
+    };
+    // The branch must agree with the closed form where it hands over: never silently not.
+    let tol = eps.sqrt();
+    let worst = branch.agreement.iter().fold(0.0f64, |a, &b| a.max(b));
+    if !(worst <= tol) {
+        return Err(SeriesError::NoBranch {
+            center,
+            reason: format!(
+                "at the best radius {:.3e} the series and the closed form still disagree by \
+                 {worst:.1e} (relative, worst of γ…γ⁽{max_order}⁾; at most {tol:.1e} is \
+                 accepted){}",
+                branch.radius,
+                if branch.radius >= max_radius * 0.999 {
+                    " — the radius is capped at half the distance to the next singular point"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
+    Ok(branch)
 }

@@ -79,7 +79,7 @@ pub fn report_json(dev: &Loaded) -> Value {
     let g = &d.gains;
     let co = &d.conditions;
     let p = &d.params;
-    let branch = d.branch_at_zero().map(|b| {
+    let branch_json = |b: &mirror_symbolic::SeriesBranch| {
         json!({
             "center": b.center,
             "radius_rad": b.radius,
@@ -88,7 +88,9 @@ pub fn report_json(dev: &Loaded) -> Value {
             "truncation": b.truncation,
             "agreement": b.agreement,
         })
-    });
+    };
+    let branch = d.branch_at_zero().map(branch_json);
+    let branches: Vec<Value> = d.kernel.branches.iter().map(branch_json).collect();
     json!({
         "device": d.spec.name,
         "source": dev.label,
@@ -115,6 +117,7 @@ pub fn report_json(dev: &Loaded) -> Value {
         "vap_static_range_v": ch.vap_static_range,
         "infeasible_static_angles": ch.infeasible_static_angles,
         "series_branch_at_zero": branch,
+        "series_branches": branches,
         "params": {
             "c0_f": p.c0, "k": p.k, "j": p.j, "b": p.b, "omega_n": p.omega_n, "zeta": p.zeta,
             "r": p.r, "cp": p.cp, "v_bias": p.v_bias,
@@ -223,28 +226,27 @@ pub fn report_text(dev: &Loaded) -> String {
             }
         }
     }
-    match d.branch_at_zero() {
-        Some(b) => {
-            let agree = b
-                .agreement
-                .iter()
-                .map(|a| format!("{a:.1e}"))
-                .collect::<Vec<_>>()
-                .join(", ");
-            let _ = writeln!(
-                s,
-                "  series branch at θ = 0        radius {:.3e} rad, {} terms, agreement [{}]",
-                b.radius,
-                b.coeffs.len(),
-                agree
-            );
-        }
-        None => {
-            let _ = writeln!(
-                s,
-                "  series branch at θ = 0        none (γ is regular at 0)"
-            );
-        }
+    if d.kernel.branches.is_empty() {
+        let _ = writeln!(
+            s,
+            "  series branches               none (γ is regular on the range)"
+        );
+    }
+    for b in &d.kernel.branches {
+        let agree = b
+            .agreement
+            .iter()
+            .map(|a| format!("{a:.1e}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = writeln!(
+            s,
+            "  {:<30}radius {:.3e} rad, {} terms, agreement [{}]",
+            format!("series branch at θ = {}", fmt_center(b.center)),
+            b.radius,
+            b.coeffs.len(),
+            agree
+        );
     }
     let _ = writeln!(s, "\ncontroller");
     let _ = writeln!(
@@ -324,4 +326,13 @@ pub fn report_text(dev: &Loaded) -> String {
         }
     );
     s
+}
+
+/// A branch centre as the report prints it: `0` exactly, otherwise in degrees.
+fn fmt_center(c: f64) -> String {
+    if c == 0.0 {
+        "0".to_string()
+    } else {
+        format!("{:.4}°", c.to_degrees())
+    }
 }
