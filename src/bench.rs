@@ -18,8 +18,8 @@ use std::time::Instant;
 use mirror_codegen::{derive, module_tokens, parse_spec, Design, ModuleOptions};
 use mirror_runtime::{simulate, NoObserver, SimResult};
 use mirror_symbolic::{
-    design_symmetric_kernel, family_program, format_items, lower, parse_str, Block, Evaluator,
-    Graph, LowerOptions, Op, OpCounts, Operand, Program, Scope, Variant,
+    design_kernel, family_program, format_items, lower, parse_str, Block, Evaluator, Graph,
+    LowerOptions, Op, OpCounts, Operand, Program, Scope, Variant,
 };
 use serde_json::{json, Value};
 
@@ -547,7 +547,7 @@ fn fresh_gamma(design: &Design) -> Result<(Graph, mirror_symbolic::FnId, f64), S
 fn kernel_phases(design: &Design, order: u8) -> Result<(f64, f64), String> {
     let (mut g, f, span) = fresh_gamma(design)?;
     let t0 = Instant::now();
-    let k = design_symmetric_kernel(&mut g, f, span, order as usize, f64::EPSILON / 2.0)
+    let k = design_kernel(&mut g, f, -span, span, order as usize, f64::EPSILON / 2.0)
         .map_err(|e| e.to_string())?;
     let t1 = Instant::now();
     family_program(&mut g, &k, "theta", order, &LowerOptions::default())
@@ -566,7 +566,7 @@ fn order_table(design: &Design, max: u8, reps: usize) -> Result<Vec<OrderRow>, S
         for _ in 0..reps.max(1) {
             let (mut g, f, span) = fresh_gamma(design)?;
             let t0 = Instant::now();
-            let k = design_symmetric_kernel(&mut g, f, span, order as usize, f64::EPSILON / 2.0)
+            let k = design_kernel(&mut g, f, -span, span, order as usize, f64::EPSILON / 2.0)
                 .map_err(|e| e.to_string())?;
             let t1 = Instant::now();
             let p = family_program(&mut g, &k, "theta", order, &LowerOptions::default())

@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 
 use mirror_symbolic::{
-    design_symmetric_kernel, family_program, lower, parse_str, ExprError, FnId, Graph,
-    KernelDesign, LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
+    design_kernel, family_program, lower, parse_str, ExprError, FnId, Graph, KernelDesign,
+    LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
 };
 
 use crate::spec::{C0Spec, DeviceSpec, ExprSource};
@@ -362,7 +362,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     // γ as declared, or normalised by γ(0) on request (ERRATA 1).
     let span = o.theta_max.max(-o.theta_min);
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
-    let mut kernel = design_symmetric_kernel(&mut g, gamma, span, 3, eps).map_err(|e| {
+    let mut kernel = design_kernel(&mut g, gamma, -span, span, 3, eps).map_err(|e| {
         vec![DesignError::at(
             &gkey,
             format!("γ cannot be expanded at a singular point: {e}"),
@@ -404,14 +404,14 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         // The normalised γ has the same singular points; its branches are redesigned.
         let scaled = g.scale(1.0 / g0, gamma_body);
         gamma = g.define_function("gamma", theta_s, scaled);
-        kernel = design_symmetric_kernel(&mut g, gamma, span, 3, eps)
+        kernel = design_kernel(&mut g, gamma, -span, span, 3, eps)
             .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
     }
     let lower_opts = LowerOptions::default();
     let branches = [kernel.lowering_branches()];
     let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts)
         .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-    check_switch_overs(&family, eps).map_err(|m| vec![DesignError::at(&gkey, m)])?;
+    check_switch_overs(&family, eps, span).map_err(|m| vec![DesignError::at(&gkey, m)])?;
 
     // ----- the plant (7) -----
     let s = |g: &mut Graph, n: &str| g.symbol(n);
@@ -692,14 +692,18 @@ fn range_grid(program: &Program, lo: f64, hi: f64, n: usize) -> Vec<f64> {
 /// The design's own consistency check of the γ family as lowered: at every switch-over
 /// between a series branch and the closed form, the program's values just inside and just
 /// outside the guard agree (relative to the larger magnitude, per derivative order) to
-/// √eps. A disagreement is an error, never a silent jump.
-fn check_switch_overs(family: &Program, eps: f64) -> Result<(), String> {
+/// √eps, wherever the switch-over lies in [−span, span] (γ(θ) and γ(−θ) on the range).
+/// A disagreement is an error, never a silent jump.
+fn check_switch_overs(family: &Program, eps: f64, span: f64) -> Result<(), String> {
     let mut ev = mirror_symbolic::Evaluator::new(family);
     let tol = eps.sqrt();
     for v in &family.variants {
         let (c, r) = (v.guard.center, v.guard.radius);
         let at_centre = ev.eval_vec(&[c]);
-        for side in [-1.0, 1.0] {
+        for side in [-1.0f64, 1.0] {
+            if (c + side * r).abs() > span {
+                continue; // the closed form is never used there
+            }
             let inside = ev.eval_vec(&[c + side * r * (1.0 - 1e-9)]);
             let outside = ev.eval_vec(&[c + side * r * (1.0 + 1e-9)]);
             for m in 0..inside.len() {

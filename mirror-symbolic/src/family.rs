@@ -1,8 +1,8 @@
 //! Kernels: a one-variable function such as γ(θ), its derivative family and its series
 //! branches, designed once and reused by every program that applies the kernel.
 
-use crate::graph::{FnId, Graph, NodeId, SymbolId};
-use crate::lower::{lower, KernelBranches, LowerError, LowerOptions};
+use crate::graph::{FnId, Graph, Node, NodeId, SymbolId};
+use crate::lower::{lower, KernelBranches, KernelPart, LowerError, LowerOptions};
 use crate::program::Program;
 use crate::series::{
     breakdown_points, design_branch, BranchTarget, Breakdown, SeriesBranch, SeriesError,
@@ -17,8 +17,10 @@ pub struct KernelDesign {
     pub interval: (f64, f64),
     /// Every breakdown point of the closed form in the interval, removable or not.
     pub breakdowns: Vec<Breakdown>,
-    /// One series branch per removable point.
+    /// One series branch per removable point, sorted by centre (every part's).
     pub branches: Vec<SeriesBranch>,
+    /// The body as additive parts with the branches at their own removable points.
+    pub parts: Vec<KernelPart>,
 }
 
 impl KernelDesign {
@@ -31,7 +33,7 @@ impl KernelDesign {
     pub fn lowering_branches(&self) -> KernelBranches {
         KernelBranches {
             function: self.function,
-            branches: self.branches.clone(),
+            parts: self.parts.clone(),
         }
     }
 }
@@ -39,8 +41,11 @@ impl KernelDesign {
 /// Finds the breakdown points of kernel `f` in `[lo, hi]` and designs a series branch at each
 /// removable one, for derivatives up to `max_order` at unit roundoff `eps`.
 ///
-/// Each branch stays within half the distance to the nearest other breakdown point, so that
-/// no two branches overlap and none reaches a point where the closed form breaks down.
+/// The body is split into additive parts that share no breakdown point (terms that break down
+/// at a common point stay together, so poles that cancel in a sum are analysed as the sum).
+/// Each part gets branches at its own removable points only, so that a part's closed form is
+/// never evaluated near another part's 0/0, and its branches stay within half the distance
+/// to the part's other breakdown points.
 pub fn design_kernel(
     graph: &mut Graph,
     f: FnId,
@@ -49,64 +54,129 @@ pub fn design_kernel(
     max_order: usize,
     eps: f64,
 ) -> Result<KernelDesign, SeriesError> {
-    design_kernel_apart(graph, f, lo, hi, max_order, eps, false)
-}
-
-/// As [`design_kernel`] on `[−span, span]`, for a kernel that is applied at both `x` and
-/// `−x` (as γ(θ) and γ(−θ) are): branches also stay within half the distance to the mirror
-/// images of the breakdown points, where the other application's branches sit.
-pub fn design_symmetric_kernel(
-    graph: &mut Graph,
-    f: FnId,
-    span: f64,
-    max_order: usize,
-    eps: f64,
-) -> Result<KernelDesign, SeriesError> {
-    design_kernel_apart(graph, f, -span, span, max_order, eps, true)
-}
-
-fn design_kernel_apart(
-    graph: &mut Graph,
-    f: FnId,
-    lo: f64,
-    hi: f64,
-    max_order: usize,
-    eps: f64,
-    mirrored: bool,
-) -> Result<KernelDesign, SeriesError> {
     let def = graph.function(f).clone();
-    let breakdowns = breakdown_points(graph, def.body, def.var, lo, hi);
-    let scale = (hi - lo).abs().max(1e-300);
-    let mut others: Vec<f64> = breakdowns.iter().map(|b| b.x).collect();
-    if mirrored {
-        others.extend(breakdowns.iter().map(|b| -b.x));
-    }
+    let body = graph.expand_kernels(def.body);
+    let mut breakdowns = Vec::new();
     let mut branches = Vec::new();
-    for b in breakdowns.iter().filter(|b| b.removable) {
-        let apart = others
-            .iter()
-            .map(|&o| (o - b.x).abs())
-            .filter(|&d| d > 0.0)
-            .fold(f64::INFINITY, f64::min);
-        branches.push(design_branch(
-            graph,
-            def.body,
-            def.var,
-            b.x,
-            &BranchTarget {
-                max_order,
-                eps,
-                scale,
-                max_radius: 0.5 * apart,
-            },
-        )?);
+    let mut parts = Vec::new();
+    for part in split_parts(graph, body, def.var, lo, hi) {
+        let bs = breakdown_points(graph, part, def.var, lo, hi);
+        let mut pb = Vec::new();
+        for b in bs.iter().filter(|b| b.removable) {
+            let apart = bs
+                .iter()
+                .map(|o| (o.x - b.x).abs())
+                .filter(|&d| d > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            pb.push(design_branch(
+                graph,
+                part,
+                def.var,
+                b.x,
+                &BranchTarget {
+                    max_order,
+                    eps,
+                    interval: (lo, hi),
+                    max_radius: 0.5 * apart,
+                },
+            )?);
+        }
+        breakdowns.extend(bs);
+        branches.extend(pb.iter().cloned());
+        parts.push(KernelPart {
+            body: part,
+            branches: pb,
+        });
     }
+    breakdowns.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.kind.cmp(&b.kind)));
+    branches.sort_by(|a, b| a.center.total_cmp(&b.center));
     Ok(KernelDesign {
         function: f,
         interval: (lo, hi),
         breakdowns,
         branches,
+        parts,
     })
+}
+
+/// The additive terms of `body` (a constant factor distributed over a sum), grouped so that
+/// terms breaking down at a common point of `[lo, hi]` share a part; terms that break down
+/// nowhere form one regular part. Parts sum to `body`; their order follows the terms'.
+fn split_parts(graph: &mut Graph, body: NodeId, var: SymbolId, lo: f64, hi: f64) -> Vec<NodeId> {
+    let terms: Vec<NodeId> = match graph.node(body).clone() {
+        Node::Add(ts) => ts.to_vec(),
+        Node::Mul(fs) => {
+            let (k, rest): (Vec<NodeId>, Vec<NodeId>) =
+                fs.iter().partition(|f| graph.as_const(**f).is_some());
+            match (k.as_slice(), rest.as_slice()) {
+                ([k], [sum]) if matches!(graph.node(*sum), Node::Add(_)) => {
+                    let c = graph.as_const(*k).unwrap_or(1.0);
+                    let Node::Add(ts) = graph.node(*sum).clone() else {
+                        unreachable!()
+                    };
+                    ts.iter().map(|&t| graph.scale(c, t)).collect()
+                }
+                _ => vec![body],
+            }
+        }
+        _ => vec![body],
+    };
+    if terms.len() < 2 {
+        return vec![body];
+    }
+    let points: Vec<Vec<f64>> = terms
+        .iter()
+        .map(|&t| {
+            breakdown_points(graph, t, var, lo, hi)
+                .iter()
+                .map(|b| b.x)
+                .collect()
+        })
+        .collect();
+    // Union-find over terms sharing a point.
+    let mut group: Vec<usize> = (0..terms.len()).collect();
+    fn root(g: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while g[r] != r {
+            r = g[r];
+        }
+        g[i] = r;
+        r
+    }
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()));
+    for i in 0..terms.len() {
+        for j in 0..i {
+            if points[i]
+                .iter()
+                .any(|&a| points[j].iter().any(|&b| same(a, b)))
+            {
+                let (ri, rj) = (root(&mut group, i), root(&mut group, j));
+                group[ri] = rj;
+            }
+        }
+    }
+    let mut order: Vec<usize> = Vec::new();
+    let mut members: Vec<Vec<NodeId>> = Vec::new();
+    let mut regular: Vec<NodeId> = Vec::new();
+    for i in 0..terms.len() {
+        if points[i].is_empty() {
+            regular.push(terms[i]);
+            continue;
+        }
+        let r = root(&mut group, i);
+        match order.iter().position(|&o| o == r) {
+            Some(k) => members[k].push(terms[i]),
+            None => {
+                order.push(r);
+                members.push(vec![terms[i]]);
+            }
+        }
+    }
+    let mut parts: Vec<NodeId> = members.iter().map(|m| graph.sum(m)).collect();
+    if !regular.is_empty() {
+        parts.push(graph.sum(&regular));
+    }
+    parts
 }
 
 /// The program `x ↦ [f(x), f′(x), …, f⁽ᵐ⁾(x)]` with outputs `{name}`, `d1{name}`, ….

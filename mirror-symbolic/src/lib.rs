@@ -18,9 +18,9 @@ pub mod series;
 
 pub use emit::{emit_expr, emit_fn, format_items, literal, EmitOptions, FloatTy, MathLib};
 pub use eval::Evaluator;
-pub use family::{design_kernel, design_symmetric_kernel, family_program, KernelDesign};
+pub use family::{design_kernel, family_program, KernelDesign};
 pub use graph::{FnId, Graph, Node, NodeId, SymbolId};
-pub use lower::{lower, KernelBranches, LowerError, LowerOptions};
+pub use lower::{lower, KernelBranches, KernelPart, LowerError, LowerOptions};
 pub use parse::{parse_expr, parse_str, ExprError, Scope};
 pub use program::{Block, Func, Guard, Let, Op, OpCounts, Operand, Program, Variant};
 pub use series::{

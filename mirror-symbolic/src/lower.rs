@@ -21,16 +21,6 @@ pub enum LowerError {
     NonAffineKernelArgument(String),
     /// Two names collide or are not identifiers.
     BadName(String),
-    /// Two series branches of one input overlap: whichever guard came first would be taken
-    /// inside the other's interval, where its closed-form parts may break down.
-    OverlappingBranches {
-        /// The input.
-        input: String,
-        /// The two centres.
-        centers: (f64, f64),
-        /// Their radii.
-        radii: (f64, f64),
-    },
 }
 
 impl std::fmt::Display for LowerError {
@@ -46,16 +36,6 @@ impl std::fmt::Display for LowerError {
                 )
             }
             LowerError::BadName(s) => write!(f, "bad name `{s}`"),
-            LowerError::OverlappingBranches {
-                input,
-                centers,
-                radii,
-            } => write!(
-                f,
-                "the series branches of `{input}` at {:.6e} (radius {:.3e}) and {:.6e} \
-                 (radius {:.3e}) overlap",
-                centers.0, radii.0, centers.1, radii.1
-            ),
         }
     }
 }
@@ -67,7 +47,17 @@ impl std::error::Error for LowerError {}
 pub struct KernelBranches {
     /// The kernel.
     pub function: FnId,
-    /// Its branches, one per removable singular point.
+    /// Its body as a sum of parts (in the kernel's variable), each with the branches at its
+    /// own removable points: a part's closed form is used away from its own branches only.
+    pub parts: Vec<KernelPart>,
+}
+
+/// One additive part of a kernel's body and its series branches.
+#[derive(Clone, Debug)]
+pub struct KernelPart {
+    /// The part, an expression in the kernel's variable.
+    pub body: NodeId,
+    /// Its branches, one per removable point of the part.
     pub branches: Vec<SeriesBranch>,
 }
 
@@ -130,7 +120,9 @@ pub fn lower(
     let closed = prepare(graph, &closed, opts);
     let fallback = lower_block(graph, &closed, &input_index, opts)?;
 
-    // Series variants: one per (input, point) where some kernel argument hits a singular point.
+    // Series variants: one per elementary interval of an input on which some set of branches
+    // is active. Every kernel application picks its own branches (per part of the kernel),
+    // so branches of different applications or parts may overlap freely.
     let apps: Vec<(FnId, u8, NodeId)> = graph
         .topo_order(&roots)
         .into_iter()
@@ -139,60 +131,104 @@ pub fn lower(
             _ => None,
         })
         .collect();
-    // (input, θ*) → radius in θ
-    let mut points: Vec<(u32, f64, f64)> = Vec::new();
-    for (f, _, a) in &apps {
+    // One interval of the input per (application, part, branch).
+    struct Span {
+        input: u32,
+        lo: f64,
+        hi: f64,
+        app: usize,
+        part: usize,
+        branch: usize,
+    }
+    let mut spans: Vec<Span> = Vec::new();
+    for (ai, (f, _, a)) in apps.iter().enumerate() {
         let Some(kb) = kernels.iter().find(|k| k.function == *f) else {
             continue;
         };
-        let (inp, alpha, beta) = affine(graph, *a, &input_index)?;
-        for b in &kb.branches {
-            let t = (b.center - beta) / alpha;
-            let r = b.radius / alpha.abs();
-            match points
-                .iter_mut()
-                .find(|p| p.0 == inp && (p.1 - t).abs() <= 1e-15 * (1.0 + t.abs()))
-            {
-                Some(p) => p.2 = p.2.min(r),
-                None => points.push((inp, t, r)),
+        let (input, alpha, beta) = affine(graph, *a, &input_index)?;
+        for (part, kp) in kb.parts.iter().enumerate() {
+            for (branch, b) in kp.branches.iter().enumerate() {
+                let t = (b.center - beta) / alpha;
+                let r = b.radius / alpha.abs();
+                spans.push(Span {
+                    input,
+                    lo: t - r,
+                    hi: t + r,
+                    app: ai,
+                    part,
+                    branch,
+                });
             }
         }
     }
-    points.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    for w in points.windows(2) {
-        let ((ia, ta, ra), (ib, tb, rb)) = (w[0], w[1]);
-        if ia == ib && ta + ra > tb - rb {
-            return Err(LowerError::OverlappingBranches {
-                input: inputs[ia as usize].0.clone(),
-                centers: (ta, tb),
-                radii: (ra, rb),
-            });
+    // Elementary intervals between consecutive endpoints, with their active sets; neighbours
+    // with the same active set are merged.
+    let mut segments: Vec<(u32, f64, f64, Vec<(usize, usize, usize)>)> = Vec::new();
+    let mut inputs_used: Vec<u32> = spans.iter().map(|s| s.input).collect();
+    inputs_used.sort();
+    inputs_used.dedup();
+    for inp in inputs_used {
+        let mine: Vec<&Span> = spans.iter().filter(|s| s.input == inp).collect();
+        let mut ends: Vec<f64> = mine.iter().flat_map(|s| [s.lo, s.hi]).collect();
+        ends.sort_by(f64::total_cmp);
+        ends.dedup();
+        for w in ends.windows(2) {
+            let mid = 0.5 * (w[0] + w[1]);
+            let mut active: Vec<(usize, usize, usize)> = mine
+                .iter()
+                .filter(|s| s.lo < mid && mid < s.hi)
+                .map(|s| (s.app, s.part, s.branch))
+                .collect();
+            if active.is_empty() {
+                continue;
+            }
+            active.sort();
+            match segments.last_mut() {
+                Some(last) if last.0 == inp && last.2 == w[0] && last.3 == active => last.2 = w[1],
+                _ => segments.push((inp, w[0], w[1], active)),
+            }
         }
     }
     let mut variants = Vec::new();
-    for &(inp, t, r) in &points {
+    for (inp, lo, hi, active) in segments {
         let mut repl: BTreeMap<NodeId, NodeId> = BTreeMap::new();
-        for &(f, n, a) in &apps {
-            let Some(kb) = kernels.iter().find(|k| k.function == f) else {
-                continue;
-            };
-            let (ai, alpha, beta) = affine(graph, a, &input_index)?;
-            if ai != inp {
+        for (ai, &(f, n, a)) in apps.iter().enumerate() {
+            if !active.iter().any(|x| x.0 == ai) {
                 continue;
             }
-            let at = alpha * t + beta;
-            if let Some(b) = kb
-                .branches
+            let kb = kernels
                 .iter()
-                .find(|b| (b.center - at).abs() <= 1e-15 * (1.0 + at.abs()))
-            {
-                let c = graph.constant(b.center);
-                let h = graph.sub(a, c);
-                let coeffs = b.derivative_coeffs(n as usize);
-                let p = even_odd_poly(graph, h, &coeffs);
-                repl.insert(graph.apply(f, n, a), p);
+                .find(|k| k.function == f)
+                .expect("active applications have kernel branches");
+            let var = graph.function(f).var;
+            let mut terms = Vec::with_capacity(kb.parts.len());
+            for (pi, part) in kb.parts.iter().enumerate() {
+                // The part's branch active here (the nearest centre, should two overlap).
+                let at = |b: &SeriesBranch| 0.5 * (lo + hi) - b.center;
+                let chosen = active
+                    .iter()
+                    .filter(|x| x.0 == ai && x.1 == pi)
+                    .map(|x| &part.branches[x.2])
+                    .min_by(|p, q| at(p).abs().total_cmp(&at(q).abs()));
+                terms.push(match chosen {
+                    Some(b) => {
+                        let c = graph.constant(b.center);
+                        let h = graph.sub(a, c);
+                        let coeffs = b.derivative_coeffs(n as usize);
+                        even_odd_poly(graph, h, &coeffs)
+                    }
+                    None => {
+                        let d = graph.derivative_n(part.body, var, n as usize);
+                        let mut m = BTreeMap::new();
+                        m.insert(var, a);
+                        graph.substitute(d, &m)
+                    }
+                });
             }
+            let sum = graph.sum(&terms);
+            repl.insert(graph.apply(f, n, a), sum);
         }
+        let (t, r) = (0.5 * (lo + hi), 0.5 * (hi - lo));
         let outs: Vec<NodeId> = roots
             .iter()
             .map(|&r| {
@@ -209,7 +245,9 @@ pub fn lower(
             guard: Guard {
                 input: inp,
                 center: t,
-                radius: r,
+                // Open guards, widened by a relative 1e-12 so that neighbouring intervals
+                // overlap and no endpoint falls back to the closed form.
+                radius: r * (1.0 + 1e-12),
             },
             block,
         });

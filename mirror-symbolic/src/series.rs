@@ -894,8 +894,9 @@ pub struct SeriesBranch {
     pub max_order: usize,
     /// Estimated truncation error at the radius, relative, per derivative order.
     pub truncation: Vec<f64>,
-    /// Measured relative difference between the f64 closed form and the series at
-    /// `center ± radius`, per derivative order.
+    /// Measured relative difference between the f64 closed form and the series at the
+    /// switch-over points `center ± radius` inside the interval (0 where the branch covers
+    /// it), per derivative order.
     pub agreement: Vec<f64>,
     /// The unit roundoff the branch was designed for.
     pub eps: f64,
@@ -931,8 +932,9 @@ pub struct BranchTarget {
     pub max_order: usize,
     /// Unit roundoff of the target precision (f64: 2⁻⁵³; f32: 2⁻²⁴).
     pub eps: f64,
-    /// Characteristic length of the variable (the interval analysed).
-    pub scale: f64,
+    /// The interval the function is used on: the radius is at most its width, and only
+    /// switch-over points inside it must agree with the closed form.
+    pub interval: (f64, f64),
     /// The largest radius allowed (half the distance to the next singular point).
     pub max_radius: f64,
 }
@@ -956,9 +958,10 @@ pub fn design_branch(
     let BranchTarget {
         max_order,
         eps,
-        scale,
+        interval: (lo, hi),
         max_radius,
     } = *target;
+    let scale = (hi - lo).abs().max(1e-300);
     let body = graph.expand_kernels(body);
     let work = 64;
     let full = taylor(graph, body, var, center, work, scale)?;
@@ -1015,11 +1018,11 @@ pub fn design_branch(
             continue;
         }
         let ok = |h: f64| trunc(h).iter().all(|t| *t <= target);
-        // Radius of convergence estimate from the growth of the trusted coefficients (noise
-        // from cancellation in the high orders says nothing about convergence).
+        // Radius of convergence estimate from the growth of the highest coefficient that is
+        // not mostly rounding noise (noise from cancellation says nothing about convergence).
         let rho = (1..terms)
             .rev()
-            .find(|&k| full.trusted(k))
+            .find(|&k| full.c[k] != 0.0 && full.e[k] <= 0.1 * full.c[k].abs())
             .map(|k| full.c[k].abs().powf(-1.0 / k as f64))
             .unwrap_or(scale)
             .min(scale)
@@ -1045,7 +1048,11 @@ pub fn design_branch(
         }
         let r = a;
         let mut agreement = vec![0.0f64; max_order + 1];
-        for h in [r, -r] {
+        // Only switch-over points inside the interval hand over to the closed form.
+        for h in [r, -r]
+            .into_iter()
+            .filter(|h| (lo..=hi).contains(&(center + h)))
+        {
             let closed = pe.eval(center + h);
             for m in 0..=max_order {
                 let s = poly_eval(&dcs[m], h);

@@ -239,13 +239,18 @@ pub fn report_text(dev: &Loaded) -> String {
             .map(|a| format!("{a:.1e}"))
             .collect::<Vec<_>>()
             .join(", ");
+        let (lo, hi) = d.kernel.interval;
+        let handover = if b.center - b.radius <= lo && b.center + b.radius >= hi {
+            "covers the range (no switch-over)".to_string()
+        } else {
+            format!("agreement [{agree}]")
+        };
         let _ = writeln!(
             s,
-            "  {:<30}radius {:.3e} rad, {} terms, agreement [{}]",
+            "  {:<30}radius {:.3e} rad, {} terms, {handover}",
             format!("series branch at θ = {}", fmt_center(b.center)),
             b.radius,
             b.coeffs.len(),
-            agree
         );
     }
     let _ = writeln!(s, "\ncontroller");
