@@ -362,12 +362,20 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     // γ as declared, or normalised by γ(0) on request (ERRATA 1).
     let span = o.theta_max.max(-o.theta_min);
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
-    let mut kernel = design_kernel(&mut g, gamma, -span, span, 3, eps).map_err(|e| {
+    let series_error = |e: mirror_symbolic::SeriesError| {
+        let hint = match e {
+            mirror_symbolic::SeriesError::NoBranch { .. } => {
+                " (hint: each additive term of γ gets its own branches, so removable points \
+                 in separate terms may be close; within one term they must lie further apart)"
+            }
+            _ => "",
+        };
         vec![DesignError::at(
             &gkey,
-            format!("γ cannot be expanded at a singular point: {e}"),
+            format!("γ cannot be expanded at a singular point: {e}{hint}"),
         )]
-    })?;
+    };
+    let mut kernel = design_kernel(&mut g, gamma, -span, span, 3, eps).map_err(series_error)?;
     if let Some(bad) = kernel.genuine_singularities().first() {
         // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
         // (a gap or log argument reaches 0, typically the touch angle) inside it.
@@ -404,8 +412,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         // The normalised γ has the same singular points; its branches are redesigned.
         let scaled = g.scale(1.0 / g0, gamma_body);
         gamma = g.define_function("gamma", theta_s, scaled);
-        kernel = design_kernel(&mut g, gamma, -span, span, 3, eps)
-            .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+        kernel = design_kernel(&mut g, gamma, -span, span, 3, eps).map_err(series_error)?;
     }
     let lower_opts = LowerOptions::default();
     let branches = [kernel.lowering_branches()];

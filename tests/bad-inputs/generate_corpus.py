@@ -44,6 +44,8 @@ cases = {
  "gamma_derivative_changes_sign": sub(G, 'gamma = "1.0 + powi(theta - 0.01, 2)"'),
  "gamma_undefined_in_range": sub(G, 'gamma = "1.0 + ln(theta - 0.01)"'),
  "gamma_pole_in_range": sub(G, 'gamma = "1.0 + 1.0 / theta"'),
+ # Two removable 0/0 points 1e-4 rad apart inside one term: no series branch is accurate.
+ "gamma_removable_points_too_close": sub(G, 'gamma = "1.0 + sin(theta) * sin(theta - 1e-4) / (theta * (theta - 1e-4))"'),
  "gamma_closure": sub(G, 'gamma = "|x| x + theta"'),
  "gamma_string_literal": sub(G, "gamma = 'sin(\"theta\")'"),
  "c0_negative": sub('c0 = "eps * W * L / d"', 'c0 = "-eps * W * L / d"'),
