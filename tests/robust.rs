@@ -95,8 +95,9 @@ fn nominal_matches_simulate() {
     // `mirror simulate` on the same file: its output grid is 10 × 1e-6 s, one rounding away
     // from 1e-5 s, which moves the z2 samples (z2 ≈ 1e-7 rad/s is integration noise here).
     let sim = arr(&s["max_z_over_kappa"]);
-    assert_eq!(sim[0], want[0]);
-    assert_eq!(sim[2], want[2]);
+    // z1 and z3 agree to rounding (z3 ≈ 4e-10 V² is itself at noise level here).
+    assert!((sim[0] - want[0]).abs() <= 1e-12 * want[0]);
+    assert!((sim[2] - want[2]).abs() <= 1e-12 * want[2]);
     assert!((sim[1] - want[1]).abs() < 1e-2 * want[1]);
     let ss = v["worst_steady_state_error_rad"].as_f64().unwrap();
     assert!((0.0..1e-9).contains(&ss), "steady-state error {ss}");

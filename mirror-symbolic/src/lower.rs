@@ -189,8 +189,19 @@ pub fn lower(
             }
         }
     }
+    // Where two segments meet, open guards would leave the shared endpoint to the closed
+    // form: widen those segments by a relative 1e-12 so that neighbours overlap.
+    let touching: Vec<bool> = (0..segments.len())
+        .map(|i| {
+            let (inp, lo, hi, _) = &segments[i];
+            segments
+                .iter()
+                .enumerate()
+                .any(|(j, o)| j != i && o.0 == *inp && (o.1 == *hi || o.2 == *lo))
+        })
+        .collect();
     let mut variants = Vec::new();
-    for (inp, lo, hi, active) in segments {
+    for (si, (inp, lo, hi, active)) in segments.into_iter().enumerate() {
         let mut repl: BTreeMap<NodeId, NodeId> = BTreeMap::new();
         for (ai, &(f, n, a)) in apps.iter().enumerate() {
             if !active.iter().any(|x| x.0 == ai) {
@@ -245,9 +256,7 @@ pub fn lower(
             guard: Guard {
                 input: inp,
                 center: t,
-                // Open guards, widened by a relative 1e-12 so that neighbouring intervals
-                // overlap and no endpoint falls back to the closed form.
-                radius: r * (1.0 + 1e-12),
+                radius: if touching[si] { r * (1.0 + 1e-12) } else { r },
             },
             block,
         });

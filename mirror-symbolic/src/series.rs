@@ -255,13 +255,13 @@ impl Series {
         for k in 1..n {
             let (mut s, mut es, mut abs) = (0.0, 0.0, 0.0);
             for j in 1..=k {
-                let w = j as f64 / k as f64;
-                s += w * self.c[j] * x[k - j];
-                abs += (w * self.c[j] * x[k - j]).abs();
-                es += w * (self.c[j].abs() * ex[k - j] + self.e[j] * x[k - j].abs());
+                let jc = j as f64 * self.c[j];
+                s += jc * x[k - j];
+                abs += (jc * x[k - j]).abs();
+                es += j as f64 * (self.c[j].abs() * ex[k - j] + self.e[j] * x[k - j].abs());
             }
-            x[k] = s;
-            ex[k] = es + (k + 2) as f64 * U * abs;
+            x[k] = s / k as f64;
+            ex[k] = (es + (k + 3) as f64 * U * abs) / k as f64;
         }
         Series {
             c: x,
@@ -282,15 +282,17 @@ impl Series {
         l[0] = a0.ln();
         el[0] = self.e[0] / a0 + U * l[0].abs();
         for k in 1..n {
-            let (mut s, mut es, mut abs) = (self.c[k], self.e[k], self.c[k].abs());
+            let (mut s, mut es, mut abs) = (0.0, 0.0, 0.0);
             for j in 1..k {
-                let w = j as f64 / k as f64;
-                s -= w * l[j] * self.c[k - j];
-                abs += (w * l[j] * self.c[k - j]).abs();
-                es += w * (l[j].abs() * self.e[k - j] + el[j] * self.c[k - j].abs());
+                let jl = j as f64 * l[j];
+                s += jl * self.c[k - j];
+                abs += (jl * self.c[k - j]).abs();
+                es += j as f64 * (l[j].abs() * self.e[k - j] + el[j] * self.c[k - j].abs());
             }
-            l[k] = s / a0;
-            el[k] = (es + (k + 2) as f64 * U * abs) / a0 + l[k].abs() * rel0;
+            let kf = k as f64;
+            l[k] = (self.c[k] - s / kf) / a0;
+            let es = self.e[k] + es / kf + (k + 3) as f64 * U * (self.c[k].abs() + abs / kf);
+            el[k] = es / a0 + l[k].abs() * rel0;
         }
         Ok(Series {
             c: l,
@@ -322,9 +324,8 @@ impl Series {
             let (mut ess, mut ecc) = (0.0, 0.0);
             let (mut as_, mut ac) = (0.0, 0.0);
             for j in 1..=k {
-                let w = j as f64 / k as f64;
-                let ja = w * self.c[j];
-                let ej = w * self.e[j];
+                let ja = j as f64 * self.c[j];
+                let ej = j as f64 * self.e[j];
                 ss += ja * c[k - j];
                 cc += ja * s[k - j];
                 as_ += (ja * c[k - j]).abs();
@@ -332,10 +333,11 @@ impl Series {
                 ess += ja.abs() * ec[k - j] + ej * c[k - j].abs();
                 ecc += ja.abs() * es[k - j] + ej * s[k - j].abs();
             }
-            s[k] = ss;
-            c[k] = sign * cc;
-            es[k] = ess + (k + 2) as f64 * U * as_;
-            ec[k] = ecc + (k + 2) as f64 * U * ac;
+            let kf = k as f64;
+            s[k] = ss / kf;
+            c[k] = sign * cc / kf;
+            es[k] = (ess + (k + 3) as f64 * U * as_) / kf;
+            ec[k] = (ecc + (k + 3) as f64 * U * ac) / kf;
         }
         (
             Series {

@@ -1,0 +1,85 @@
+//! Stage 3, the control law: from the strict-feedback form and the spec's `[controller]`
+//! settings, a [`ControlLaw`] produces named outputs (the control u and monitored signals),
+//! a Lyapunov function to monitor, its gains and its gain conditions, each with the numbers
+//! that went in. Laws are chosen by name (`[controller] law = "…"`).
+
+use mirror_symbolic::{Graph, NodeId, SymbolId};
+
+use crate::actuator::Actuator;
+use crate::design::{Conditions, DesignError, Gains};
+use crate::spec::DeviceSpec;
+use crate::strict_feedback::StrictFeedback;
+
+mod barrier_backstepping;
+
+pub use barrier_backstepping::BarrierBackstepping;
+
+/// What a law derives from.
+pub struct LawInput<'a> {
+    /// The spec (its `[controller]` table holds the law's settings).
+    pub spec: &'a DeviceSpec,
+    /// The plant.
+    pub actuator: &'a Actuator,
+    /// Its strict-feedback form.
+    pub form: &'a StrictFeedback,
+    /// The reference y_d and its first three derivatives, as symbols.
+    pub reference: [SymbolId; 4],
+}
+
+/// What a law produces.
+pub struct LawDesign {
+    /// Named outputs in [`CONTROLLER_OUTPUTS`](crate::design::CONTROLLER_OUTPUTS) order:
+    /// u (V), then the monitored errors z1, z2, z3 and the v_ap target α2 (V²).
+    pub outputs: Vec<(String, NodeId)>,
+    /// The Lyapunov function to monitor along runs.
+    pub lyapunov: NodeId,
+    /// The gains used.
+    pub gains: Gains,
+    /// The conditions they must satisfy.
+    pub conditions: Conditions,
+}
+
+/// A control law derived symbolically from the strict-feedback form.
+pub trait ControlLaw {
+    /// The name written in `[controller] law = "…"`.
+    fn name(&self) -> &'static str;
+    /// One line for `mirror laws`.
+    fn summary(&self) -> &'static str;
+    /// The `[controller]` keys the law reads.
+    fn keys(&self) -> &'static [&'static str];
+    /// Derives the law on `g`.
+    fn derive(&self, g: &mut Graph, input: &LawInput<'_>) -> Result<LawDesign, Vec<DesignError>>;
+}
+
+/// Every law, the default (the paper's) first.
+pub fn laws() -> Vec<Box<dyn ControlLaw>> {
+    vec![Box::new(BarrierBackstepping)]
+}
+
+/// The law called `name`.
+pub fn law(name: &str) -> Option<Box<dyn ControlLaw>> {
+    laws().into_iter().find(|l| l.name() == name)
+}
+
+/// The total time derivative of `e` along the plant and the reference: θ̇ = ω, ω̇ and V̇_ap
+/// from the plant (V̇_ap with the drive V_sp), ẏ_d⁽ⁱ⁾ = y_d⁽ⁱ⁺¹⁾.
+pub(crate) fn total_dt(g: &mut Graph, input: &LawInput<'_>, e: NodeId) -> NodeId {
+    let [theta_s, om_s, v_s] = input.actuator.states;
+    let y_s = input.reference;
+    let om = g.sym(om_s);
+    let mut terms = Vec::new();
+    let dth = g.derivative(e, theta_s);
+    terms.push(g.mul(dth, om));
+    let dom = g.derivative(e, om_s);
+    terms.push(g.mul(dom, input.form.omega_dot));
+    let dvv = g.derivative(e, v_s);
+    terms.push(g.mul(dvv, input.form.vap_dot));
+    for i in 0..3 {
+        let dy = g.derivative(e, y_s[i]);
+        let next = g.sym(y_s[i + 1]);
+        terms.push(g.mul(dy, next));
+    }
+    let dy3 = g.derivative(e, y_s[3]);
+    debug_assert_eq!(g.as_const(dy3), Some(0.0), "nothing depends on y_d⁗");
+    g.sum(&terms)
+}
