@@ -200,8 +200,14 @@ pub(crate) fn build(
         .map(|n| n.to_string())
         .zip([theta_s, om_s, v_s, vsp_s])
         .collect();
-    let plant = lower(g, &plant_in, &plant_out, &branches, &LowerOptions::default())
-        .map_err(|e| vec![DesignError::at(gkey, e.to_string())])?;
+    let plant = lower(
+        g,
+        &plant_in,
+        &plant_out,
+        &branches,
+        &LowerOptions::default(),
+    )
+    .map_err(|e| vec![DesignError::at(gkey, e.to_string())])?;
     Ok(Actuator {
         params,
         gamma,
@@ -260,9 +266,13 @@ fn check_switch_overs(family: &Program, eps: f64, span: f64) -> Result<(), Strin
             let inside = ev.eval_vec(&[c + side * r * (1.0 - 1e-9)]);
             let outside = ev.eval_vec(&[c + side * r * (1.0 + 1e-9)]);
             for m in 0..inside.len() {
-                let mag = inside[m].abs().max(outside[m].abs()).max(at_centre[m].abs());
+                let mag = inside[m]
+                    .abs()
+                    .max(outside[m].abs())
+                    .max(at_centre[m].abs());
                 let diff = (inside[m] - outside[m]).abs();
-                if !(diff <= tol * mag) || !at_centre[m].is_finite() {
+                let agrees = diff.partial_cmp(&(tol * mag)).is_some_and(|o| o.is_le());
+                if !agrees || !at_centre[m].is_finite() {
                     return Err(format!(
                         "the series branch of γ at θ = {c:.6e} and the closed form disagree at \
                          the switch-over θ = {:.6e}: γ^({m}) = {:e} inside, {:e} outside \

@@ -1,20 +1,25 @@
-//! From a device spec to a checked design: the symbolic plant (7), the strict-feedback
-//! form (8), the backstepping–barrier controller of section 3, gains and design checks.
+//! From a device spec to a checked design, in four stages with typed hand-offs:
 //!
-//! Nothing here is a hand-derived formula. The torque comes from differentiating the two
-//! electrode capacitances C0·γ(θ) and C0·γ(−θ); the electrical equation from the circuit
-//! (amplifier current into Cp and the device); α2 and u by solving the plant, which is
-//! affine in v_ap and in V_sp, for the value that imposes the backstepping target; α̇1 and
-//! α̇2 as total time derivatives along the plant and the reference.
-
-use std::collections::BTreeMap;
+//! 1. [`actuator`](crate::actuator): electrodes and drive → the plant (7) with named states;
+//! 2. [`strict_feedback`](crate::strict_feedback): the form (8), f_i and g_i extracted
+//!    symbolically, affinity and the sign of g_i checked;
+//! 3. [`law`](crate::law): the control law chosen by name derives u, the monitored signals,
+//!    its gains and its gain conditions from the form (every bound from the symbolic g_i);
+//! 4. [`checks`](crate::checks): γ at rest, touch angles, γ′ range, statics.
+//!
+//! Nothing here is a hand-derived formula: the torque comes from differentiating the
+//! electrode capacitances, the electrical equation from the circuit, the law by solving the
+//! affine strict-feedback form for the backstepping targets, and every time derivative is a
+//! total derivative along the plant and the reference.
 
 use mirror_symbolic::{
-    design_kernel, family_program, lower, parse_str, ExprError, FnId, Graph, KernelDesign,
-    LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
+    lower, parse_str, ExprError, FnId, Graph, KernelDesign, LowerOptions, NodeId, Program, Scope,
+    SeriesBranch, SymbolId,
 };
 
+use crate::law::LawInput;
 use crate::spec::{C0Spec, DeviceSpec, ExprSource};
+use crate::strict_feedback::GainSign;
 
 /// An error that makes a design impossible, located in the spec where possible.
 #[derive(Clone, Debug)]
@@ -28,7 +33,7 @@ pub struct DesignError {
 }
 
 impl DesignError {
-    fn at(key: &str, message: impl Into<String>) -> Self {
+    pub(crate) fn at(key: &str, message: impl Into<String>) -> Self {
         DesignError {
             key: key.to_string(),
             message: message.into(),
@@ -117,22 +122,20 @@ pub struct Gains {
     pub source: GainSource,
 }
 
-/// The gain conditions of section 3, each with the bound it imposes.
+/// A law's gain conditions, each with the bound it imposes (the paper's law: (18), (19),
+/// (25), (26)).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Conditions {
-    /// (18): c1 ≥ κ2²/(κ1²σ1²) + 1/2.
-    pub eq18: Condition,
-    /// (19): c2 ≥ k1κ2²/(k2κ1²(1 − σ1²)).
-    pub eq19: Condition,
-    /// (25): c2 ≥ κ3²/(κ2²σ2²) + 1/2.
-    pub eq25: Condition,
-    /// (26): c3 ≥ C0|γ′|max/(4J) · k2κ3²/(k3κ2²(1 − σ2²)).
-    pub eq26: Condition,
-}
+pub struct Conditions(pub Vec<Condition>);
 
 /// One gain condition: `value ≥ bound`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Condition {
+    /// Its label, e.g. `(18)`.
+    pub label: &'static str,
+    /// The gain it constrains, e.g. `c1`.
+    pub gain: &'static str,
+    /// The rule in words, e.g. `c1 ≥ κ2²/(κ1²σ1²) + 1/2`.
+    pub rule: &'static str,
     /// The gain's value.
     pub value: f64,
     /// The lower bound it must reach.
@@ -142,20 +145,23 @@ pub struct Condition {
 }
 
 impl Conditions {
-    /// The conditions that fail, by equation number.
+    /// The labels of the conditions that fail.
     pub fn failing(&self) -> Vec<&'static str> {
-        let mut v = Vec::new();
-        for (n, c) in [
-            ("(18)", &self.eq18),
-            ("(19)", &self.eq19),
-            ("(25)", &self.eq25),
-            ("(26)", &self.eq26),
-        ] {
-            if !c.holds {
-                v.push(n);
-            }
-        }
-        v
+        self.0
+            .iter()
+            .filter(|c| !c.holds)
+            .map(|c| c.label)
+            .collect()
+    }
+
+    /// The condition labelled `label`, e.g. `(26)`.
+    pub fn get(&self, label: &str) -> Option<&Condition> {
+        self.0.iter().find(|c| c.label == label)
+    }
+
+    /// The conditions in the law's order.
+    pub fn iter(&self) -> impl Iterator<Item = &Condition> {
+        self.0.iter()
     }
 }
 
@@ -186,6 +192,10 @@ pub struct Checks {
 pub struct Design {
     /// The spec it came from.
     pub spec: DeviceSpec,
+    /// The control law's name (`[controller] law`).
+    pub law: &'static str,
+    /// The signs of g2 = ∂ω̇/∂v_ap and g3 = ∂v̇_ap/∂V_sp over the range.
+    pub gain_signs: [GainSign; 2],
     /// Numeric parameters.
     pub params: Params,
     /// Gains.
@@ -216,10 +226,7 @@ pub struct Design {
 pub const CONTROLLER_INPUTS: [&str; 7] = ["theta", "omega", "vap", "yd", "yd1", "yd2", "yd3"];
 /// Names of the controller program's outputs.
 pub const CONTROLLER_OUTPUTS: [&str; 5] = ["u", "z1", "z2", "z3", "alpha2"];
-/// Names of the plant program's inputs.
-pub const PLANT_INPUTS: [&str; 4] = ["theta", "omega", "vap", "vsp"];
-/// Names of the plant program's outputs.
-pub const PLANT_OUTPUTS: [&str; 3] = ["dtheta", "domega", "dvap"];
+pub use crate::actuator::{PLANT_INPUTS, PLANT_OUTPUTS};
 
 /// Parses the spec's expressions into a graph: geometry values, helpers (any order, no
 /// cycles), γ and C0.
@@ -339,471 +346,63 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
 fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     let mut g = Graph::new();
     let (gamma_body, c0, _scope) = build_expressions(spec, &mut g)?;
-    let theta_s = g.symbol("theta");
-    let m = &spec.mechanics;
-    let o = &spec.operation;
-    let params = Params {
-        c0,
-        k: m.k,
-        j: m.j,
-        b: m.b,
-        omega_n: m.omega_n,
-        zeta: m.zeta,
-        r: spec.electrical.r,
-        cp: spec.electrical.cp,
-        v_bias: o.v_bias,
-        theta_min: o.theta_min,
-        theta_max: o.theta_max,
-        kappa: spec.controller.kappa,
-        kk: spec.controller.k,
-    };
     let gkey = spec.capacitance.gamma.key.clone();
-
-    // γ as declared, or normalised by γ(0) on request (ERRATA 1).
-    let span = o.theta_max.max(-o.theta_min);
-    let mut gamma = g.define_function("gamma", theta_s, gamma_body);
-    let series_error = |e: mirror_symbolic::SeriesError| {
-        let hint = match e {
-            mirror_symbolic::SeriesError::NoBranch { .. } => {
-                " (hint: each additive term of γ gets its own branches, so removable points \
-                 in separate terms may be close; within one term they must lie further apart)"
-            }
-            _ => "",
-        };
+    let lower_err = |e: mirror_symbolic::LowerError| vec![DesignError::at(&gkey, e.to_string())];
+    let act = crate::actuator::build(&mut g, spec, gamma_body, c0, eps)?;
+    let form = crate::strict_feedback::extract(&mut g, &act)?;
+    let law = crate::law::law(spec.controller.law).ok_or_else(|| {
         vec![DesignError::at(
-            &gkey,
-            format!("γ cannot be expanded at a singular point: {e}{hint}"),
+            "controller.law",
+            format!("unknown control law `{}`", spec.controller.law),
         )]
+    })?;
+    let reference = ["yd", "yd1", "yd2", "yd3"].map(|n| g.symbol(n));
+    let input = LawInput {
+        spec,
+        actuator: &act,
+        form: &form,
+        reference,
     };
-    let mut kernel = design_kernel(&mut g, gamma, -span, span, 3, eps).map_err(series_error)?;
-    if let Some(bad) = kernel.genuine_singularities().first() {
-        // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
-        // (a gap or log argument reaches 0, typically the touch angle) inside it.
-        // Near the edge of the range it is the range that is too wide (a touch angle);
-        // well inside, it is γ that is undefined.
-        let key = if bad.x.abs() < 0.5 * span {
-            gkey.as_str()
-        } else if o.theta_max >= -o.theta_min {
-            "operation.theta_max"
-        } else {
-            "operation.theta_min"
-        };
-        return Err(vec![DesignError::at(
-            key,
-            format!(
-                "the model breaks down at θ = {:.6e} rad ({:.4}°, {:?} in γ), inside the range ±max(|θ_min|, θ_max) = ±{:.4}° that γ(θ) and γ(−θ) need (structural assumption)",
-                bad.x,
-                bad.x.to_degrees(),
-                bad.kind,
-                span.to_degrees()
-            ),
-        )]);
-    }
-    if spec.capacitance.normalize {
-        let fam = family_program(&mut g, &kernel, "theta", 0, &LowerOptions::default())
-            .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-        let g0 = mirror_symbolic::Evaluator::new(&fam).eval_vec(&[0.0])[0];
-        if !(g0.is_finite() && g0 > 0.0) {
-            return Err(vec![DesignError::at(
-                &gkey,
-                format!("cannot normalise: γ(0) = {g0:e}"),
-            )]);
-        }
-        // The normalised γ has the same singular points; its branches are redesigned.
-        let scaled = g.scale(1.0 / g0, gamma_body);
-        gamma = g.define_function("gamma", theta_s, scaled);
-        kernel = design_kernel(&mut g, gamma, -span, span, 3, eps).map_err(series_error)?;
-    }
-    let lower_opts = LowerOptions::default();
-    let branches = [kernel.lowering_branches()];
-    let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-    check_switch_overs(&family, eps, span).map_err(|m| vec![DesignError::at(&gkey, m)])?;
-
-    // ----- the plant (7) -----
-    let s = |g: &mut Graph, n: &str| g.symbol(n);
-    let (om_s, v_s, vsp_s) = (s(&mut g, "omega"), s(&mut g, "vap"), s(&mut g, "vsp"));
-    let y_s: Vec<SymbolId> = ["yd", "yd1", "yd2", "yd3"]
+    let out = law.derive(&mut g, &input)?;
+    let mut ctrl_in: Vec<(String, SymbolId)> = act
+        .state_names
         .iter()
-        .map(|n| g.symbol(n))
+        .map(|n| n.to_string())
+        .zip(act.states)
         .collect();
-    let th = g.sym(theta_s);
-    let om = g.sym(om_s);
-    let v = g.sym(v_s);
-    let vsp = g.sym(vsp_s);
-    let c = |g: &mut Graph, x: f64| g.constant(x);
-    let c0n = c(&mut g, c0);
-    let mth = g.neg(th);
-    let gp = g.apply(gamma, 0, th);
-    let gn = g.apply(gamma, 0, mth);
-    let cep = g.mul(c0n, gp); // C_ep(θ) = C0 γ(θ)
-    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (ERRATA 3)
-    let dcep = g.derivative(cep, theta_s);
-    let dcen = g.derivative(cen, theta_s);
-    let vb = c(&mut g, params.v_bias);
-    let half = c(&mut g, 0.5);
-    // (6): T_e = ½ (C_ep′ V_ap² + C_en′ V_B²)
-    let v2 = g.powi(v, 2);
-    let vb2 = g.powi(vb, 2);
-    let t1 = g.mul(dcep, v2);
-    let t2 = g.mul(dcen, vb2);
-    let tsum = g.add(t1, t2);
-    let torque = g.mul(half, tsum);
-    // (1): J θ̈ = −b ω − k θ + T_e
-    let bo = g.scale(-params.b, om);
-    let kt = g.scale(-params.k, th);
-    let net = g.sum(&[bo, kt, torque]);
-    let domega = g.scale(1.0 / params.j, net);
-    // Circuit (Fig. 3): (V_sp − V)/R = Cp V̇ + d(C_ep V)/dt  ⇒  V̇ = ((V_sp − V)/R − Ċ_ep V)/(Cp + C_ep)
-    let dcep_dt = g.mul(dcep, om);
-    let drive = g.sub(vsp, v);
-    let i_amp = g.scale(1.0 / params.r, drive);
-    let cdot_v = g.mul(dcep_dt, v);
-    let num = g.sub(i_amp, cdot_v);
-    let cpn = c(&mut g, params.cp);
-    let ctot = g.add(cpn, cep);
-    let dv = g.div(num, ctot);
-    let plant_out = [
-        ("dtheta".to_string(), om),
-        ("domega".to_string(), domega),
-        ("dvap".to_string(), dv),
-    ];
-    let plant_in: Vec<(String, SymbolId)> = vec![
-        ("theta".into(), theta_s),
-        ("omega".into(), om_s),
-        ("vap".into(), v_s),
-        ("vsp".into(), vsp_s),
-    ];
-    let plant = lower(&mut g, &plant_in, &plant_out, &branches, &lower_opts)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-
-    // ----- strict-feedback form (8): v_ap = V_ap², ω̇ affine in v_ap, v̇_ap affine in V_sp -----
-    let vap2_s = g.symbol("v_ap");
-    let vap2 = g.sym(vap2_s);
-    let mut sub_v = BTreeMap::new();
-    sub_v.insert(v_s, g.powf(vap2, half));
-    // ω̇(θ, ω, v_ap): substitute V_ap = √v_ap (the V_ap > 0 branch).
-    let domega_v = g.substitute(domega, &sub_v);
-    let domega_dv = g.derivative(domega_v, vap2_s); // ∂ω̇/∂v_ap = C0 γ′/(2J)
-    let zero = c(&mut g, 0.0);
-    let mut at0 = BTreeMap::new();
-    at0.insert(vap2_s, zero);
-    let domega_free = g.substitute(domega_v, &at0);
-
-    // ----- backstepping (11), (15), (21) with ERRATA 5–7 -----
-    // Gains first: they need |γ′|max on the range.
-    let mut fam_eval = mirror_symbolic::Evaluator::new(&family);
-    let grid = 4096;
-    let mut dmin = f64::INFINITY;
-    let mut dmax = f64::NEG_INFINITY;
-    let mut absmax: f64 = 0.0;
-    let mut dgamma_finite = true;
-    for t in range_grid(&family, o.theta_min, o.theta_max, grid) {
-        let d1 = fam_eval.eval_vec(&[t])[1];
-        if !d1.is_finite() {
-            dgamma_finite = false;
-            continue;
-        }
-        dmin = dmin.min(d1);
-        dmax = dmax.max(d1);
-        absmax = absmax.max(d1.abs());
-    }
-    let (gains, conditions) = gains_and_conditions(spec, &params, c0, absmax);
-    let [c1, c2, c3] = gains.c;
-
-    let y: Vec<NodeId> = y_s.iter().map(|&s| g.sym(s)).collect();
-    // Total time derivative along the plant and the reference: ẋ = (ω, ω̇(θ,ω,V_ap)), ẏ_i = y_{i+1}.
-    let total_dt = |g: &mut Graph, e: NodeId| -> NodeId {
-        let mut terms = Vec::new();
-        let dth = g.derivative(e, theta_s);
-        terms.push(g.mul(dth, om));
-        let dom = g.derivative(e, om_s);
-        terms.push(g.mul(dom, domega));
-        let dvv = g.derivative(e, v_s);
-        terms.push(g.mul(dvv, dv));
-        for i in 0..3 {
-            let dy = g.derivative(e, y_s[i]);
-            terms.push(g.mul(dy, y[i + 1]));
-        }
-        let dy3 = g.derivative(e, y_s[3]);
-        debug_assert_eq!(g.as_const(dy3), Some(0.0), "nothing depends on y_d⁗");
-        g.sum(&terms)
-    };
-    let z1 = g.sub(th, y[0]);
-    let c1z1 = g.scale(-c1, z1);
-    let alpha1 = g.add(c1z1, y[1]); // (11)
-    let z2 = g.sub(om, alpha1);
-    let dalpha1 = total_dt(&mut g, alpha1);
-    // α2: the v_ap that makes ω̇ = −c2 z2 + α̇1 (ERRATA 6).
-    let c2z2 = g.scale(-c2, z2);
-    let target2 = g.add(c2z2, dalpha1);
-    let diff2 = g.sub(target2, domega_free);
-    let alpha2 = g.div(diff2, domega_dv);
-    let z3 = g.sub(v2, alpha2);
-    let dalpha2 = total_dt(&mut g, alpha2); // ERRATA 7: symbolic, not (22)
-                                            // u: the V_sp that makes v̇_ap = α̇2 − c3 z3, where v̇_ap = 2 V_ap V̇_ap; u = V_sp − V_B.
-    let two_v = g.scale(2.0, v);
-    let dvap2 = g.mul(two_v, dv);
-    let dvap2_dvsp = g.derivative(dvap2, vsp_s);
-    let mut at0sp = BTreeMap::new();
-    at0sp.insert(vsp_s, zero);
-    let dvap2_free = g.substitute(dvap2, &at0sp);
-    let c3z3 = g.scale(-c3, z3);
-    let target3 = g.add(dalpha2, c3z3);
-    let diff3 = g.sub(target3, dvap2_free);
-    let vsp_star = g.div(diff3, dvap2_dvsp);
-    let u = g.sub(vsp_star, vb);
-    // (20): V = Σ (k_i/2) ln(κ_i²/(κ_i² − z_i²)), for monitoring.
-    let mut lyap_terms = Vec::new();
-    for (i, z) in [z1, z2, z3].into_iter().enumerate() {
-        let k2 = params.kappa[i] * params.kappa[i];
-        let kk2 = c(&mut g, k2);
-        let zz = g.powi(z, 2);
-        let den = g.sub(kk2, zz);
-        let q = g.div(kk2, den);
-        let l = g.call(mirror_symbolic::Func::Ln, q);
-        lyap_terms.push(g.scale(params.kk[i] / 2.0, l));
-    }
-    let lyap = g.sum(&lyap_terms);
-    let mut ctrl_in: Vec<(String, SymbolId)> = vec![
-        ("theta".into(), theta_s),
-        ("omega".into(), om_s),
-        ("vap".into(), v_s),
-    ];
-    for (n, s) in ["yd", "yd1", "yd2", "yd3"].iter().zip(&y_s) {
+    for (n, s) in ["yd", "yd1", "yd2", "yd3"].iter().zip(&reference) {
         ctrl_in.push((n.to_string(), *s));
     }
-    let ctrl_out: Vec<(String, NodeId)> = CONTROLLER_OUTPUTS
-        .iter()
-        .map(|s| s.to_string())
-        .zip([u, z1, z2, z3, alpha2])
-        .collect();
-    let controller = lower(&mut g, &ctrl_in, &ctrl_out, &branches, &lower_opts)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let lower_opts = LowerOptions::default();
+    let controller =
+        lower(&mut g, &ctrl_in, &out.outputs, &act.branches, &lower_opts).map_err(lower_err)?;
     let lyapunov = lower(
         &mut g,
         &ctrl_in,
-        &[("lyapunov".to_string(), lyap)],
-        &branches,
+        &[("lyapunov".to_string(), out.lyapunov)],
+        &act.branches,
         &lower_opts,
     )
-    .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-
-    // Static v_ap*(θ): ω = 0, ω̇ = 0 solved for v_ap (ERRATA 13).
-    let mut at_rest = BTreeMap::new();
-    at_rest.insert(om_s, zero);
-    let free_rest = g.substitute(domega_free, &at_rest);
-    let slope_rest = g.substitute(domega_dv, &at_rest);
-    let nf = g.neg(free_rest);
-    let vstar = g.div(nf, slope_rest);
-    let static_vap2 = lower(
-        &mut g,
-        &[("theta".into(), theta_s)],
-        &[("vap2".into(), vstar)],
-        &branches,
-        &lower_opts,
-    )
-    .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-
-    // ----- checks -----
-    let gz = fam_eval.eval_vec(&[0.0]);
-    let gamma_at_zero = [gz[0], gz[1], gz[2], gz[3]];
-    let def = g.function(gamma).clone();
-    let far = std::f64::consts::FRAC_PI_2 * 0.999;
-    let pos = mirror_symbolic::breakdown_points(&mut g, def.body, def.var, 0.0, far);
-    let touch_angle = pos
-        .iter()
-        .filter(|b| !b.removable && b.x > 0.0)
-        .map(|b| b.x)
-        .next();
-    let neg = mirror_symbolic::breakdown_points(&mut g, def.body, def.var, -far, 0.0);
-    let touch_angle_negative = neg
-        .iter()
-        .rev()
-        .filter(|b| !b.removable && b.x < 0.0)
-        .map(|b| -b.x)
-        .next();
-    // γ(θ) needs θ_max < touch and −θ_min < touch_negative; γ(−θ) mirrors that.
-    let t_pos = touch_angle
-        .unwrap_or(f64::INFINITY)
-        .min(touch_angle_negative.unwrap_or(f64::INFINITY));
-    let structural_assumption_holds = span < t_pos;
-    let mut st = mirror_symbolic::Evaluator::new(&static_vap2);
-    let mut vmin = f64::INFINITY;
-    let mut vmax = f64::NEG_INFINITY;
-    let mut infeasible = 0;
-    for i in 0..=grid {
-        let t = o.theta_min + (o.theta_max - o.theta_min) * i as f64 / grid as f64;
-        let v2 = st.eval_vec(&[t])[0];
-        if v2.is_finite() && v2 >= 0.0 {
-            let vv = v2.sqrt();
-            vmin = vmin.min(vv);
-            vmax = vmax.max(vv);
-        } else {
-            infeasible += 1;
-        }
-    }
-    let checks = Checks {
-        gamma_at_zero,
-        gamma0_is_one: (gamma_at_zero[0] - 1.0).abs() <= 1e-12,
-        touch_angle,
-        touch_angle_negative,
-        structural_assumption_holds,
-        dgamma_range: [dmin, dmax],
-        dgamma_ok: dgamma_finite && (dmin > 0.0 || dmax < 0.0),
-        vap_static_range: [vmin, vmax],
-        infeasible_static_angles: infeasible,
-    };
+    .map_err(lower_err)?;
+    let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
+    let checks = crate::checks::run(&mut g, &act, &static_vap2);
     Ok(Design {
         spec: spec.clone(),
-        params,
-        gains,
-        conditions,
+        law: law.name(),
+        gain_signs: form.signs.clone(),
+        params: act.params,
+        gains: out.gains,
+        conditions: out.conditions,
         checks,
-        kernel,
-        family,
-        plant,
+        kernel: act.kernel,
+        family: act.family,
+        plant: act.plant,
         controller,
         lyapunov,
         static_vap2,
         graph: g,
-        gamma,
+        gamma: act.gamma,
     })
-}
-
-/// A uniform grid of `n + 1` points on `[lo, hi]`, plus every series-branch centre and both
-/// sides of every switch-over inside it, so that no check on the grid skips a branch.
-fn range_grid(program: &Program, lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    let mut ts: Vec<f64> = (0..=n)
-        .map(|i| lo + (hi - lo) * i as f64 / n as f64)
-        .collect();
-    for v in &program.variants {
-        let (c, r) = (v.guard.center, v.guard.radius);
-        for t in [
-            c,
-            c - r * (1.0 + 1e-9),
-            c - r * (1.0 - 1e-9),
-            c + r * (1.0 - 1e-9),
-            c + r * (1.0 + 1e-9),
-        ] {
-            if t >= lo && t <= hi {
-                ts.push(t);
-            }
-        }
-    }
-    ts.sort_by(f64::total_cmp);
-    ts.dedup();
-    ts
-}
-
-/// The design's own consistency check of the γ family as lowered: at every switch-over
-/// between a series branch and the closed form, the program's values just inside and just
-/// outside the guard agree (relative to the larger magnitude, per derivative order) to
-/// √eps, wherever the switch-over lies in [−span, span] (γ(θ) and γ(−θ) on the range).
-/// A disagreement is an error, never a silent jump.
-fn check_switch_overs(family: &Program, eps: f64, span: f64) -> Result<(), String> {
-    let mut ev = mirror_symbolic::Evaluator::new(family);
-    let tol = eps.sqrt();
-    for v in &family.variants {
-        let (c, r) = (v.guard.center, v.guard.radius);
-        let at_centre = ev.eval_vec(&[c]);
-        for side in [-1.0f64, 1.0] {
-            if (c + side * r).abs() > span {
-                continue; // the closed form is never used there
-            }
-            let inside = ev.eval_vec(&[c + side * r * (1.0 - 1e-9)]);
-            let outside = ev.eval_vec(&[c + side * r * (1.0 + 1e-9)]);
-            for m in 0..inside.len() {
-                let mag = inside[m]
-                    .abs()
-                    .max(outside[m].abs())
-                    .max(at_centre[m].abs());
-                let diff = (inside[m] - outside[m]).abs();
-                if !(diff <= tol * mag) || !at_centre[m].is_finite() {
-                    return Err(format!(
-                        "the series branch of γ at θ = {c:.6e} and the closed form disagree at \
-                         the switch-over θ = {:.6e}: γ^({m}) = {:e} inside, {:e} outside \
-                         (relative {:.1e}, at most {tol:.1e} accepted; γ^({m})({c:.6e}) = {:e})",
-                        c + side * r,
-                        inside[m],
-                        outside[m],
-                        diff / mag,
-                        at_centre[m]
-                    ));
-                }
-            }
-        }
-    }
-    Ok(())
-}
-
-/// The smallest gains for the σ's (or the given ones), and the four conditions.
-fn gains_and_conditions(
-    spec: &DeviceSpec,
-    p: &Params,
-    c0: f64,
-    dgamma_absmax: f64,
-) -> (Gains, Conditions) {
-    let [k1, k2, k3] = p.kk;
-    let [ka1, ka2, ka3] = p.kappa;
-    let sigma = spec.controller.sigma.unwrap_or([f64::NAN, f64::NAN]);
-    let [s1, s2] = sigma;
-    let b18 = |s1: f64| ka2 * ka2 / (ka1 * ka1 * s1 * s1) + 0.5;
-    let b19 = |s1: f64| k1 * ka2 * ka2 / (k2 * ka1 * ka1 * (1.0 - s1 * s1));
-    let b25 = |s2: f64| ka3 * ka3 / (ka2 * ka2 * s2 * s2) + 0.5;
-    let b26 = |s2: f64| {
-        c0 * dgamma_absmax / (4.0 * p.j) * k2 * ka3 * ka3 / (k3 * ka2 * ka2 * (1.0 - s2 * s2))
-    };
-    let (c, source) = match spec.controller.c {
-        Some(c) => (c, GainSource::Given),
-        None => (
-            [b18(s1), b19(s1).max(b25(s2)), b26(s2)],
-            GainSource::Synthesised,
-        ),
-    };
-    // With explicit gains and no σ's, the conditions hold if some σ ∈ (0,1) makes them hold:
-    // (18)/(19) and (25)/(26) each pull σ in opposite directions; pick the σ that best fits.
-    let (s1, s2) = if sigma[0].is_nan() {
-        (
-            best_sigma(|s| c[0] - b18(s), |s| c[1] - b19(s)),
-            best_sigma(|s| c[1] - b25(s), |s| c[2] - b26(s)),
-        )
-    } else {
-        (s1, s2)
-    };
-    let cond = |value: f64, bound: f64| Condition {
-        value,
-        bound,
-        holds: value >= bound * (1.0 - 1e-12),
-    };
-    let conditions = Conditions {
-        eq18: cond(c[0], b18(s1)),
-        eq19: cond(c[1], b19(s1)),
-        eq25: cond(c[1], b25(s2)),
-        eq26: cond(c[2], b26(s2)),
-    };
-    (
-        Gains {
-            c,
-            sigma: [s1, s2],
-            source,
-        },
-        conditions,
-    )
-}
-
-/// The σ ∈ (0, 1) maximising min(f(σ), g(σ)) (f increases with σ, g decreases), by bisection.
-fn best_sigma(f: impl Fn(f64) -> f64, g: impl Fn(f64) -> f64) -> f64 {
-    let (mut a, mut b) = (1e-9, 1.0 - 1e-9);
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if f(m) < g(m) {
-            a = m;
-        } else {
-            b = m;
-        }
-    }
-    0.5 * (a + b)
 }
 
 impl Design {
@@ -854,8 +453,16 @@ impl Design {
             push(
                 &self.spec.capacitance.gamma.key,
                 format!(
-                    "γ′ must be finite and nonzero of one sign on [θ_min, θ_max]; its range is [{:e}, {:e}]",
-                    ch.dgamma_range[0], ch.dgamma_range[1]
+                    "γ′ must be finite and nonzero of one sign on [θ_min, θ_max]; its range is [{:e}, {:e}]{}",
+                    ch.dgamma_range[0],
+                    ch.dgamma_range[1],
+                    match self.gain_signs[0].first_failure {
+                        Some(t) => format!(
+                            " (g2 = ∂ω̇/∂v_ap, the gain of state ω, fails first at θ = {:.4}°)",
+                            t.to_degrees()
+                        ),
+                        None => String::new(),
+                    }
                 ),
             );
         }
@@ -863,18 +470,25 @@ impl Design {
             GainSource::Given => "controller.c",
             GainSource::Synthesised => "controller.sigma",
         };
-        for n in self.conditions.failing() {
-            let c = match n {
-                "(18)" => &self.conditions.eq18,
-                "(19)" => &self.conditions.eq19,
-                "(25)" => &self.conditions.eq25,
-                _ => &self.conditions.eq26,
-            };
+        for c in self.conditions.iter().filter(|c| !c.holds) {
             push(
                 gains_key,
                 format!(
-                    "gain condition {n} fails: {:.6e} < required {:.6e}",
-                    c.value, c.bound
+                    "gain condition {} fails: {:.6e} < required {:.6e}",
+                    c.label, c.value, c.bound
+                ),
+            );
+        }
+        let vap_sign = &self.gain_signs[1];
+        if !vap_sign.holds {
+            push(
+                "electrical.cp",
+                format!(
+                    "the drive gain g3 = ∂v̇_ap/∂V_sp (state v_ap) must be finite and positive on \
+                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = V_B)",
+                    vap_sign.first_failure.unwrap_or(f64::NAN).to_degrees(),
+                    vap_sign.range[0],
+                    vap_sign.range[1]
                 ),
             );
         }

@@ -1,15 +1,20 @@
 //! Device specs, design derivation, checks, module emission and the build.rs Builder.
 #![deny(missing_docs)]
 
+pub mod actuator;
 pub mod builder;
+pub mod checks;
 pub mod design;
 pub mod interp;
+pub mod law;
 pub mod module;
 pub mod spec;
+pub mod strict_feedback;
 
 pub use builder::{write_if_changed, BuildError, Builder};
 pub use design::{derive, derive_with, Design, DesignError};
 pub use interp::InterpretedDevice;
+pub use law::{law, laws, ControlLaw};
 pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};
 pub use spec::{
     builtin_devices, load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError,

@@ -220,6 +220,8 @@ pub struct Controller {
     pub sigma: Option<[f64; 2]>,
     /// Explicit gains c1, c2, c3 (1/s), each > 0, if given.
     pub c: Option<[f64; 3]>,
+    /// The control law by name (`barrier_backstepping`, the paper's, when absent).
+    pub law: &'static str,
 }
 
 /// A parsed and validated device specification, in SI units.
@@ -933,7 +935,7 @@ const OPERATION_KEYS: &[&str] = &[
     "theta_min_deg",
     "theta_max_deg",
 ];
-const CONTROLLER_KEYS: &[&str] = &["kappa", "k", "sigma", "c"];
+const CONTROLLER_KEYS: &[&str] = &["law", "kappa", "k", "sigma", "c"];
 
 fn node_span(k: &Key, n: &Node) -> Range<usize> {
     n.span.clone().or_else(|| k.span.clone()).unwrap_or(0..0)
@@ -1706,6 +1708,7 @@ impl<'a> Cx<'a> {
         let k = self.array::<3>(t, "k", Bound::Positive, Some("[k1, k2, k3]"));
         let sigma = self.array::<2>(t, "sigma", Bound::Open01, None);
         let c = self.array::<3>(t, "c", Bound::Positive, None);
+        let law = self.law_name(t);
         if t.get("sigma").is_none() && t.get("c").is_none() {
             self.err(
                 &t.key_path("sigma"),
@@ -1722,7 +1725,49 @@ impl<'a> Cx<'a> {
             k: k??,
             sigma: sigma?,
             c: c?,
+            law: law?,
         })
+    }
+
+    /// `[controller] law`, one of the registered laws (the paper's when absent).
+    fn law_name(&mut self, t: &Tbl<'_>) -> Option<&'static str> {
+        let names: Vec<&'static str> = crate::law::laws().iter().map(|l| l.name()).collect();
+        match t.get("law") {
+            None => Some(names[0]),
+            Some((
+                _,
+                Node {
+                    value: Raw::Str(s),
+                    span,
+                    ..
+                },
+            )) => {
+                if let Some(n) = names.iter().find(|n| **n == s.as_str()) {
+                    return Some(n);
+                }
+                let hint = match did_you_mean(s, &names) {
+                    Some(m) => format!("did you mean `{m}`?"),
+                    None => format!(
+                        "known laws: {} (`mirror laws` lists them)",
+                        names
+                            .iter()
+                            .map(|n| format!("`{n}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                };
+                self.err(
+                    &t.key_path("law"),
+                    span.clone().unwrap_or(0..0),
+                    format!("unknown control law `{s}`; {hint}"),
+                );
+                None
+            }
+            Some((k, n)) => {
+                self.wrong_type(&t.key_path("law"), node_span(k, n), "a string", &n.value);
+                None
+            }
+        }
     }
 }
 

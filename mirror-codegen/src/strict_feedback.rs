@@ -29,21 +29,53 @@ pub struct GainSign {
 }
 
 /// The strict-feedback form of a plant.
+///
+/// Steps 1 and 2 are formed when the form is extracted; step 3, the only one involving the
+/// drive, is formed on demand by [`StrictFeedback::drive_step`] when a law reaches it. The
+/// order in which nodes enter the graph is the evaluation order of the emitted code (sums
+/// are sorted by node id), so each stage creates its nodes in derivation order, and the
+/// sign checks work on a scratch copy of the graph.
 pub struct StrictFeedback {
     /// x1 = θ, x2 = ω, x3 = v_ap as expressions of the measured states (θ, ω, V_ap).
     pub x: [NodeId; 3],
-    /// Drift terms f1, f2, f3.
-    pub f: [NodeId; 3],
-    /// Input gains g1 = ∂θ̇/∂ω, g2 = ∂ω̇/∂v_ap, g3 = ∂v̇_ap/∂V_sp.
-    pub g: [NodeId; 3],
+    /// Drift terms f1 = 0 and f2(θ, ω) (f3: [`StrictFeedback::drive_step`]).
+    pub f: [NodeId; 2],
+    /// Input gains g1 = ∂θ̇/∂ω = 1 and g2(θ) = ∂ω̇/∂v_ap (g3: [`StrictFeedback::drive_step`]).
+    pub g: [NodeId; 2],
     /// ω̇ as a function of (θ, ω, V_ap), for total time derivatives.
     pub omega_dot: NodeId,
     /// V̇_ap as a function of (θ, ω, V_ap, V_sp).
     pub vap_dot: NodeId,
+    /// The drive input V_sp.
+    pub input: SymbolId,
     /// The sign of g2 over [θ_min, θ_max] and of g3 there at V_ap = V_B.
     pub signs: [GainSign; 2],
     /// max |g2| over [θ_min, θ_max] (the cross term of the ω and v_ap steps).
     pub g2_abs_max: f64,
+}
+
+impl StrictFeedback {
+    /// Step 3, v̇_ap = f3(θ, ω, V_ap) + g3(θ, V_ap)·V_sp with v̇_ap = 2·V_ap·V̇_ap: (f3, g3).
+    /// Idempotent (the graph is hash-consed).
+    pub fn drive_step(&self, g: &mut Graph) -> (NodeId, NodeId) {
+        drive_step(g, self.x[2], self.vap_dot, self.input)
+    }
+}
+
+fn drive_step(g: &mut Graph, v2: NodeId, vap_dot: NodeId, input: SymbolId) -> (NodeId, NodeId) {
+    // V_ap itself: x3 = V_ap², so take the base of the square.
+    let v = match g.node(v2) {
+        mirror_symbolic::Node::Pow(b, 2) => *b,
+        _ => unreachable!("x3 is V_ap²"),
+    };
+    let two_v = g.scale(2.0, v);
+    let dvap2 = g.mul(two_v, vap_dot);
+    let g3 = g.derivative(dvap2, input);
+    let zero = g.constant(0.0);
+    let mut at0sp = BTreeMap::new();
+    at0sp.insert(input, zero);
+    let f3 = g.substitute(dvap2, &at0sp);
+    (f3, g3)
 }
 
 /// Extracts the strict-feedback form of `act`'s plant on `g`.
@@ -51,28 +83,23 @@ pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, V
     let key = "capacitance.gamma";
     let [theta_s, om_s, v_s] = act.states;
     let [dtheta, domega, dv] = act.rhs;
-    let v = g.sym(v_s);
     let om = g.sym(om_s);
-    let half = g.constant(0.5);
-    let zero = g.constant(0.0);
     // x1 = θ: θ̇ = ω exactly (g1 = 1, f1 = 0).
-    let g1 = g.derivative(dtheta, om_s);
-    let mut at_om0 = BTreeMap::new();
-    at_om0.insert(om_s, zero);
-    let f1 = g.substitute(dtheta, &at_om0);
-    if g.as_const(g1).is_none() || g.depends_on(f1, om_s) {
+    if dtheta != om {
         return Err(vec![DesignError::at(
             key,
-            "θ̇ is not affine in ω with a constant gain: not a strict-feedback form",
+            "θ̇ is not ω: not a strict-feedback form",
         )]);
     }
     // x3 = v_ap = V_ap²: ω̇(θ, ω, v_ap) with V_ap = √v_ap (the V_ap > 0 branch).
+    let half = g.constant(0.5);
     let vap2_s = g.symbol("v_ap");
     let vap2 = g.sym(vap2_s);
     let mut sub_v = BTreeMap::new();
     sub_v.insert(v_s, g.powf(vap2, half));
     let domega_v = g.substitute(domega, &sub_v);
     let g2 = g.derivative(domega_v, vap2_s); // ∂ω̇/∂v_ap = C0 γ′/(2J)
+    let zero = g.constant(0.0);
     let mut at0 = BTreeMap::new();
     at0.insert(vap2_s, zero);
     let f2 = g.substitute(domega_v, &at0);
@@ -83,27 +110,26 @@ pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, V
              torque must be ½·C′(θ)·V_ap²",
         )]);
     }
-    // v̇_ap = 2 V_ap V̇_ap, affine in V_sp.
-    let two_v = g.scale(2.0, v);
-    let dvap2 = g.mul(two_v, dv);
-    let g3 = g.derivative(dvap2, act.input);
-    let mut at0sp = BTreeMap::new();
-    at0sp.insert(act.input, zero);
-    let f3 = g.substitute(dvap2, &at0sp);
-    if g.depends_on(g3, act.input) {
+    let one = g.constant(1.0);
+    let v = g.sym(v_s);
+    let x = [g.sym(theta_s), om, g.powi(v, 2)];
+    // Step 3 and the signs on a scratch copy: checking adds nothing to the design's graph.
+    let mut scratch = g.clone();
+    let (_, g3) = drive_step(&mut scratch, x[2], dv, act.input);
+    if scratch.depends_on(g3, act.input) {
         return Err(vec![DesignError::at(
             key,
             "v̇_ap is not affine in the drive V_sp: not a strict-feedback form",
         )]);
     }
-    let x = [g.sym(theta_s), om, g.powi(v, 2)];
-    let (signs, g2_abs_max) = gain_signs(g, act, g2, g3)?;
+    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, g2, g3)?;
     Ok(StrictFeedback {
         x,
-        f: [f1, f2, f3],
-        g: [g1, g2, g3],
+        f: [zero, f2],
+        g: [one, g2],
         omega_dot: domega,
         vap_dot: dv,
+        input: act.input,
         signs,
         g2_abs_max,
     })
@@ -133,7 +159,7 @@ fn gain_signs(
     )
     .map_err(|e| vec![DesignError::at("capacitance.gamma", e.to_string())])?;
     let mut ev = Evaluator::new(&prog);
-    let mut sign = |state| GainSign {
+    let sign = |state| GainSign {
         state,
         range: [f64::INFINITY, f64::NEG_INFINITY],
         holds: true,

@@ -59,10 +59,10 @@ fn report(d: &Design) -> String {
         d.gains.sigma[0],
         d.gains.sigma[1],
         d.gains.source,
-        cond(&d.conditions.eq18),
-        cond(&d.conditions.eq19),
-        cond(&d.conditions.eq25),
-        cond(&d.conditions.eq26),
+        cond(d.conditions.get("(18)").expect("(18)")),
+        cond(d.conditions.get("(19)").expect("(19)")),
+        cond(d.conditions.get("(25)").expect("(25)")),
+        cond(d.conditions.get("(26)").expect("(26)")),
         match b {
             Some(b) => format!(
                 "|θ| < {:.6e} rad, {} terms, agreement {:?}",

@@ -163,7 +163,9 @@ pub fn lower(
     }
     // Elementary intervals between consecutive endpoints, with their active sets; neighbours
     // with the same active set are merged.
-    let mut segments: Vec<(u32, f64, f64, Vec<(usize, usize, usize)>)> = Vec::new();
+    // (input, lo, hi, active (application, part, branch) triples)
+    type Segment = (u32, f64, f64, Vec<(usize, usize, usize)>);
+    let mut segments: Vec<Segment> = Vec::new();
     let mut inputs_used: Vec<u32> = spans.iter().map(|s| s.input).collect();
     inputs_used.sort();
     inputs_used.dedup();

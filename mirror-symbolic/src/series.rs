@@ -429,10 +429,9 @@ impl Laurent {
         let n = l.s.c.len();
         let mut c = vec![0.0; n];
         let mut e = vec![0.0; n];
-        for i in 0..n.saturating_sub(k) {
-            c[i + k] = l.s.c[i];
-            e[i + k] = l.s.e[i];
-        }
+        let m = n.saturating_sub(k);
+        c[k..k + m].copy_from_slice(&l.s.c[..m]);
+        e[k..k + m].copy_from_slice(&l.s.e[..m]);
         Ok(Series {
             c,
             e,
@@ -1092,7 +1091,7 @@ pub fn design_branch(
     // The branch must agree with the closed form where it hands over: never silently not.
     let tol = eps.sqrt();
     let worst = branch.agreement.iter().fold(0.0f64, |a, &b| a.max(b));
-    if !(worst <= tol) {
+    if !worst.partial_cmp(&tol).is_some_and(|o| o.is_le()) {
         return Err(SeriesError::NoBranch {
             center,
             reason: format!(

@@ -126,12 +126,11 @@ fn close_removable_points_in_separate_terms() {
         0.05,
     ] {
         let got = ev.eval_vec(&[t]);
-        for m in 0..4 {
+        for (m, g) in got.iter().enumerate() {
             let (want, mag) = reference_at(&parts, m, t);
             assert!(
-                (got[m] - want).abs() <= 1e-14 * mag,
-                "γ^({m})({t:e}) = {:e}, reference {want:e}",
-                got[m]
+                (g - want).abs() <= 1e-14 * mag,
+                "γ^({m})({t:e}) = {g:e}, reference {want:e}"
             );
         }
     }

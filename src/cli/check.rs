@@ -53,7 +53,17 @@ fn ops_json(p: &Program) -> Value {
 }
 
 fn cond_json(c: &Condition) -> Value {
-    json!({ "value": c.value, "bound": c.bound, "holds": c.holds })
+    json!({ "value": c.value, "bound": c.bound, "holds": c.holds, "gain": c.gain, "rule": c.rule })
+}
+
+/// A condition's JSON key: `(18)` → `eq18`, other labels as written.
+fn cond_key(c: &Condition) -> String {
+    let inner = c.label.trim_start_matches('(').trim_end_matches(')');
+    if inner.chars().all(|ch| ch.is_ascii_digit()) {
+        format!("eq{inner}")
+    } else {
+        inner.to_string()
+    }
 }
 
 /// The one-electrode, unbiased, static pull-in (model value, ERRATA 12), as JSON.
@@ -106,14 +116,9 @@ pub fn report_json(dev: &Loaded) -> Value {
             "sigma1": g.sigma[0], "sigma2": g.sigma[1],
             "source": match g.source { GainSource::Synthesised => "synthesised", GainSource::Given => "given" },
         },
-        "conditions": {
-            "eq18": co.eq18.holds, "eq19": co.eq19.holds,
-            "eq25": co.eq25.holds, "eq26": co.eq26.holds,
-        },
-        "condition_details": {
-            "eq18": cond_json(&co.eq18), "eq19": cond_json(&co.eq19),
-            "eq25": cond_json(&co.eq25), "eq26": cond_json(&co.eq26),
-        },
+        "law": d.law,
+        "conditions": co.iter().map(|c| (cond_key(c), Value::Bool(c.holds))).collect::<serde_json::Map<_, _>>(),
+        "condition_details": co.iter().map(|c| (cond_key(c), cond_json(c))).collect::<serde_json::Map<_, _>>(),
         "vap_static_range_v": ch.vap_static_range,
         "infeasible_static_angles": ch.infeasible_static_angles,
         "series_branch_at_zero": branch,
@@ -280,18 +285,12 @@ pub fn report_text(dev: &Loaded) -> String {
         "  {:<6} {:<4} {:>14} {:>14}  result",
         "cond", "gain", "value", "bound"
     );
-    let co = &d.conditions;
-    for (n, gain, c) in [
-        ("(18)", "c1", &co.eq18),
-        ("(19)", "c2", &co.eq19),
-        ("(25)", "c2", &co.eq25),
-        ("(26)", "c3", &co.eq26),
-    ] {
+    for c in d.conditions.iter() {
         let _ = writeln!(
             s,
             "  {:<6} {:<4} {:>14.6e} {:>14.6e}  {}",
-            n,
-            gain,
+            c.label,
+            c.gain,
             c.value,
             c.bound,
             yes(c.holds)

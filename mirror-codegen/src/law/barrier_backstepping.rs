@@ -50,11 +50,12 @@ impl ControlLaw for BarrierBackstepping {
         let alpha2 = g.div(diff2, form.g[1]);
         let z3 = g.sub(v2, alpha2);
         let dalpha2 = total_dt(g, input, alpha2); // §7: symbolic, not (22)
-        // u: the V_sp that makes v̇_ap = α̇2 − c3 z3; u = V_sp − V_B.
+                                                  // u: the V_sp that makes v̇_ap = α̇2 − c3 z3; u = V_sp − V_B.
+        let (f3, g3) = form.drive_step(g);
         let c3z3 = g.scale(-c3, z3);
         let target3 = g.add(dalpha2, c3z3);
-        let diff3 = g.sub(target3, form.f[2]);
-        let vsp_star = g.div(diff3, form.g[2]);
+        let diff3 = g.sub(target3, f3);
+        let vsp_star = g.div(diff3, g3);
         let vb = g.constant(p.v_bias);
         let u = g.sub(vsp_star, vb);
         // (20): V = Σ (k_i/2) ln(κ_i²/(κ_i² − z_i²)), for monitoring.
@@ -98,8 +99,7 @@ fn gains_and_conditions(
     let b18 = |s1: f64| ka2 * ka2 / (ka1 * ka1 * s1 * s1) + 0.5;
     let b19 = |s1: f64| k1 * ka2 * ka2 / (k2 * ka1 * ka1 * (1.0 - s1 * s1));
     let b25 = |s2: f64| ka3 * ka3 / (ka2 * ka2 * s2 * s2) + 0.5;
-    let b26 =
-        |s2: f64| 0.5 * g2_abs_max * k2 * ka3 * ka3 / (k3 * ka2 * ka2 * (1.0 - s2 * s2));
+    let b26 = |s2: f64| 0.5 * g2_abs_max * k2 * ka3 * ka3 / (k3 * ka2 * ka2 * (1.0 - s2 * s2));
     let (c, source) = match spec.controller.c {
         Some(c) => (c, GainSource::Given),
         None => (
