@@ -44,6 +44,7 @@ fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
             "--json",
         ],
         vec!["analyze", file, "--bias-steps", "2", "--json"],
+        vec!["robust", file, "--samples", "1", "--json"],
     ]
     .into_iter()
     .map(|v| v.into_iter().map(String::from).collect())

@@ -223,7 +223,8 @@ fn scan_from_rest_leaves_the_barrier_domain() {
         "rest",
         "--json",
     ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // A run that fails its constraints exits 1, with the summary still on stdout.
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["barrier_violated"], Value::Bool(true));
     let z0 = arr(&v["z0"]);
@@ -382,4 +383,156 @@ fn generate_and_analyze() {
     assert_eq!(v["bias_sweep"]["bias_v"].as_array().unwrap().len(), 6);
     assert!(f(&v["pull_in"]["voltage_v"]) > 0.0);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The exit-code rows of `mirror --help` (`code`, meaning).
+fn exit_code_rows(help: &str) -> Vec<(String, String)> {
+    let block = help
+        .split("Exit codes (every command):\n")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no exit-code table in:\n{help}"));
+    block
+        .lines()
+        .take_while(|l| l.starts_with("  "))
+        .map(|l| {
+            let l = l.trim_start();
+            let (code, meaning) = l.split_once(' ').expect("code and meaning");
+            (code.to_string(), meaning.trim_start().to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn exit_code_table_is_in_every_help_and_the_readme() {
+    let top = stdout(&mirror(&["--help"]));
+    let rows = exit_code_rows(&top);
+    let codes: Vec<&str> = rows.iter().map(|(c, _)| c.as_str()).collect();
+    assert_eq!(codes, ["0", "1", "2", "141"]);
+    for cmd in [
+        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "bench",
+    ] {
+        let o = mirror(&[cmd, "--help"]);
+        assert_eq!(o.status.code(), Some(0));
+        assert_eq!(exit_code_rows(&stdout(&o)), rows, "mirror {cmd} --help");
+    }
+    assert!(stdout(&mirror(&["check", "--help"])).contains("exits 2 if a check fails"));
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    for (code, meaning) in &rows {
+        let row = format!("| {code} | {meaning} |");
+        assert!(readme.contains(&row), "README lacks the row\n{row}");
+    }
+}
+
+/// A spec derived from the built-in rectangular device with one substitution.
+fn variant(dir: &Path, name: &str, from: &str, to: &str) -> String {
+    let good = std::fs::read_to_string(RECT).unwrap();
+    assert!(good.contains(from), "{from}");
+    write(dir, name, &good.replace(from, to))
+}
+
+#[test]
+fn exit_code_0_for_success() {
+    for args in [
+        &["check"][..],
+        &["eval", "--theta", "0"],
+        &["generate"],
+        &["analyze", "--bias-steps", "2"],
+        &["simulate", "--scenario", "setpoint", "--setpoints-deg", "0.5,0"],
+    ] {
+        let o = mirror(args);
+        assert_eq!(o.status.code(), Some(0), "mirror {args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn exit_code_1_for_runs_that_fail_their_constraints() {
+    // Sampled at 200 kHz the loop diverges: barrier violated, then θ leaves the range.
+    let args = [
+        "simulate",
+        "--scenario",
+        "setpoint",
+        "--setpoints-deg",
+        "1.5,0",
+        "--sample-rate-hz",
+        "200000",
+        "--json",
+    ];
+    let v = json(&args, 1);
+    assert_eq!(v["barrier_violated"], Value::Bool(true));
+    let err = stderr(&mirror(&args));
+    let last = err.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: the run failed its constraints:") && last.contains("barrier violated"),
+        "{err}"
+    );
+    // A run that stops early (θ out of range) fails even without --json.
+    let o = mirror(&args[..7]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stdout(&o).contains("barrier violated: true"));
+    assert!(stderr(&o).contains("stopped early"), "{}", stderr(&o));
+
+    // robust: 0 of 2 ok is below the default --require-ok 1; --require-ok 0 accepts it.
+    let robust = [
+        "robust",
+        "--setpoints-deg",
+        "1,0",
+        "--move-ms",
+        "1",
+        "--hold-ms",
+        "0.5",
+        "--samples",
+        "2",
+        "--k-tol",
+        "0.1",
+        "--c0-tol",
+        "0.1",
+        "--json",
+    ];
+    let v = json(&robust, 1);
+    assert!(f(&v["fraction_ok"]) < 1.0, "{v}");
+    let err = stderr(&mirror(&robust));
+    assert!(err.contains("below --require-ok 1"), "{err}");
+    let mut lenient = robust.to_vec();
+    lenient.extend(["--require-ok", "0"]);
+    json(&lenient, 0);
+}
+
+#[test]
+fn exit_code_2_for_bad_input_and_failed_checks() {
+    let dir = scratch("exit2");
+    let bad = variant(&dir, "gains.toml", "sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
+    for args in [
+        vec!["check", bad.as_str()],
+        vec!["robust", bad.as_str(), "--samples", "1"],
+        vec!["simulate", bad.as_str()],
+    ] {
+        let o = mirror(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "mirror {args:?}: {err}");
+        assert!(err.contains("gain condition (18) fails"), "{err}");
+    }
+    // Bad options and command lines (clap's own errors included).
+    assert_eq!(mirror(&["check", "--no-such-flag"]).status.code(), Some(2));
+    assert_eq!(mirror(&["robust", "--require-ok", "1.5"]).status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn exit_code_141_when_stdout_is_closed() {
+    // A pipe whose reader has already exited: the write end of `true`'s stdin, after `true`
+    // is gone. Printing then fails with a broken pipe and the process ends quietly.
+    let mut reader = Command::new("true")
+        .stdin(std::process::Stdio::piped())
+        .spawn()
+        .expect("`true` runs");
+    let write_end = reader.stdin.take().expect("piped stdin");
+    reader.wait().expect("`true` exits");
+    let o = Command::new(env!("CARGO_BIN_EXE_mirror"))
+        .arg("check")
+        .stdout(std::process::Stdio::from(write_end))
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("mirror runs");
+    assert_eq!(o.status.code(), Some(141), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 }

@@ -60,7 +60,9 @@ fn robust_json(extra: &[&str]) -> Value {
     let mut args = vec!["robust"];
     args.extend_from_slice(&SHORT);
     args.extend_from_slice(extra);
-    args.push("--json");
+    // These tests read the report whatever the fraction ok (its exit code is tested in
+    // tests/cli.rs).
+    args.extend_from_slice(&["--require-ok", "0", "--json"]);
     json(&args)
 }
 
@@ -181,6 +183,8 @@ fn tight_amplifier_limit_breaks_the_setpoint() {
         "0",
         "--vmax",
         "250",
+        "--require-ok",
+        "0",
         "--json",
     ]);
     assert_eq!(v["fraction_ok"].as_f64(), Some(0.0));

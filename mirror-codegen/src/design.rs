@@ -180,6 +180,8 @@ pub struct Checks {
     pub vap_static_range: [f64; 2],
     /// Angles of the range where no real static V_ap exists at the bias.
     pub infeasible_static_angles: usize,
+    /// A state of the barrier domain where the control law is not finite, if any.
+    pub law_non_finite: Option<crate::plausible::LawSample>,
 }
 
 /// A complete, derived and checked design.
@@ -647,6 +649,12 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         dgamma_ok: dgamma_finite && (dmin > 0.0 || dmax < 0.0),
         vap_static_range: [vmin, vmax],
         infeasible_static_angles: infeasible,
+        law_non_finite: crate::plausible::law_non_finite(
+            &controller,
+            &static_vap2,
+            &params,
+            gains.c,
+        ),
     };
     Ok(Design {
         spec: spec.clone(),
@@ -751,7 +759,7 @@ impl Design {
     /// The failed design checks and gain conditions, each naming the spec key it concerns
     /// and where that key is written.
     pub fn failure_errors(&self) -> Vec<DesignError> {
-        let mut v = Vec::new();
+        let mut v = self.plausibility_errors();
         let mut push = |key: &str, message: String| {
             v.push(DesignError {
                 key: key.to_string(),

@@ -5,6 +5,7 @@ pub mod builder;
 pub mod design;
 pub mod interp;
 pub mod module;
+pub mod plausible;
 pub mod spec;
 
 pub use builder::{write_if_changed, BuildError, Builder};

@@ -45,11 +45,20 @@ impl CliError {
     }
 }
 
+/// The exit codes of every command, one row per code (shown by every `--help`, copied into
+/// the README's table; `tests/cli.rs` checks both and exercises each row).
+pub const EXIT_CODES: &str = "\
+Exit codes (every command):
+  0    success: the design's checks pass; simulate and paper runs held every constraint; robust reached --require-ok
+  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; an infeasible pre-charge; an output file that cannot be written
+  2    bad input: a spec that cannot be read or is invalid, a design whose checks fail (check prints its report first), a bad option or command line
+  141  stdout was closed early (e.g. `mirror check | head`)";
+
 /// mirror: checked backstepping–barrier controllers for electrostatic torsional micro-mirrors.
 ///
 /// Without a subcommand it runs `paper` (the paper's simulations on the built-in device).
 #[derive(Parser, Debug)]
-#[command(name = "mirror", version, about, long_about = None)]
+#[command(name = "mirror", version, about, long_about = None, after_help = EXIT_CODES)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -68,21 +77,29 @@ pub struct DeviceArgs {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Derive the design and print the report; exits 1 if a check fails.
+    /// Derive the design and print the report; exits 2 if a check fails.
+    #[command(after_help = EXIT_CODES)]
     Check(check::CheckArgs),
     /// Evaluate γ and its derivatives at angles.
+    #[command(after_help = EXIT_CODES)]
     Eval(eval::EvalArgs),
     /// Simulate the closed loop on a scan or set-point reference.
+    #[command(after_help = EXIT_CODES)]
     Simulate(Box<simulate::SimulateArgs>),
     /// Run the paper's simulations (Figs. 6 and 7) and write the figures.
+    #[command(after_help = EXIT_CODES)]
     Paper(paper_cmd::PaperArgs),
     /// Static analyses: pull-in, static curve, dynamic range of u vs bias (Fig. 5).
+    #[command(after_help = EXIT_CODES)]
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Emit the specialised Rust module of a device.
+    #[command(after_help = EXIT_CODES)]
     Generate(generate::GenerateArgs),
     /// Robustness: the nominal controller against perturbed plants, noise, sampling, limits.
+    #[command(after_help = EXIT_CODES)]
     Robust(Box<robust_cmd::RobustArgs>),
     /// Performance medians: control law, γ family, scan, code generation and its scaling.
+    #[command(after_help = EXIT_CODES)]
     Bench(bench_cmd::BenchArgs),
 }
 

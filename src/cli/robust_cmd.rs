@@ -114,6 +114,9 @@ pub struct RobustArgs {
     /// Worker threads (default: the available cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
+    /// Exit 1 unless at least this fraction of the samples is ok (0 to 1; 0 never fails).
+    #[arg(long, value_name = "FRACTION", default_value_t = 1.0)]
+    require_ok: f64,
     /// Print the summary and the per-sample rows as JSON.
     #[arg(long)]
     json: bool,
@@ -165,9 +168,23 @@ fn settings(a: &RobustArgs) -> Result<Settings, CliError> {
 /// Runs `mirror robust`.
 pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     let s = settings(a)?;
+    if !(a.require_ok.is_finite() && (0.0..=1.0).contains(&a.require_ok)) {
+        return Err(CliError::input(format!(
+            "error: --require-ok must be a fraction between 0 and 1, got {}",
+            a.require_ok
+        )));
+    }
     let src = load_source(a.device.file.as_deref(), a.device.device.as_deref())?;
     let design = derive(&src.spec)
         .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&src.label)).collect()))?;
+    // Like every other command, refuse a design whose checks fail: its controller is not
+    // the paper's law with its guarantees, so its robustness means nothing.
+    let failures = design.failure_errors();
+    if !failures.is_empty() {
+        return Err(CliError::inputs(
+            failures.iter().map(|e| e.render(&src.label)).collect(),
+        ));
+    }
     if (s.tol[5] > 0.0 || s.scale[5] != 1.0) && !robust::has_gap(&design.spec) {
         return Err(CliError::input(format!(
             "{}: error: the device has no geometry parameter `d`; --d-tol and --scale d=F need one",
@@ -205,6 +222,15 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
         print_json(&report.to_json());
     } else {
         print_text(&report, &src.label);
+    }
+    if report.fraction_ok() < a.require_ok {
+        return Err(CliError::failed(vec![format!(
+            "error: {} of {} samples ok (fraction {:.4}), below --require-ok {}",
+            report.ok_count(),
+            report.rows.len(),
+            report.fraction_ok(),
+            a.require_ok
+        )]));
     }
     Ok(0)
 }

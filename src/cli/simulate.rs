@@ -177,7 +177,45 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
             result.metrics.first_violation_t.unwrap_or(f64::NAN)
         );
     }
-    Ok(0)
+    let broken = broken_constraints(&result, opts.theta_range);
+    if broken.is_empty() {
+        Ok(0)
+    } else {
+        Err(CliError::failed(vec![format!(
+            "error: the run failed its constraints: {}",
+            broken.join("; ")
+        )]))
+    }
+}
+
+/// The constraints a run broke (empty when it completed with |z_i| < κ_i throughout and θ
+/// inside the operating range).
+pub fn broken_constraints(r: &SimResult, theta_range: [f64; 2]) -> Vec<String> {
+    let m = &r.metrics;
+    let mut v = Vec::new();
+    if r.stop_reason != StopReason::Completed {
+        v.push(format!(
+            "stopped early at t = {:.6e} s ({})",
+            r.t_final, r.stop_reason
+        ));
+    }
+    if m.barrier_violated {
+        let which: Vec<String> = (0..3)
+            .filter(|&i| m.max_z_over_kappa[i] >= 1.0 || !m.max_z_over_kappa[i].is_finite())
+            .map(|i| format!("|z{}|/κ{} = {:.3e}", i + 1, i + 1, m.max_z_over_kappa[i]))
+            .collect();
+        v.push(format!("barrier violated ({})", which.join(", ")));
+    }
+    if m.theta.min < theta_range[0] || m.theta.max > theta_range[1] {
+        v.push(format!(
+            "θ reached [{:.4}°, {:.4}°] outside the operating range [{:.4}°, {:.4}°]",
+            m.theta.min.to_degrees(),
+            m.theta.max.to_degrees(),
+            theta_range[0].to_degrees(),
+            theta_range[1].to_degrees()
+        ));
+    }
+    v
 }
 
 fn print_text(r: &SimResult, sc: &Scenario, backend: &str) {

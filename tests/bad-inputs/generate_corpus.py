@@ -59,6 +59,13 @@ cases = {
  "unicode_key": base.replace("[geometry]\n", "[geometry]\nγ = 1.0\n"),
  "helper_cycle": sub("[capacitance]", '[helpers]\na = "b + theta"\nb = "a * 2.0"\n\n[capacitance]'),
  "empty_file": "",
+ # In range for the schema, absurd for the law's arithmetic or a unit slip (plausibility).
+ "sigma_near_zero_overflows_law": sub("sigma = [0.5, 0.5]", "sigma = [1e-25, 0.5]"),
+ "omega_n_absurd_overflows_law": sub("omega_n = 26500.0", "omega_n = 1e29"),
+ "bias_near_i64_max": sub("v_bias = 200.0", "v_bias = 9.2e18"),
+ "gap_in_metres_not_microns": sub("d = 12e-6", "d = 12"),
+ "theta_min_degrees_in_rad_key": sub("theta_min_deg = -0.2", "theta_min = -0.05"),
+ "kappa1_degrees_as_rad": sub("kappa = [0.0035, 1.0, 25.0]", "kappa = [0.2, 1.0, 25.0]"),
 }
 for name, text in cases.items():
     open(f"tests/bad-inputs/{name}.toml", "w").write(text)

@@ -1,0 +1,450 @@
+//! Plausibility checks: values the schema accepts that cannot be what was meant (usually a
+//! unit slip), reported at the key that most likely holds the mistake, and warnings for
+//! names the expressions never use.
+
+use mirror_symbolic::{Evaluator, Program};
+
+use crate::design::{Design, DesignError, GainSource, Params};
+use crate::spec::{DeviceSpec, InertiaInput};
+
+/// A state of the barrier domain at which the control law is not finite.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LawSample {
+    /// The controller inputs (θ, ω, V_ap, y_d, ẏ_d, ÿ_d, y_d‴).
+    pub inputs: [f64; 7],
+    /// The first non-finite output (`u`, `z1`, …, `alpha2`).
+    pub output: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// What u must be at this state when it is a static state (V_ap − V_B: the amplifier
+    /// holds V_ap), if the failure is a wrong u rather than a non-finite output.
+    pub expected: Option<f64>,
+}
+
+/// Largest one-electrode holding voltage that is plausible for an electrostatic micro-mirror, V.
+const MAX_PLAUSIBLE_VOLTAGE: f64 = 1e5;
+
+/// Largest error of u at a static state, relative to the larger of V_ap, V_B and 1 V.
+const STATIC_U_TOLERANCE: f64 = 1e-3;
+
+/// Evaluates the control law (u, z, α2) over the operating range at the static states
+/// (ω = 0, V_ap holding θ at the bias, y_d = θ), at the states with z_i = ±κ_i/2 around them,
+/// and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
+/// finite. Angles where no static V_ap exists are reported by the static check instead.
+pub(crate) fn law_non_finite(
+    controller: &Program,
+    static_vap2: &Program,
+    p: &Params,
+    c: [f64; 3],
+) -> Option<LawSample> {
+    let mut ctl = Evaluator::new(controller);
+    let mut st = Evaluator::new(static_vap2);
+    let names = crate::design::CONTROLLER_OUTPUTS;
+    let mut out = [0.0; 5];
+    let mut probe = |x: [f64; 7], out: &mut [f64; 5]| -> Option<LawSample> {
+        ctl.eval(&x, out);
+        out.iter()
+            .position(|v| !v.is_finite())
+            .map(|i| LawSample {
+                inputs: x,
+                output: names[i],
+                value: out[i],
+                expected: None,
+            })
+    };
+    // At a static state (ω = 0, y_d = θ, V_ap holding θ) every z_i is 0 up to rounding and
+    // the law must command V_sp = V_ap: u = V_ap − V_B. Gains or states so large that the
+    // law's arithmetic amplifies rounding errors into volts fail here.
+    let static_u = |x: [f64; 7], u: f64| -> Option<LawSample> {
+        let want = x[2] - p.v_bias;
+        let scale = x[2].abs().max(p.v_bias.abs()).max(1.0);
+        ((u - want).abs() > STATIC_U_TOLERANCE * scale).then_some(LawSample {
+            inputs: x,
+            output: "u",
+            value: u,
+            expected: Some(want),
+        })
+    };
+    let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
+    if let Some(s) = probe(rest, &mut out) {
+        return Some(s);
+    }
+    if let Some(s) = static_u(rest, out[0]) {
+        return Some(s);
+    }
+    let n = 32;
+    let half = p.kappa.map(|k| 0.5 * k);
+    let offsets = [0.0, -1.0, 1.0];
+    for i in 0..=n {
+        let th = p.theta_min + (p.theta_max - p.theta_min) * i as f64 / n as f64;
+        let v2 = st.eval_vec(&[th])[0];
+        if !(v2.is_finite() && v2 > 0.0) {
+            continue;
+        }
+        for s1 in offsets {
+            // z1 = θ − y_d; α1 = −c1 z1 + ẏ_d with ẏ_d = 0; z2 = ω − α1.
+            let z1 = s1 * half[0];
+            let yd = th - z1;
+            for s2 in offsets {
+                let om = -c[0] * z1 + s2 * half[1];
+                // α2 does not depend on V_ap: read it at the static V_ap, then place z3.
+                let x = [th, om, v2.sqrt(), yd, 0.0, 0.0, 0.0];
+                if let Some(s) = probe(x, &mut out) {
+                    return Some(s);
+                }
+                if s1 == 0.0 && s2 == 0.0 {
+                    if let Some(s) = static_u(x, out[0]) {
+                        return Some(s);
+                    }
+                }
+                let alpha2 = out[4];
+                for s3 in offsets {
+                    let vap2 = alpha2 + s3 * half[2];
+                    if vap2 > 0.0 {
+                        let x = [th, om, vap2.sqrt(), yd, 0.0, 0.0, 0.0];
+                        if let Some(s) = probe(x, &mut out) {
+                            return Some(s);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Identifiers in an expression text (names, not numbers).
+fn identifiers(text: &str) -> Vec<&str> {
+    text.split(|ch: char| !(ch.is_ascii_alphanumeric() || ch == '_'))
+        .filter(|w| w.chars().next().is_some_and(|c| !c.is_ascii_digit()))
+        .collect()
+}
+
+/// The geometry parameters and helpers reachable from `roots` (expression texts), through
+/// helpers.
+fn reachable<'a>(spec: &'a DeviceSpec, roots: &[&'a str]) -> std::collections::BTreeSet<&'a str> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut stack: Vec<&str> = roots.iter().flat_map(|t| identifiers(t)).collect();
+    while let Some(name) = stack.pop() {
+        if !seen.insert(name) {
+            continue;
+        }
+        if let Some(h) = spec.helpers.iter().find(|h| h.name == name) {
+            stack.extend(identifiers(&h.value.text));
+        }
+    }
+    seen
+}
+
+/// The geometry parameters γ depends on (directly or through helpers), in file order.
+pub fn gamma_parameters(spec: &DeviceSpec) -> Vec<(&str, f64)> {
+    let used = reachable(spec, &[spec.capacitance.gamma.text.as_str()]);
+    spec.geometry
+        .iter()
+        .filter(|p| used.contains(p.name.as_str()))
+        .map(|p| (p.name.as_str(), p.value))
+        .collect()
+}
+
+/// Among `params`, the one whose magnitude is farthest (in decades, more than 3) from the
+/// median magnitude of all of them, with that distance (none on a tie).
+fn outlier<'a>(params: &[(&'a str, f64)]) -> Option<(&'a str, f64, f64)> {
+    let logs: Vec<(&str, f64, f64)> = params
+        .iter()
+        .filter(|(_, v)| *v != 0.0 && v.is_finite())
+        .map(|&(n, v)| (n, v, v.abs().log10()))
+        .collect();
+    if logs.len() < 2 {
+        return None;
+    }
+    let mut all: Vec<f64> = logs.iter().map(|x| x.2).collect();
+    all.sort_by(f64::total_cmp);
+    let m = all.len();
+    let median = 0.5 * (all[(m - 1) / 2] + all[m / 2]);
+    let mut best: Option<(&str, f64, f64)> = None;
+    let mut tie = false;
+    for &(n, v, l) in &logs {
+        let dist = (l - median).abs();
+        match best {
+            Some(b) if dist == b.2 => tie = true,
+            Some(b) if dist < b.2 => {}
+            _ => {
+                best = Some((n, v, dist));
+                tie = false;
+            }
+        }
+    }
+    best.filter(|b| b.2 > 3.0 && !tie)
+}
+
+impl Design {
+    fn error_at(&self, key: &str, message: String) -> DesignError {
+        DesignError {
+            key: key.to_string(),
+            message,
+            location: self.spec.location(key).map(|l| (l.line, l.column)),
+        }
+    }
+
+    /// Values the schema accepts but no working device has (a unit slip, usually), each at
+    /// the key most likely at fault: a κ1 wider than the operating range, a geometry so far
+    /// off that holding θ_max needs an absurd voltage, a θ_min the bias cannot reach, and a
+    /// control law that is not finite at admissible states (gains or states that overflow
+    /// f64). Reported before the other failures, since they explain them.
+    pub fn plausibility_errors(&self) -> Vec<DesignError> {
+        let mut v = Vec::new();
+        let p = &self.params;
+        let range = p.theta_max - p.theta_min;
+        if p.kappa[0] >= range {
+            v.push(self.error_at(
+                "controller.kappa",
+                format!(
+                    "κ1 = {} rad ({:.4}°) is at least the whole operating range [{:.4}°, {:.4}°] \
+                     ({:.4}°): κ1 bounds the tracking error z1 = θ − y_d and is in rad \
+                     (0.2° is 0.0035 rad)",
+                    p.kappa[0],
+                    p.kappa[0].to_degrees(),
+                    p.theta_min.to_degrees(),
+                    p.theta_max.to_degrees(),
+                    range.to_degrees()
+                ),
+            ));
+        }
+        if p.v_bias > MAX_PLAUSIBLE_VOLTAGE {
+            v.push(self.error_at(
+                "operation.v_bias",
+                format!(
+                    "V_B = {:e} V is beyond any micro-mirror amplifier (> {MAX_PLAUSIBLE_VOLTAGE:e} V); the law's arithmetic on V_B² loses all precision",
+                    p.v_bias
+                ),
+            ));
+        }
+        if let Some(e) = self.geometry_scale_error() {
+            v.push(e);
+        }
+        if let Some(e) = self.theta_min_error() {
+            v.push(e);
+        }
+        if let Some(s) = &self.checks.law_non_finite {
+            v.push(self.law_error(s));
+        }
+        v
+    }
+
+    /// Holding θ_max on one electrode without bias needs V² = 2kθ/(C0 γ′(θ)); when that is
+    /// beyond any amplifier, the geometry (usually a length in µm written as m) or k is off.
+    fn geometry_scale_error(&self) -> Option<DesignError> {
+        let p = &self.params;
+        let dg = Evaluator::new(&self.family).eval_vec(&[p.theta_max])[1].abs();
+        let v_hold = (2.0 * p.k * p.theta_max / (p.c0 * dg)).sqrt();
+        if v_hold.is_finite() && v_hold <= MAX_PLAUSIBLE_VOLTAGE {
+            return None;
+        }
+        let params = gamma_parameters(&self.spec);
+        let list = params
+            .iter()
+            .map(|(n, v)| format!("{n} = {v:e}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let what = format!(
+            "holding θ_max = {:.4}° statically needs {v_hold:.3e} V on one electrode \
+             (√(2kθ/(C0 γ′(θ))) with γ′(θ_max) = {dg:.3e}, C0 = {:e} F, k = {:e} N·m/rad), \
+             beyond any micro-mirror amplifier (> {MAX_PLAUSIBLE_VOLTAGE:e} V)",
+            p.theta_max.to_degrees(),
+            p.c0,
+            p.k
+        );
+        Some(match outlier(&params) {
+            Some((name, value, decades)) => self.error_at(
+                &format!("geometry.{name}"),
+                format!(
+                    "{what}: `{name}` = {value:e} is {decades:.0} decades off the other \
+                     parameters γ depends on ({list}); values are SI (m, not µm)"
+                ),
+            ),
+            None => self.error_at(
+                if params.is_empty() {
+                    "capacitance.gamma"
+                } else {
+                    "mechanics.k"
+                },
+                format!(
+                    "{what}: check the units (SI) of `mechanics.k`, C0 and the geometry \
+                     parameters γ depends on ({list})"
+                ),
+            ),
+        })
+    }
+
+    /// A θ_min in rad so far below 0 that even V_ap = 0 cannot hold it (the bias electrode
+    /// alone pulls less than the spring), while the same number in degrees could be held:
+    /// degrees written in a rad key.
+    fn theta_min_error(&self) -> Option<DesignError> {
+        let p = &self.params;
+        if self.checks.infeasible_static_angles == 0 || p.theta_min >= 0.0 {
+            return None;
+        }
+        let mut st = Evaluator::new(&self.static_vap2);
+        let mut held = |th: f64| {
+            let v2 = st.eval_vec(&[th])[0];
+            v2.is_finite() && v2 >= 0.0
+        };
+        let n = 512;
+        // Every positive angle must be held: otherwise it is not θ_min that is off.
+        if (1..=n).any(|i| !held(p.theta_max * i as f64 / n as f64)) {
+            return None;
+        }
+        // The most negative angle reachable from θ = 0 through held angles.
+        let mut reach = 0.0;
+        for i in 1..=n {
+            let th = p.theta_min * i as f64 / n as f64;
+            if !held(th) {
+                break;
+            }
+            reach = th;
+        }
+        // A unit slip when the same number in degrees could be held: otherwise it is the
+        // bias that is too low (the static check says so).
+        let in_rad = self.spec.locations.contains_key("operation.theta_min");
+        if reach <= p.theta_min || !in_rad || p.theta_min.to_radians() < reach {
+            return None;
+        }
+        let hint = format!(
+            "; `theta_min` is in rad: if {}° was meant, write `theta_min_deg = {}`",
+            p.theta_min, p.theta_min
+        );
+        Some(self.error_at(
+            "operation.theta_min",
+            format!(
+                "θ_min = {} rad ({:.4}°) is beyond the most negative angle the bias can hold \
+                 statically from the flat position, {:.4}° at V_B = {} V (past it the bias \
+                 electrode alone pulls less than the spring){hint}",
+                p.theta_min,
+                p.theta_min.to_degrees(),
+                reach.to_degrees(),
+                p.v_bias
+            ),
+        ))
+    }
+
+    /// The key most likely at fault for a non-finite control law: the parameter farthest
+    /// beyond a plausible magnitude for a micro-mirror (gains, bias, ω_n, κ, R, Cp, C0).
+    fn law_error(&self, s: &LawSample) -> DesignError {
+        let p = &self.params;
+        let g = &self.gains;
+        let cmax = g.c.iter().copied().fold(0.0, f64::max);
+        let gains_key = match g.source {
+            GainSource::Given => "controller.c",
+            GainSource::Synthesised => "controller.sigma",
+        };
+        let inertia_key = match self.spec.mechanics.inertia_input {
+            InertiaInput::OmegaN => "mechanics.omega_n",
+            InertiaInput::J => "mechanics.j",
+        };
+        // (key, what, value, unit, plausible largest value)
+        let candidates = [
+            (gains_key, "the largest gain max c_i", cmax, "1/s", 1e12),
+            ("operation.v_bias", "V_B", p.v_bias, "V", 1e5),
+            (inertia_key, "ω_n", p.omega_n, "rad/s", 1e10),
+            ("controller.kappa", "κ2", p.kappa[1], "rad/s", 1e6),
+            ("controller.kappa", "κ3", p.kappa[2], "V²", 1e10),
+            ("electrical.r", "1/R", 1.0 / p.r, "1/Ω", 1e6),
+            ("electrical.cp", "Cp", p.cp, "F", 1.0),
+            ("capacitance.c0", "1/C0", 1.0 / p.c0, "1/F", 1e20),
+            ("mechanics.k", "k", p.k, "N·m/rad", 1e3),
+        ];
+        let (mut key, what, value, unit, max) = candidates
+            .iter()
+            .copied()
+            .max_by(|a, b| (a.2 / a.4).log10().total_cmp(&(b.2 / b.4).log10()))
+            .expect("candidates");
+        // Synthesised gains are large because of what (18)–(26) are fed: extreme σ's, a tiny
+        // J in (26) (c3 ∝ C0|γ′|max/(4J)), or κ ratios (c1 ∝ κ2²/κ1², c2 ∝ κ3²/κ2²).
+        let mut gain_hint = String::new();
+        if key == gains_key && g.source == GainSource::Synthesised {
+            let sigma_extreme = g.sigma.iter().any(|s| *s < 1e-3 || *s > 1.0 - 1e-3);
+            if sigma_extreme {
+                gain_hint = format!(
+                    " (c = [{:e}, {:e}, {:e}] from σ = [{:?}, {:?}]: σ near 0 or 1 makes (18)–(26) \
+                     demand huge gains)",
+                    g.c[0], g.c[1], g.c[2], g.sigma[0], g.sigma[1]
+                );
+            } else if g.c[2] >= g.c[0] && g.c[2] >= g.c[1] {
+                key = inertia_key;
+                gain_hint = format!(
+                    " (c3 from (26) ∝ C0|γ′|max/(4J) with J = k/ω_n² = {:e} kg·m², ω_n = {:e} rad/s)",
+                    p.j, p.omega_n
+                );
+            } else {
+                key = "controller.kappa";
+                gain_hint = format!(
+                    " (c1, c2 from (18), (25) ∝ κ2²/κ1², κ3²/κ2² with κ = [{}, {}, {}])",
+                    p.kappa[0], p.kappa[1], p.kappa[2]
+                );
+            }
+        }
+        let [th, om, vap, yd, ..] = s.inputs;
+        let what_fails = match s.expected {
+            Some(want) => format!(
+                "u = {:e} V at a static state where it must be V_ap − V_B = {want:e} V, so the \
+                 law's arithmetic amplifies rounding errors into volts",
+                s.value
+            ),
+            None => format!("{} = {} (not finite)", s.output, s.value),
+        };
+        let beyond = if value > max {
+            format!("far beyond a plausible {max:e} {unit}")
+        } else {
+            "the largest relative to a plausible value".to_string()
+        };
+        self.error_at(
+            key,
+            format!(
+                "the control law breaks down in f64 arithmetic: {what_fails} (θ = {th:.6e} rad, \
+                 ω = {om:.6e} rad/s, V_ap = {vap:.6e} V, y_d = {yd:.6e} rad); {what} = {value:e} \
+                 {unit} is {beyond}{gain_hint}"
+            ),
+        )
+    }
+
+    /// Warnings (the design still works): geometry parameters and helpers that neither γ nor
+    /// C0 uses, at the key that defines them.
+    pub fn warnings(&self) -> Vec<DesignError> {
+        let spec = &self.spec;
+        let mut roots = vec![spec.capacitance.gamma.text.as_str()];
+        if let crate::spec::C0Spec::Expr(src) = &spec.capacitance.c0 {
+            roots.push(src.text.as_str());
+        }
+        let used = reachable(spec, &roots);
+        let mut v = Vec::new();
+        for p in &spec.geometry {
+            if !used.contains(p.name.as_str()) {
+                v.push(DesignError {
+                    key: format!("geometry.{}", p.name),
+                    message: format!(
+                        "geometry parameter `{}` is not used by γ, C0 or any helper they use",
+                        p.name
+                    ),
+                    location: Some((p.loc.line, p.loc.column)),
+                });
+            }
+        }
+        for h in &spec.helpers {
+            if !used.contains(h.name.as_str()) {
+                v.push(DesignError {
+                    key: h.value.key.clone(),
+                    message: format!("helper `{}` is not used by γ, C0 or another used helper", h.name),
+                    location: Some((h.loc.line, h.loc.column)),
+                });
+            }
+        }
+        v
+    }
+}
+
+impl DesignError {
+    /// `path:line:col: warning: message (key `k`)`.
+    pub fn render_warning(&self, path: &str) -> String {
+        self.render(path).replacen(": error: ", ": warning: ", 1)
+    }
+}
