@@ -416,7 +416,8 @@ fn exit_code_table_is_in_every_help_and_the_readme() {
         assert_eq!(exit_code_rows(&stdout(&o)), rows, "mirror {cmd} --help");
     }
     assert!(stdout(&mirror(&["check", "--help"])).contains("exits 2 if a check fails"));
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
     for (code, meaning) in &rows {
         let row = format!("| {code} | {meaning} |");
         assert!(readme.contains(&row), "README lacks the row\n{row}");
@@ -437,7 +438,13 @@ fn exit_code_0_for_success() {
         &["eval", "--theta", "0"],
         &["generate"],
         &["analyze", "--bias-steps", "2"],
-        &["simulate", "--scenario", "setpoint", "--setpoints-deg", "0.5,0"],
+        &[
+            "simulate",
+            "--scenario",
+            "setpoint",
+            "--setpoints-deg",
+            "0.5,0",
+        ],
     ] {
         let o = mirror(args);
         assert_eq!(o.status.code(), Some(0), "mirror {args:?}: {}", stderr(&o));
@@ -462,7 +469,8 @@ fn exit_code_1_for_runs_that_fail_their_constraints() {
     let err = stderr(&mirror(&args));
     let last = err.lines().last().unwrap_or("");
     assert!(
-        last.starts_with("error: the run failed its constraints:") && last.contains("barrier violated"),
+        last.starts_with("error: the run failed its constraints:")
+            && last.contains("barrier violated"),
         "{err}"
     );
     // A run that stops early (θ out of range) fails even without --json.
@@ -500,7 +508,12 @@ fn exit_code_1_for_runs_that_fail_their_constraints() {
 #[test]
 fn exit_code_2_for_bad_input_and_failed_checks() {
     let dir = scratch("exit2");
-    let bad = variant(&dir, "gains.toml", "sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
+    let bad = variant(
+        &dir,
+        "gains.toml",
+        "sigma = [0.5, 0.5]",
+        "c = [1.0e5, 2.0e5, 6.0e5]",
+    );
     for args in [
         vec!["check", bad.as_str()],
         vec!["robust", bad.as_str(), "--samples", "1"],
@@ -513,7 +526,10 @@ fn exit_code_2_for_bad_input_and_failed_checks() {
     }
     // Bad options and command lines (clap's own errors included).
     assert_eq!(mirror(&["check", "--no-such-flag"]).status.code(), Some(2));
-    assert_eq!(mirror(&["robust", "--require-ok", "1.5"]).status.code(), Some(2));
+    assert_eq!(
+        mirror(&["robust", "--require-ok", "1.5"]).status.code(),
+        Some(2)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -535,4 +551,134 @@ fn exit_code_141_when_stdout_is_closed() {
         .expect("mirror runs");
     assert_eq!(o.status.code(), Some(141), "{}", stderr(&o));
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
+
+#[test]
+fn references_follow_the_device_range() {
+    let dir = scratch("range");
+    let small = variant(
+        &dir,
+        "small.toml",
+        "theta_max_deg = 2.7",
+        "theta_max_deg = 2.0",
+    );
+    // Defaults: 2.5° does not fit a 2° range, so 90 % of θ_max (1.8°) is used.
+    let v = json(&["simulate", &small, "--scenario", "setpoint", "--json"], 0);
+    assert_eq!(
+        v["scenario"],
+        "set-points 0° → 1.8° → 0° (5 ms moves, 2 ms holds)"
+    );
+    assert_eq!(v["stop_reason"], "completed");
+    let v = json(&["simulate", &small, "--period-ms", "5", "--json"], 0);
+    assert!(
+        v["scenario"]
+            .as_str()
+            .unwrap()
+            .starts_with("scan A = 1.800°"),
+        "{v}"
+    );
+    // The built-in keeps the paper's 2.5°.
+    let v = json(&["simulate", "--scenario", "setpoint", "--json"], 0);
+    assert!(v["scenario"].as_str().unwrap().contains("→ 2.5° →"), "{v}");
+    // An explicit reference outside the range is refused before running, naming the flag.
+    assert_bad_input(
+        &[
+            "simulate",
+            &small,
+            "--scenario",
+            "setpoint",
+            "--setpoints-deg",
+            "2.5,0",
+        ],
+        "error: --setpoints-deg 2.5° is outside the operating range [-0.2000°, 2.0000°]",
+    );
+    assert_bad_input(
+        &["simulate", &small, "--amplitude-deg", "2.1"],
+        "error: --amplitude-deg 2.1° is outside the operating range",
+    );
+    assert_bad_input(
+        &["robust", &small, "--setpoints-deg=-0.5,0"],
+        "error: --setpoints-deg -0.5° is outside the operating range",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn early_stop_is_marked_in_the_summary_and_the_plot() {
+    let dir = scratch("stop");
+    let svg = dir.join("stop.svg");
+    let o = mirror(&[
+        "simulate",
+        "--scenario",
+        "setpoint",
+        "--setpoints-deg",
+        "1.5,0",
+        "--sample-rate-hz",
+        "200000",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = stdout(&o);
+    let line = text
+        .lines()
+        .find(|l| l.contains("STOPPED EARLY"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("of 16.0000 ms: theta_out_of_range"), "{line}");
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(plot.matches("stopped: theta_out_of_range").count(), 4);
+    // A completed run has no marker.
+    let o = mirror(&[
+        "simulate",
+        "--scenario",
+        "setpoint",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(!stdout(&o).contains("STOPPED"));
+    assert!(!std::fs::read_to_string(&svg).unwrap().contains("stopped:"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn plausibility_errors_and_warnings() {
+    let dir = scratch("plausible");
+    // d in metres: the geometry, not the bias, is named first.
+    let d = variant(&dir, "d.toml", "d = 12e-6", "d = 12");
+    let o = mirror(&["check", &d]);
+    assert_eq!(o.status.code(), Some(2));
+    let first = stderr(&o).lines().next().unwrap_or("").to_string();
+    assert!(first.ends_with("(key `geometry.d`)"), "{first}");
+    assert!(first.contains("values are SI (m, not µm)"), "{first}");
+    // Unused names are warnings with their location; the design still passes.
+    let unused = variant(
+        &dir,
+        "unused.toml",
+        "eps = 8.85e-12",
+        "eps = 8.85e-12\nspare = 1.0",
+    );
+    let o = mirror(&["check", &unused]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let line = 1 + std::fs::read_to_string(&unused)
+        .unwrap()
+        .lines()
+        .position(|l| l.starts_with("spare"))
+        .unwrap();
+    assert_eq!(
+        stderr(&o).trim_end(),
+        format!(
+            "{unused}:{line}:1: warning: geometry parameter `spare` is not used by γ, C0 or any \
+             helper they use (key `geometry.spare`)"
+        )
+    );
+    let v = json(&["check", &unused, "--json"], 0);
+    assert_eq!(v["warnings"].as_array().unwrap().len(), 1);
+    // The built-in devices use every name.
+    for dev in ["rectangular", "parallel_plate", "partial_electrode"] {
+        let o = mirror(&["check", "--device", dev]);
+        assert_eq!(o.status.code(), Some(0));
+        assert!(stderr(&o).is_empty(), "{dev}: {}", stderr(&o));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

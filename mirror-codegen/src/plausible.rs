@@ -43,14 +43,12 @@ pub(crate) fn law_non_finite(
     let mut out = [0.0; 5];
     let mut probe = |x: [f64; 7], out: &mut [f64; 5]| -> Option<LawSample> {
         ctl.eval(&x, out);
-        out.iter()
-            .position(|v| !v.is_finite())
-            .map(|i| LawSample {
-                inputs: x,
-                output: names[i],
-                value: out[i],
-                expected: None,
-            })
+        out.iter().position(|v| !v.is_finite()).map(|i| LawSample {
+            inputs: x,
+            output: names[i],
+            value: out[i],
+            expected: None,
+        })
     };
     // At a static state (ω = 0, y_d = θ, V_ap holding θ) every z_i is 0 up to rounding and
     // the law must command V_sp = V_ap: u = V_ap − V_B. Gains or states so large that the
@@ -433,7 +431,10 @@ impl Design {
             if !used.contains(h.name.as_str()) {
                 v.push(DesignError {
                     key: h.value.key.clone(),
-                    message: format!("helper `{}` is not used by γ, C0 or another used helper", h.name),
+                    message: format!(
+                        "helper `{}` is not used by γ, C0 or another used helper",
+                        h.name
+                    ),
                     location: Some((h.loc.line, h.loc.column)),
                 });
             }

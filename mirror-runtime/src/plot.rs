@@ -55,6 +55,8 @@ pub struct Panel {
     pub y_label: String,
     /// The lines, drawn in order with a fixed colour cycle.
     pub series: Vec<Series>,
+    /// Vertical marker lines at x, with a label (e.g. where a run stopped early).
+    pub markers: Vec<(f64, String)>,
 }
 
 impl Panel {
@@ -69,7 +71,14 @@ impl Panel {
             x_label: x_label.into(),
             y_label: y_label.into(),
             series: Vec::new(),
+            markers: Vec::new(),
         }
+    }
+
+    /// Adds a vertical marker line at `x` with a label (builder style).
+    pub fn with_marker(mut self, x: f64, label: impl Into<String>) -> Self {
+        self.markers.push((x, label.into()));
+        self
     }
 
     /// Adds a series (builder style).
@@ -133,12 +142,22 @@ pub fn draw_panel<DB: DrawingBackend>(
         r
     };
     let yr = axis_range(pts().map(|p| p.1));
+    let xr = match panel
+        .markers
+        .iter()
+        .map(|m| m.0)
+        .filter(|x| x.is_finite())
+        .reduce(f64::max)
+    {
+        Some(m) if m > xr.end => xr.start..m,
+        _ => xr,
+    };
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(xr, yr)
+        .build_cartesian_2d(xr, yr.clone())
         .map_err(perr)?;
     chart
         .configure_mesh()
@@ -168,6 +187,26 @@ pub fn draw_panel<DB: DrawingBackend>(
                 )
             });
         }
+    }
+    for (x, label) in &panel.markers {
+        if !x.is_finite() {
+            continue;
+        }
+        let (y0, y1) = (yr.start, yr.end);
+        let red = RGBColor(200, 0, 0);
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(*x, y0), (*x, y1)],
+                ShapeStyle::from(&red).stroke_width(2),
+            )))
+            .map_err(perr)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label.clone(),
+                (*x, y1),
+                ("sans-serif", 14).into_font().color(&red),
+            )))
+            .map_err(perr)?;
     }
     if any_label {
         chart
@@ -227,6 +266,18 @@ pub fn response_panels(trace: &Trace) -> [Panel; 4] {
 /// The Figs. 6/7 figure as an SVG string (2×2 panels, 1200×900 px).
 pub fn response_svg(trace: &Trace) -> Result<String, PlotError> {
     panels_svg(&response_panels(trace), (2, 2), (1200, 900))
+}
+
+/// As [`response_svg`], with a vertical line and the reason in every panel at `stop` =
+/// (t in s, reason) when the run stopped early.
+pub fn response_svg_stopped(trace: &Trace, stop: Option<(f64, &str)>) -> Result<String, PlotError> {
+    let mut panels = response_panels(trace);
+    if let Some((t, reason)) = stop {
+        for p in &mut panels {
+            p.markers.push((t * 1e3, format!("stopped: {reason}")));
+        }
+    }
+    panels_svg(&panels, (2, 2), (1200, 900))
 }
 
 /// Writes an SVG string to `path`.

@@ -30,6 +30,7 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     }
     // The report shows what holds and what fails; failed checks then exit 2 (bad input),
     // one line each at the spec key they concern.
+    super::device::print_warnings(&dev.label, &dev.design);
     let failures = dev.design.failure_errors();
     if failures.is_empty() {
         Ok(0)
@@ -127,6 +128,7 @@ pub fn report_json(dev: &Loaded) -> Value {
             "gamma_family": ops_json(&d.family),
         },
         "failures": d.failures(),
+        "warnings": d.warnings().iter().map(|w| w.to_string()).collect::<Vec<_>>(),
         "pull_in": pull_in_json(dev),
     })
 }

@@ -182,6 +182,7 @@ pub fn load(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError>
     let dev = load_unchecked(file, name)?;
     let fails = dev.design.failure_errors();
     if fails.is_empty() {
+        print_warnings(&dev.label, &dev.design);
         Ok(dev)
     } else {
         Err(CliError::inputs(
@@ -207,4 +208,11 @@ pub fn load_unchecked(file: Option<&Path>, name: Option<&str>) -> Result<Loaded,
         design,
         backend,
     })
+}
+
+/// Prints the design's warnings (unused names), one line each on stderr.
+pub fn print_warnings(label: &str, design: &Design) {
+    for w in design.warnings() {
+        eprintln!("{}", w.render_warning(label));
+    }
 }

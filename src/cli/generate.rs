@@ -65,6 +65,7 @@ pub fn run(args: &GenerateArgs) -> Result<i32, CliError> {
             failures.iter().map(|e| e.render(&src.label)).collect(),
         ));
     }
+    super::device::print_warnings(&src.label, &design);
     let code =
         emit_module(&design, &opts).map_err(|e| CliError::failed(vec![e.render(&src.label)]))?;
     match &args.output {

@@ -17,27 +17,23 @@ pub enum ScenarioKind {
 /// The reference's parameters (used by the kind that needs them).
 #[derive(Args, Debug, Clone)]
 pub struct ReferenceArgs {
-    /// Scan peak-to-peak amplitude A, in degrees.
-    #[arg(
-        long,
-        value_name = "A",
-        default_value_t = 2.5,
-        allow_negative_numbers = true
-    )]
-    pub amplitude_deg: f64,
+    /// Scan peak-to-peak amplitude A, in degrees [default: the paper's 2.5° if the device's
+    /// θ_max exceeds it, else 90 % of θ_max].
+    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    pub amplitude_deg: Option<f64>,
     /// Scan period T, in ms.
     #[arg(long, value_name = "T", default_value_t = 20.0)]
     pub period_ms: f64,
-    /// Set-points in degrees, visited in turn starting from 0 (a list that starts with a
-    /// negative angle needs `=`: `--setpoints-deg=-0.1,0`).
+    /// Set-points in degrees, visited in turn starting from 0 [default: A,0 with A the
+    /// default scan amplitude] (a list that starts with a negative angle needs `=`:
+    /// `--setpoints-deg=-0.1,0`).
     #[arg(
         long,
         value_name = "DEG,...",
         value_delimiter = ',',
-        default_value = "2.5,0",
         allow_negative_numbers = true
     )]
-    pub setpoints_deg: Vec<f64>,
+    pub setpoints_deg: Option<Vec<f64>>,
     /// Duration of each set-point move, in ms.
     #[arg(long, value_name = "MS", default_value_t = 5.0)]
     pub move_ms: f64,
@@ -57,31 +53,73 @@ pub fn positive(name: &str, v: f64) -> Result<f64, CliError> {
     }
 }
 
+/// The paper's scan amplitude and set-point, in degrees.
+pub const PAPER_AMPLITUDE_DEG: f64 = 2.5;
+
+/// The default scan amplitude and set-point for a device whose range ends at `theta_max`
+/// (rad), in degrees: the paper's 2.5° if θ_max exceeds it, else 90 % of θ_max.
+pub fn default_amplitude_deg(theta_max: f64) -> f64 {
+    let max_deg = theta_max.to_degrees();
+    if PAPER_AMPLITUDE_DEG < max_deg {
+        PAPER_AMPLITUDE_DEG
+    } else {
+        0.9 * max_deg
+    }
+}
+
 impl ReferenceArgs {
-    /// The scenario described by the arguments.
-    pub fn scenario(&self, kind: ScenarioKind) -> Result<Scenario, CliError> {
+    /// The scenario described by the arguments, for a device with operating range `range`
+    /// (rad, shown in messages as `label`): the reference must stay inside the range.
+    pub fn scenario(
+        &self,
+        kind: ScenarioKind,
+        range: [f64; 2],
+        label: &str,
+    ) -> Result<Scenario, CliError> {
         let args = self;
         let rad = std::f64::consts::PI / 180.0;
+        let default_deg = default_amplitude_deg(range[1]);
+        let inside = |flag: &str, deg: f64| -> Result<(), CliError> {
+            let t = deg * rad;
+            if t < range[0] || t > range[1] {
+                Err(CliError::input(format!(
+                    "error: {flag} {deg}° is outside the operating range [{:.4}°, {:.4}°] of {label}",
+                    range[0].to_degrees(),
+                    range[1].to_degrees()
+                )))
+            } else {
+                Ok(())
+            }
+        };
         match kind {
             ScenarioKind::Scan => {
-                if !args.amplitude_deg.is_finite() {
+                let amplitude = args.amplitude_deg.unwrap_or(default_deg);
+                if !amplitude.is_finite() {
                     return Err(CliError::input("error: --amplitude-deg must be finite"));
                 }
+                // The scan runs from 0 to A and back.
+                inside("--amplitude-deg", amplitude)?;
                 let period = positive("--period-ms", args.period_ms)? * 1e-3;
                 Ok(Scenario::scan(
                     format!("scan_{}ms", args.period_ms),
-                    args.amplitude_deg * rad,
+                    amplitude * rad,
                     period,
                     1.0,
                 ))
             }
             ScenarioKind::Setpoint => {
-                if args.setpoints_deg.is_empty()
-                    || args.setpoints_deg.iter().any(|v| !v.is_finite())
-                {
+                let setpoints = args
+                    .setpoints_deg
+                    .clone()
+                    .unwrap_or_else(|| vec![default_deg, 0.0]);
+                if setpoints.is_empty() || setpoints.iter().any(|v| !v.is_finite()) {
                     return Err(CliError::input(
                         "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
                     ));
+                }
+                // Quintic moves between set-points do not overshoot them.
+                for &d in &setpoints {
+                    inside("--setpoints-deg", d)?;
                 }
                 let move_time = positive("--move-ms", args.move_ms)? * 1e-3;
                 if !(args.hold_ms.is_finite() && args.hold_ms >= 0.0) {
@@ -90,7 +128,7 @@ impl ReferenceArgs {
                         args.hold_ms
                     )));
                 }
-                let targets: Vec<f64> = args.setpoints_deg.iter().map(|d| d * rad).collect();
+                let targets: Vec<f64> = setpoints.iter().map(|d| d * rad).collect();
                 Scenario::setpoints("setpoint", &targets, move_time, args.hold_ms * 1e-3)
                     .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
             }

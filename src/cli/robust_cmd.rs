@@ -149,8 +149,8 @@ fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
 }
 
 /// The settings described by the arguments (validated).
-fn settings(a: &RobustArgs) -> Result<Settings, CliError> {
-    let mut s = Settings::new(a.reference.scenario(a.scenario)?, a.samples);
+fn settings(a: &RobustArgs, range: [f64; 2], label: &str) -> Result<Settings, CliError> {
+    let mut s = Settings::new(a.reference.scenario(a.scenario, range, label)?, a.samples);
     s.seed = a.seed;
     s.tol = [a.k_tol, a.c0_tol, a.cp_tol, a.r_tol, a.zeta_tol, a.d_tol];
     s.scale = scales(&a.scale)?;
@@ -167,7 +167,6 @@ fn settings(a: &RobustArgs) -> Result<Settings, CliError> {
 
 /// Runs `mirror robust`.
 pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
-    let s = settings(a)?;
     if !(a.require_ok.is_finite() && (0.0..=1.0).contains(&a.require_ok)) {
         return Err(CliError::input(format!(
             "error: --require-ok must be a fraction between 0 and 1, got {}",
@@ -185,6 +184,9 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             failures.iter().map(|e| e.render(&src.label)).collect(),
         ));
     }
+    super::device::print_warnings(&src.label, &design);
+    let range = [design.params.theta_min, design.params.theta_max];
+    let s = settings(a, range, &src.label)?;
     if (s.tol[5] > 0.0 || s.scale[5] != 1.0) && !robust::has_gap(&design.spec) {
         return Err(CliError::input(format!(
             "{}: error: the device has no geometry parameter `d`; --d-tol and --scale d=F need one",

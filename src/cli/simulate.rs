@@ -101,7 +101,6 @@ fn sim_error(e: SimError) -> CliError {
 
 /// Runs `mirror simulate`.
 pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
-    let sc = args.reference.scenario(args.scenario)?;
     let mut opts = RunOptions::new([0.0, 0.0]);
     opts.start = match args.start {
         StartKind::Rest => Start::Rest,
@@ -119,6 +118,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     opts.output_interval = args.output_us * 1e-6;
     let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
     opts.theta_range = dev.theta_range();
+    let sc = args
+        .reference
+        .scenario(args.scenario, dev.theta_range(), &dev.label)?;
 
     if let Some(v) = paper::check_initial(&dev, &sc, opts.start).map_err(sim_error)? {
         for l in v.explain() {
@@ -135,7 +137,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         })?;
     }
     if let Some(p) = &args.plot {
-        let svg = plot::response_svg(&trace)
+        let stop = (result.stop_reason != StopReason::Completed)
+            .then(|| (result.t_final, result.stop_reason.as_str()));
+        let svg = plot::response_svg_stopped(&trace, stop)
             .map_err(|e| CliError::failed(vec![format!("error: plotting failed: {e}")]))?;
         std::fs::write(p, svg).map_err(|e| {
             CliError::failed(vec![format!(
@@ -148,7 +152,12 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     if args.json {
         print_json(&result_json(&result, gains, &sc, dev.backend_name()));
     } else {
-        print_text(&result, &sc, dev.backend_name());
+        print_text(
+            &result,
+            &sc,
+            dev.backend_name(),
+            opts.duration.unwrap_or(sc.duration),
+        );
     }
     if result.stop_reason != StopReason::Completed {
         eprintln!(
@@ -218,10 +227,18 @@ pub fn broken_constraints(r: &SimResult, theta_range: [f64; 2]) -> Vec<String> {
     v
 }
 
-fn print_text(r: &SimResult, sc: &Scenario, backend: &str) {
+fn print_text(r: &SimResult, sc: &Scenario, backend: &str, duration: f64) {
     let m = &r.metrics;
     println!("{} ({backend})", sc.description);
     println!("  stop reason          {}", r.stop_reason);
+    if r.stop_reason != StopReason::Completed {
+        println!(
+            "  STOPPED EARLY        at t = {:.4} ms of {:.4} ms: {} (the trace and plot end there)",
+            r.t_final * 1e3,
+            duration * 1e3,
+            r.stop_reason
+        );
+    }
     println!(
         "  z(0)                 [{:.4e}, {:.4e}, {:.4e}]  inside barrier: {}",
         r.z0[0], r.z0[1], r.z0[2], r.z0_inside
