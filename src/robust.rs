@@ -734,9 +734,9 @@ impl Report {
             s.push_str(&format!("f_{p},"));
         }
         s.push_str(
-            "noise_seed,ok,tracking_ok,stop_reason,t_final,z1_over_kappa1,z2_over_kappa2,z3_over_kappa3,\
-             first_violation_t,theta_min,theta_max,max_abs_error,steady_state_error,\
-             vsp_min,vsp_max,saturated,violated\n",
+            "noise_seed,ok,tracking_ok,stop_reason,t_final_s,z1_over_kappa1,z2_over_kappa2,\
+             z3_over_kappa3,first_violation_t_s,theta_min_rad,theta_max_rad,max_abs_error_rad,\
+             steady_state_error_rad,vsp_min_v,vsp_max_v,saturated,violated\n",
         );
         let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
         for r in &self.rows {

@@ -1,6 +1,7 @@
 //! The hostile-input corpus (`tests/bad-inputs/`): every file, through every command, gives
 //! a one-line error per problem that names the file and its location, exit code 2, no panic,
-//! and `generate` leaves no output file behind.
+//! the same first error as `{"errors": [{file, line, column, key, message}]}` on stdout under
+//! `--json`, and `generate` leaves no output file behind.
 
 use std::path::Path;
 use std::process::Command;
@@ -92,6 +93,24 @@ fn every_bad_input_is_rejected_by_every_command() {
                             }
                             if !first.starts_with(&want) {
                                 bad.push(format!("{what}: first line\n  {first}\nexpected to start with\n  {want}"));
+                            }
+                            if args.iter().any(|a| a == "--json") {
+                                // The same first error, as JSON on stdout.
+                                let out = String::from_utf8_lossy(&r.stdout);
+                                let doc: serde_json::Value =
+                                    serde_json::from_str(&out).unwrap_or_default();
+                                let e = &doc["errors"][0];
+                                let at = match (e["line"].as_u64(), e["column"].as_u64()) {
+                                    (Some(l), Some(col)) => format!("{l}:{col}"),
+                                    _ => "-".to_string(),
+                                };
+                                let msg = e["message"].as_str().unwrap_or("");
+                                if e["file"] != shown.as_str()
+                                    || at != c.location
+                                    || !msg.starts_with(&c.message)
+                                {
+                                    bad.push(format!("{what}: JSON errors[0] is {e}\nstdout: {out}"));
+                                }
                             }
                             if stderr.contains("panicked") {
                                 bad.push(format!("{what}: panicked\n{stderr}"));

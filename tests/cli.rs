@@ -326,7 +326,7 @@ fn paper_writes_figures_and_table() {
     }
     assert!(out.join("fig5_dynamic_range.svg").exists());
     let csv = std::fs::read_to_string(out.join("fig7_setpoint_0p5deg.csv")).unwrap();
-    assert!(csv.starts_with("t,theta,omega,vap,yd,u,z1,z2,z3"));
+    assert!(csv.starts_with("t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -24,7 +24,7 @@ pub struct AnalyzeArgs {
     bias_steps: usize,
     /// Print the analysis as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
     /// Write Fig. 5 (dynamic range of u vs bias) as SVG.
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<PathBuf>,

@@ -13,7 +13,7 @@ use super::{print_json, CliError};
 pub struct BenchArgs {
     /// Print JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
     /// Timed passes over the state table per per-call measurement (median reported).
     #[arg(long, value_name = "N", default_value_t = 101)]
     repeats: usize,

@@ -17,7 +17,7 @@ pub struct CheckArgs {
     device: DeviceArgs,
     /// Print the report as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
 }
 
 /// Runs `mirror check`.
@@ -30,14 +30,18 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     }
     // The report shows what holds and what fails; failed checks then exit 2 (bad input),
     // one line each at the spec key they concern.
-    super::device::print_warnings(&dev.label, &dev.design);
     let failures = dev.design.failure_errors();
+    let warnings = dev.design.warnings();
+    let warnings = warnings.iter().map(|w| w.render_warning(&dev.label));
     if failures.is_empty() {
+        for w in warnings {
+            eprintln!("{w}");
+        }
         Ok(0)
     } else {
-        Err(CliError::inputs(
-            failures.iter().map(|e| e.render(&dev.label)).collect(),
-        ))
+        // Errors first, then the warnings.
+        let lines = failures.iter().map(|e| e.render(&dev.label)).chain(warnings);
+        Err(CliError::inputs(lines.collect()).after_json(args.json))
     }
 }
 
@@ -128,6 +132,9 @@ pub fn report_json(dev: &Loaded) -> Value {
             "gamma_family": ops_json(&d.family),
         },
         "failures": d.failures(),
+        "errors": d.failure_errors().iter().map(|e| {
+            super::error_record(Some(&dev.label), e.location, Some(&e.key), &e.message)
+        }).collect::<Vec<_>>(),
         "warnings": d.warnings().iter().map(|w| w.to_string()).collect::<Vec<_>>(),
         "pull_in": pull_in_json(dev),
     })

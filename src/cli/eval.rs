@@ -17,7 +17,7 @@ pub struct EvalArgs {
     theta: Vec<f64>,
     /// Print JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
 }
 
 /// Runs `mirror eval`.

@@ -23,6 +23,9 @@ pub struct CliError {
     pub code: i32,
     /// The lines to print on stderr.
     pub lines: Vec<String>,
+    /// The command already printed its JSON document (which then holds the errors), so no
+    /// separate `{"errors": …}` document follows under `--json`.
+    pub json_printed: bool,
 }
 
 impl CliError {
@@ -31,17 +34,32 @@ impl CliError {
         CliError {
             code: 2,
             lines: vec![line.into()],
+            json_printed: false,
         }
     }
 
     /// A bad-input error (exit code 2) with one line per problem.
     pub fn inputs(lines: Vec<String>) -> Self {
-        CliError { code: 2, lines }
+        CliError {
+            code: 2,
+            lines,
+            json_printed: false,
+        }
     }
 
     /// A failure (exit code 1) with one line per problem.
     pub fn failed(lines: Vec<String>) -> Self {
-        CliError { code: 1, lines }
+        CliError {
+            code: 1,
+            lines,
+            json_printed: false,
+        }
+    }
+
+    /// Marks the error as reported inside a JSON document already printed on stdout.
+    pub fn after_json(mut self, printed: bool) -> Self {
+        self.json_printed = printed;
+        self
     }
 }
 
@@ -103,9 +121,43 @@ enum Command {
     Bench(bench_cmd::BenchArgs),
 }
 
+/// Whether `arg` is a negative number or a comma-separated list of numbers starting with
+/// one (`-1e-3`, `-0.1,0`), which clap alone would take for short flags.
+fn is_negative_number_list(arg: &str) -> bool {
+    let mut chars = arg.chars();
+    chars.next() == Some('-')
+        && chars.next().is_some_and(|c| c.is_ascii_digit() || c == '.')
+        && arg.split(',').all(|p| p.trim().parse::<f64>().is_ok())
+}
+
+/// Lets every numeric option take negative values and lists: `--opt -1e-3` and
+/// `--opt -0.1,0` become `--opt=…`; a negative value after another value of a multi-valued
+/// option (`--theta 0 -1e-3,-2e-3`) is split at its commas and each number written without an
+/// exponent (`-0.001`), a form clap recognises as a negative number.
+fn negative_numbers(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    let mut out: Vec<std::ffi::OsString> = Vec::with_capacity(args.len());
+    for arg in args {
+        let Some(s) = arg.to_str().filter(|s| is_negative_number_list(s)) else {
+            out.push(arg);
+            continue;
+        };
+        let prev = out.last().and_then(|p| p.to_str()).unwrap_or("");
+        if prev.starts_with("--") && prev.len() > 2 && !prev.contains('=') {
+            let merged = format!("{prev}={s}");
+            *out.last_mut().expect("a previous argument") = merged.into();
+        } else {
+            for piece in s.split(',') {
+                let v: f64 = piece.trim().parse().expect("checked above");
+                out.push(format!("{v}").into());
+            }
+        }
+    }
+    out
+}
+
 /// Parses the arguments, runs the command and returns the exit code.
 pub fn run() -> i32 {
-    let cli = match Cli::try_parse() {
+    let cli = match Cli::try_parse_from(negative_numbers(std::env::args_os().collect())) {
         Ok(c) => c,
         Err(e) => {
             let code = e.exit_code();
@@ -113,6 +165,7 @@ pub fn run() -> i32 {
             return code;
         }
     };
+    let json = cli.command.as_ref().is_some_and(Command::json);
     let result = match cli.command {
         None => paper_cmd::run(&paper_cmd::PaperArgs::default()),
         Some(Command::Check(a)) => check::run(&a),
@@ -127,12 +180,80 @@ pub fn run() -> i32 {
     match result {
         Ok(code) => code,
         Err(e) => {
+            if json && !e.json_printed {
+                print_json(&serde_json::json!({ "errors": error_records(&e.lines) }));
+            }
             for l in &e.lines {
                 eprintln!("{l}");
             }
             e.code
         }
     }
+}
+
+impl Command {
+    /// Whether the command was asked for JSON output.
+    fn json(&self) -> bool {
+        match self {
+            Command::Check(a) => a.json,
+            Command::Eval(a) => a.json,
+            Command::Simulate(a) => a.json,
+            Command::Analyze(a) => a.json,
+            Command::Robust(a) => a.json,
+            Command::Bench(a) => a.json,
+            Command::Paper(_) | Command::Generate(_) => false,
+        }
+    }
+}
+
+/// One error as JSON: `{file, line, column, key, message}` (null where unknown).
+pub fn error_record(
+    file: Option<&str>,
+    location: Option<(usize, usize)>,
+    key: Option<&str>,
+    message: &str,
+) -> serde_json::Value {
+    serde_json::json!({
+        "file": file,
+        "line": location.map(|l| l.0),
+        "column": location.map(|l| l.1),
+        "key": key,
+        "message": message,
+    })
+}
+
+/// The error lines (`[file[:line:col]: ]error: message[ (key `k`)]`) as JSON records; other
+/// lines (explanations) are appended to the previous record's `notes`.
+pub fn error_records(lines: &[String]) -> Vec<serde_json::Value> {
+    let mut out: Vec<serde_json::Value> = Vec::new();
+    for l in lines {
+        let (prefix, rest) = if let Some(rest) = l.strip_prefix("error: ") {
+            ("", rest)
+        } else if let Some((p, rest)) = l.split_once(": error: ") {
+            (p, rest)
+        } else {
+            if let Some(last) = out.last_mut() {
+                let notes = last["notes"].as_array().cloned().unwrap_or_default();
+                let mut notes = notes;
+                notes.push(l.trim().into());
+                last["notes"] = notes.into();
+            }
+            continue;
+        };
+        // `file:line:col` or `file`.
+        let mut parts = prefix.rsplitn(3, ':');
+        let (c, li, f) = (parts.next(), parts.next(), parts.next());
+        let (file, location) = match (f, li.and_then(|x| x.parse().ok()), c.and_then(|x| x.parse().ok())) {
+            (Some(f), Some(li), Some(c)) => (Some(f), Some((li, c))),
+            _ => ((!prefix.is_empty()).then_some(prefix), None),
+        };
+        let (message, key) = match rest.strip_suffix("`)").and_then(|r| r.rsplit_once(" (key `")) {
+            Some((m, k)) => (m, Some(k)),
+            None => (rest, None),
+        };
+        out.push(error_record(file, location, key, message));
+    }
+    out
 }
 
 /// Prints a JSON value, pretty, on stdout.

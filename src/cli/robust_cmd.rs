@@ -119,7 +119,7 @@ pub struct RobustArgs {
     require_ok: f64,
     /// Print the summary and the per-sample rows as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
     /// Write the per-sample rows as CSV.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
@@ -232,7 +232,8 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             report.rows.len(),
             report.fraction_ok(),
             a.require_ok
-        )]));
+        )])
+        .after_json(a.json));
     }
     Ok(0)
 }

@@ -44,7 +44,7 @@ pub struct SimulateArgs {
     output_us: f64,
     /// Print the run summary as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
     /// Write the trace as CSV.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
@@ -150,7 +150,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     }
     let gains = dev.design.gains.c;
     if args.json {
-        print_json(&result_json(&result, gains, &sc, dev.backend_name()));
+        let mut v = result_json(&result, gains, &sc, dev.backend_name());
+        v["broken_constraints"] = broken_constraints(&result, opts.theta_range).into();
+        print_json(&v);
     } else {
         print_text(
             &result,
@@ -193,7 +195,8 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         Err(CliError::failed(vec![format!(
             "error: the run failed its constraints: {}",
             broken.join("; ")
-        )]))
+        )])
+        .after_json(args.json))
     }
 }
 
