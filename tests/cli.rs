@@ -682,3 +682,28 @@ fn plausibility_errors_and_warnings() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn negative_numbers_in_every_numeric_option() {
+    let v = json(&["eval", "--theta", "0", "-1e-3", "--json"], 0);
+    let thetas: Vec<f64> = v["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| f(&p["theta"]))
+        .collect();
+    assert_eq!(thetas, [0.0, -1e-3]);
+    let v = json(&["eval", "--theta", "-1e-3,2e-3", "--json"], 0);
+    assert_eq!(v["points"].as_array().unwrap().len(), 2);
+    let v = json(
+        &["simulate", "--scenario", "setpoint", "--setpoints-deg", "-0.1,0", "--json"],
+        0,
+    );
+    assert!(v["scenario"].as_str().unwrap().contains("-0.1°"), "{v}");
+    // Negative values reach the option's own check (one line, exit 2), not clap's.
+    assert_bad_input(&["simulate", "--duration-ms", "-1"], "--duration-ms must be finite and > 0");
+    assert_bad_input(&["robust", "--k-tol", "-1e-1"], "error:");
+    // --json errors are JSON on stdout too.
+    let v = json(&["eval", "--theta", "nan", "--json"], 2);
+    assert_eq!(v["errors"][0]["message"], "--theta must be finite, got NaN");
+}
