@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Peer comparison of mirror's compiled control law u with CasADi's generated C.
 
-Builds the rectangular mirror's backstepping-barrier law (paper (11), (15) with ERRATA 6,
+Builds the rectangular mirror's backstepping-barrier law (paper (11), (15) with paper-corrections §6,
 (21), alpha2-dot as the total time derivative along the plant (7b) and the reference,
-ERRATA 7) symbolically in CasADi, generates C with casadi.CodeGenerator, compiles it with
+paper-corrections §7) symbolically in CasADi, generates C with casadi.CodeGenerator, compiles it with
 gcc -O3 and times it with a C harness over a table of varied states. In the same session
 it compiles mirror's generated controller (from `mirror generate`) and the CSE-free law
 (`mirror bench --emit-naive`) into a Rust harness with rustc -C opt-level=3 over the same
@@ -174,7 +174,7 @@ def build_law(c1, c2, c3):
     th, om, v, yd, yd1, yd2, yd3 = (ca.SX.sym(n) for n in
                                      ("theta", "omega", "vap", "yd", "yd1", "yd2", "yd3"))
     cep = C0 * gamma(th)
-    cen = C0 * gamma(-th)  # ERRATA 3
+    cen = C0 * gamma(-th)  # paper-corrections §3
     dcep = ca.jacobian(cep, th)
     dcen = ca.jacobian(cen, th)
     # (1), (6), (7b): J w' = -b w - k th + 1/2 (C_ep' V^2 + C_en' V_B^2)
@@ -185,10 +185,10 @@ def build_law(c1, c2, c3):
     z1 = th - yd
     a1 = -c1 * z1 + yd1  # (11)
     z2 = om - a1
-    da1 = -c1 * (om - yd1) + yd2  # ERRATA 7
-    a2 = (-c2 * z2 + da1 - f) / g  # (15) with ERRATA 6
+    da1 = -c1 * (om - yd1) + yd2  # paper-corrections §7
+    a2 = (-c2 * z2 + da1 - f) / g  # (15) with paper-corrections §6
     z3 = v**2 - a2
-    # ERRATA 7: total time derivative along (7b) and the reference.
+    # paper-corrections §7: total time derivative along (7b) and the reference.
     x = ca.vertcat(th, om, yd, yd1, yd2)
     xdot = ca.vertcat(om, domega, yd1, yd2, yd3)
     da2 = ca.mtimes(ca.jacobian(a2, x), xdot)

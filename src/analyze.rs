@@ -2,13 +2,13 @@
 //! voltage–angle curve, spring softening by the bias, and the paper's Fig. 5 (dynamic range of
 //! the static control against the bias).
 //!
-//! Conventions (ERRATA 3, 4, 12, 13):
+//! Conventions (paper-corrections §3, §4, §12, §13):
 //! - positive electrode torque (C0/2)·γ′(θ)·V_ap², negative electrode capacitance C0·γ(−θ), so
 //!   its torque is (C0/2)·d/dθ[γ(−θ)]·V_B² = −(C0/2)·γ′(−θ)·V_B²;
 //! - the static balance is kθ = (C0/2)(γ′(θ)V_ap² − γ′(−θ)V_B²) (ω = 0, V_ap = V_sp = u + V_B);
-//! - γ is used as declared by the device (not normalised to γ(0) = 1, ERRATA 1);
+//! - γ is used as declared by the device (not normalised to γ(0) = 1, paper-corrections §1);
 //! - the pull-in is the classic one: one electrode, no bias, static; the values are the model's,
-//!   not the paper's measured ~1°/~280 V (ERRATA 12).
+//!   not the paper's measured ~1°/~280 V (paper-corrections §12).
 //!
 //! Every analysis takes the family θ ↦ [γ, γ′, γ″, γ‴] as a closure, so compiled built-in
 //! devices and interpreted designs ([`analyze_design`]) feed the same code ([`analyze`]).

@@ -1,5 +1,5 @@
 //! The paper's simulations: the scans of Fig. 6 and the set-point moves of Fig. 7
-//! (ERRATA 14 time line), their run options, a runner that writes the traces and figures,
+//! (paper-corrections §14 time line), their run options, a runner that writes the traces and figures,
 //! and the summary table.
 //!
 //! Everything here is generic over the device (`Plant + Controller`), so the same scenarios
@@ -72,7 +72,7 @@ impl Scenario {
         }
     }
 
-    /// Set-points (ERRATA 14): from 0 hold `hold`, then for each target a quintic move of
+    /// Set-points (paper-corrections §14): from 0 hold `hold`, then for each target a quintic move of
     /// `move_time` and a hold of `hold` (all in s, targets in rad).
     pub fn setpoints(
         name: impl Into<String>,
@@ -124,7 +124,7 @@ pub fn paper_scenarios() -> Vec<Scenario> {
 /// How a scenario is run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RunOptions {
-    /// Initial state policy (the paper runs use [`Start::Precharge`], ERRATA 11).
+    /// Initial state policy (the paper runs use [`Start::Precharge`], paper-corrections §11).
     pub start: Start,
     /// Sampled-data control at this rate (Hz), or continuous control when `None`.
     pub sample_rate_hz: Option<f64>,
@@ -182,7 +182,7 @@ pub struct InitialViolation {
 }
 
 impl InitialViolation {
-    /// A multi-line explanation with the remedies of ERRATA 11.
+    /// A multi-line explanation with the remedies of paper-corrections §11.
     pub fn explain(&self) -> Vec<String> {
         let units = ["rad", "rad/s", "V²"];
         let mut v = Vec::new();
@@ -199,13 +199,13 @@ impl InitialViolation {
         }
         if self.yd2_0 != 0.0 {
             v.push(format!(
-                "  why: the reference starts with ÿ_d(0) = {:.6e} rad/s² ≠ 0 (ERRATA 11: the sine scan (31) \
+                "  why: the reference starts with ÿ_d(0) = {:.6e} rad/s² ≠ 0 (paper-corrections §11: the sine scan (31) \
                  accelerates at t = 0), so from rest z3(0) = −(2J/(C0 γ′(0)))·ÿ_d(0) ≠ 0",
                 self.yd2_0
             ));
         } else {
             v.push(
-                "  why: the initial state does not match the reference's start (ERRATA 11)".into(),
+                "  why: the initial state does not match the reference's start (paper-corrections §11)".into(),
             );
         }
         v.push(

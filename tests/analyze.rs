@@ -115,7 +115,7 @@ fn interpreted_family_matches_direct_f64() {
         let d2 = (g(t + h) - 2.0 * g(t) + g(t - h)) / (h * h);
         assert!(rel(f[2], d2) < 1e-4, "γ″({t}): {} vs {d2}", f[2]);
     }
-    // ERRATA 1: γ(0) = 1 − l/(2L).
+    // paper-corrections §1: γ(0) = 1 − l/(2L).
     assert!(rel(fam(0.0)[0], 1.0 - l_e / (2.0 * l_m)) < 1e-13);
 }
 

@@ -60,7 +60,7 @@ fn check_json_default_device() {
     let v = json(&["check", "--json"], 0);
     let g0 = arr(&v["gamma_at_zero"]);
     assert_eq!(g0.len(), 4);
-    // ERRATA 1: γ(0) = 1 − l/(2L) with l = 40 µm, L = 230 µm.
+    // paper-corrections §1: γ(0) = 1 − l/(2L) with l = 40 µm, L = 230 µm.
     assert!(
         (g0[0] - 0.9130434782608696).abs() < 1e-13,
         "γ(0) = {}",
@@ -696,12 +696,22 @@ fn negative_numbers_in_every_numeric_option() {
     let v = json(&["eval", "--theta", "-1e-3,2e-3", "--json"], 0);
     assert_eq!(v["points"].as_array().unwrap().len(), 2);
     let v = json(
-        &["simulate", "--scenario", "setpoint", "--setpoints-deg", "-0.1,0", "--json"],
+        &[
+            "simulate",
+            "--scenario",
+            "setpoint",
+            "--setpoints-deg",
+            "-0.1,0",
+            "--json",
+        ],
         0,
     );
     assert!(v["scenario"].as_str().unwrap().contains("-0.1°"), "{v}");
     // Negative values reach the option's own check (one line, exit 2), not clap's.
-    assert_bad_input(&["simulate", "--duration-ms", "-1"], "--duration-ms must be finite and > 0");
+    assert_bad_input(
+        &["simulate", "--duration-ms", "-1"],
+        "--duration-ms must be finite and > 0",
+    );
     assert_bad_input(&["robust", "--k-tol", "-1e-1"], "error:");
     // --json errors are JSON on stdout too.
     let v = json(&["eval", "--theta", "nan", "--json"], 2);

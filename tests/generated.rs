@@ -120,7 +120,7 @@ fn u_is_finite_at_theta_zero_exactly() {
     use builtin::rectangular as r;
     let o = r::controller(0.0, 0.0, r::V_B, 0.0, 0.0, 0.0, 0.0);
     assert!(o.iter().all(|v| v.is_finite()), "{o:?}");
-    // At rest on a zero reference the bias holds θ = 0 with u = 0 (ERRATA 4).
+    // At rest on a zero reference the bias holds θ = 0 with u = 0 (paper-corrections §4).
     assert!(o[0].abs() < 1e-9, "u at rest = {}", o[0]);
     let rhs = r::plant_rhs(0.0, 0.0, r::V_B, r::V_B);
     assert!(rhs.iter().all(|v| v.abs() < 1e-6), "{rhs:?}");
@@ -151,11 +151,11 @@ fn generated_u_matches_an_independent_law_with_num_dual_alpha2_dot() {
     let (c1, c2, c3) = (r::GAINS[0], r::GAINS[1], r::GAINS[2]);
     let (j, b, k, c0, vb) = (r::J, r::B, r::K, r::C0, r::V_B);
     let rho = r::CP / c0;
-    // (7b) with γ′_−θ = d/dθ γ(−θ) = −γ′(−θ) (ERRATA 3), measured V_ap.
+    // (7b) with γ′_−θ = d/dθ γ(−θ) = −γ′(−θ) (paper-corrections §3), measured V_ap.
     let omega_dot = |th: f64, om: f64, v: f64| -> f64 {
         (-b * om - k * th + 0.5 * c0 * (dgamma(th) * v * v - dgamma(-th) * vb * vb)) / j
     };
-    // (15) corrected (ERRATA 6), generic so that its total derivative comes from duals.
+    // (15) corrected (paper-corrections §6), generic so that its total derivative comes from duals.
     let alpha2 = |th: Dual64, om: Dual64, y: [Dual64; 3]| -> Dual64 {
         let z1 = th - y[0];
         let z2 = om - (y[1] - z1 * c1);

@@ -361,7 +361,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     };
     let gkey = spec.capacitance.gamma.key.clone();
 
-    // γ as declared, or normalised by γ(0) on request (ERRATA 1).
+    // γ as declared, or normalised by γ(0) on request (paper-corrections §1).
     let span = o.theta_max.max(-o.theta_min);
     let (lo, hi) = (-span, span);
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
@@ -432,7 +432,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let gp = g.apply(gamma, 0, th);
     let gn = g.apply(gamma, 0, mth);
     let cep = g.mul(c0n, gp); // C_ep(θ) = C0 γ(θ)
-    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (ERRATA 3)
+    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (paper-corrections §3)
     let dcep = g.derivative(cep, theta_s);
     let dcen = g.derivative(cen, theta_s);
     let vb = c(&mut g, params.v_bias);
@@ -485,7 +485,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     at0.insert(vap2_s, zero);
     let domega_free = g.substitute(domega_v, &at0);
 
-    // ----- backstepping (11), (15), (21) with ERRATA 5–7 -----
+    // ----- backstepping (11), (15), (21) with paper-corrections §5–7 -----
     // Gains first: they need |γ′|max on the range.
     let mut fam_eval = mirror_symbolic::Evaluator::new(&family);
     let grid = 4096;
@@ -530,13 +530,13 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let alpha1 = g.add(c1z1, y[1]); // (11)
     let z2 = g.sub(om, alpha1);
     let dalpha1 = total_dt(&mut g, alpha1);
-    // α2: the v_ap that makes ω̇ = −c2 z2 + α̇1 (ERRATA 6).
+    // α2: the v_ap that makes ω̇ = −c2 z2 + α̇1 (paper-corrections §6).
     let c2z2 = g.scale(-c2, z2);
     let target2 = g.add(c2z2, dalpha1);
     let diff2 = g.sub(target2, domega_free);
     let alpha2 = g.div(diff2, domega_dv);
     let z3 = g.sub(v2, alpha2);
-    let dalpha2 = total_dt(&mut g, alpha2); // ERRATA 7: symbolic, not (22)
+    let dalpha2 = total_dt(&mut g, alpha2); // paper-corrections §7: symbolic, not (22)
                                             // u: the V_sp that makes v̇_ap = α̇2 − c3 z3, where v̇_ap = 2 V_ap V̇_ap; u = V_sp − V_B.
     let two_v = g.scale(2.0, v);
     let dvap2 = g.mul(two_v, dv);
@@ -585,7 +585,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     )
     .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
 
-    // Static v_ap*(θ): ω = 0, ω̇ = 0 solved for v_ap (ERRATA 13).
+    // Static v_ap*(θ): ω = 0, ω̇ = 0 solved for v_ap (paper-corrections §13).
     let mut at_rest = BTreeMap::new();
     at_rest.insert(om_s, zero);
     let free_rest = g.substitute(domega_free, &at_rest);

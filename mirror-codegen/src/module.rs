@@ -119,13 +119,13 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     let radius_lit = lit(radius);
     let radius_doc = match design.branch_at_zero() {
         Some(b) if f == FloatTy::F32 => format!(
-            " Radius of γ's Taylor branch at θ = 0 (ERRATA 2: the closed form is 0/0 there): {} terms, designed for f32 (unit roundoff {:e}; truncation below {:e}, so that the closed form's f32 cancellation at the switch-over is small).",
+            " Radius of γ's Taylor branch at θ = 0 (paper-corrections §2: the closed form is 0/0 there): {} terms, designed for f32 (unit roundoff {:e}; truncation below {:e}, so that the closed form's f32 cancellation at the switch-over is small).",
             b.coeffs.len(),
             opts.eps(),
             b.truncation_target
         ),
         Some(b) => format!(
-            " Radius of γ's Taylor branch at θ = 0 (ERRATA 2: the closed form is 0/0 there): {} terms, designed for unit roundoff {:e}.",
+            " Radius of γ's Taylor branch at θ = 0 (paper-corrections §2: the closed form is 0/0 there): {} terms, designed for unit roundoff {:e}.",
             b.coeffs.len(),
             b.eps
         ),
@@ -142,13 +142,13 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     let plant = emit_fn(
         &design.plant,
         "plant_rhs",
-        "Plant (7): [θ̇, ω̇, V̇_ap] from (θ, ω, V_ap) and the amplifier command V_sp, with torque (6) from C_ep = C0γ(θ) and C_en = C0γ(−θ) (ERRATA 3) and the amplifier circuit (R, Cp) of Fig. 3.",
+        "Plant (7): [θ̇, ω̇, V̇_ap] from (θ, ω, V_ap) and the amplifier command V_sp, with torque (6) from C_ep = C0γ(θ) and C_en = C0γ(−θ) (paper-corrections §3) and the amplifier circuit (R, Cp) of Fig. 3.",
         &eo,
     );
     let controller = emit_fn(
         &design.controller,
         "controller",
-        "Backstepping–barrier controller: [u (21), z1 = θ − y_d, z2 = ω − α1 (11), z3 = V_ap² − α2 (15), α2] from the state and y_d…y_d‴; α̇1, α̇2 are total time derivatives along (8) (ERRATA 5–7).",
+        "Backstepping–barrier controller: [u (21), z1 = θ − y_d, z2 = ω − α1 (11), z3 = V_ap² − α2 (15), α2] from the state and y_d…y_d‴; α̇1, α̇2 are total time derivatives along (8) (paper-corrections §5–7).",
         &eo,
     );
     let lyap = emit_fn(
@@ -178,7 +178,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         pub mod #name {
             #(#const_items)*
-            /// Barrier bounds [κ1 (rad), κ2 (rad/s), κ3 (V², ERRATA 9)] of (10), (13), (20).
+            /// Barrier bounds [κ1 (rad), κ2 (rad/s), κ3 (V², paper-corrections §9)] of (10), (13), (20).
             pub const KAPPA: [#ty; 3] = #kappa;
             /// Barrier weights [k1, k2, k3] of (10), (13), (20).
             pub const K_BARRIER: [#ty; 3] = #kk;

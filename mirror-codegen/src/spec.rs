@@ -148,7 +148,7 @@ pub struct Capacitance {
     pub gamma: ExprSource,
     /// The flat-position capacitance C0 (F).
     pub c0: C0Spec,
-    /// Whether to use γ(θ)/γ(0) and C0·γ(0) instead of γ and C0 (ERRATA 1); default false.
+    /// Whether to use γ(θ)/γ(0) and C0·γ(0) instead of γ and C0 (paper-corrections §1); default false.
     pub normalize: bool,
 }
 
@@ -212,7 +212,7 @@ pub struct Operation {
 /// The `[controller]` table.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Controller {
-    /// Barrier bounds κ1 (rad), κ2 (rad/s), κ3 (V², ERRATA 9), each > 0.
+    /// Barrier bounds κ1 (rad), κ2 (rad/s), κ3 (V², paper-corrections §9), each > 0.
     pub kappa: [f64; 3],
     /// Barrier weights k1, k2, k3 (dimensionless), each > 0.
     pub k: [f64; 3],

@@ -108,9 +108,9 @@ impl core::fmt::Display for SetpointError {
     }
 }
 
-/// Default hold time of the Fig. 7 time line (ERRATA 14), in s.
+/// Default hold time of the Fig. 7 time line (paper-corrections §14), in s.
 pub const DEFAULT_HOLD: f64 = 2e-3;
-/// Default move time of the Fig. 7 time line (ERRATA 14), in s.
+/// Default move time of the Fig. 7 time line (paper-corrections §14), in s.
 pub const DEFAULT_MOVE: f64 = 5e-3;
 
 /// Set-point reference: holds and quintic moves, starting at t = 0, with at most `N` segments.
@@ -211,7 +211,7 @@ impl<const N: usize> Setpoint<N> {
         Ok(sp)
     }
 
-    /// The Fig. 7 time line (ERRATA 14): hold, move to `target`, hold, move back to `start`,
+    /// The Fig. 7 time line (paper-corrections §14): hold, move to `target`, hold, move back to `start`,
     /// hold; every hold lasts `hold_time` and every move `move_time`.
     pub fn there_and_back(
         start: f64,

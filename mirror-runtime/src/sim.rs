@@ -6,7 +6,7 @@
 use crate::integrate::{hermite, rk4_step_with, Dp45, Dp45Options, IntegrateError, Stats};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
 
-/// How the initial state is chosen (ERRATA 11).
+/// How the initial state is chosen (paper-corrections §11).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Start {
     /// Rest: θ = 0, ω = 0, V_ap = V_B.

@@ -4,8 +4,7 @@ use crate::sim::{Observer, Sample, SimResult};
 use std::io::{self, Write};
 
 /// CSV header of [`Trace::write_csv`]: each column's name ends in its SI unit (z3 is in V²).
-pub const CSV_HEADER: &str =
-    "t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2";
+pub const CSV_HEADER: &str = "t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2";
 
 /// Records every sample it observes.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -54,10 +54,10 @@ fn model_gamma_matches_formula_and_gains_are_large() {
             m.d / (m.len * s.sin()) * ((m.d - 0.5 * m.l * s.tan()) / (m.d - m.len * s.sin())).ln();
         assert!((m.gamma(th) - exact).abs() < 1e-12 * exact, "θ={th}");
     }
-    // ERRATA 1: γ(0) = 1 − l/(2L); γ′(0) ≈ 9.5.
+    // paper-corrections §1: γ(0) = 1 − l/(2L); γ′(0) ≈ 9.5.
     assert!((m.gamma(0.0) - (1.0 - m.l / (2.0 * m.len))).abs() < 1e-15);
     assert!((m.gamma1(0.0) - 9.51).abs() < 0.01, "{}", m.gamma1(0.0));
-    // Torques balance at rest (ERRATA 3).
+    // Torques balance at rest (paper-corrections §3).
     assert!(m
         .rhs(&[0.0, 0.0, m.vb], m.vb)
         .iter()
@@ -96,7 +96,7 @@ fn scan_from_rest_starts_outside_barrier() {
     let r = Scan::new(2.5 * DEG, 20e-3);
     let res = simulate(&m, &c, &r, &opts(1e-3, Start::Rest), &mut NoObserver).unwrap();
     report("scan/rest", &res);
-    // ERRATA 11: z3(0) = −(2J/(C0 γ′(0))) ÿ_d(0), outside κ3 = 25 V².
+    // paper-corrections §11: z3(0) = −(2J/(C0 γ′(0))) ÿ_d(0), outside κ3 = 25 V².
     let expect = -(2.0 * m.j / (m.c0 * m.gamma1(0.0))) * r.eval(0.0)[2];
     assert!(
         (res.z0[2] - expect).abs() < 1e-9 * expect.abs(),

@@ -38,8 +38,14 @@ fn csv_has_header_and_rows() {
     let (tr, _) = run();
     let csv = tr.to_csv_string();
     let mut lines = csv.lines();
-    assert_eq!(lines.next(), Some("t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2"));
-    assert_eq!(CSV_HEADER, "t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2");
+    assert_eq!(
+        lines.next(),
+        Some("t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2")
+    );
+    assert_eq!(
+        CSV_HEADER,
+        "t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2"
+    );
     let rows: Vec<_> = lines.collect();
     assert_eq!(rows.len(), tr.len());
     assert!(rows.iter().all(|r| r.split(',').count() == 9));

@@ -40,7 +40,10 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
         Ok(0)
     } else {
         // Errors first, then the warnings.
-        let lines = failures.iter().map(|e| e.render(&dev.label)).chain(warnings);
+        let lines = failures
+            .iter()
+            .map(|e| e.render(&dev.label))
+            .chain(warnings);
         Err(CliError::inputs(lines.collect()).after_json(args.json))
     }
 }
@@ -61,7 +64,7 @@ fn cond_json(c: &Condition) -> Value {
     json!({ "value": c.value, "bound": c.bound, "holds": c.holds })
 }
 
-/// The one-electrode, unbiased, static pull-in (model value, ERRATA 12), as JSON.
+/// The one-electrode, unbiased, static pull-in (model value, paper-corrections §12), as JSON.
 fn pull_in_json(dev: &Loaded) -> Value {
     let fam = dev.family();
     let p = StaticParams::from(&dev.design.params);
@@ -172,7 +175,7 @@ pub fn report_text(dev: &Loaded) -> String {
         if ch.gamma0_is_one {
             ""
         } else {
-            "   (γ(0) ≠ 1: ERRATA 1, formulas evaluated as declared)"
+            "   (γ(0) ≠ 1: paper-corrections §1, formulas evaluated as declared)"
         }
     );
     let touch = |t: Option<f64>| match t {

@@ -243,11 +243,18 @@ pub fn error_records(lines: &[String]) -> Vec<serde_json::Value> {
         // `file:line:col` or `file`.
         let mut parts = prefix.rsplitn(3, ':');
         let (c, li, f) = (parts.next(), parts.next(), parts.next());
-        let (file, location) = match (f, li.and_then(|x| x.parse().ok()), c.and_then(|x| x.parse().ok())) {
+        let (file, location) = match (
+            f,
+            li.and_then(|x| x.parse().ok()),
+            c.and_then(|x| x.parse().ok()),
+        ) {
             (Some(f), Some(li), Some(c)) => (Some(f), Some((li, c))),
             _ => ((!prefix.is_empty()).then_some(prefix), None),
         };
-        let (message, key) = match rest.strip_suffix("`)").and_then(|r| r.rsplit_once(" (key `")) {
+        let (message, key) = match rest
+            .strip_suffix("`)")
+            .and_then(|r| r.rsplit_once(" (key `"))
+        {
             Some((m, k)) => (m, Some(k)),
             None => (rest, None),
         };

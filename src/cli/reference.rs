@@ -10,7 +10,7 @@ use super::CliError;
 pub enum ScenarioKind {
     /// Sine scan (31) from 0 to A and back each period.
     Scan,
-    /// Holds and quintic moves (32) through the set-points (ERRATA 14).
+    /// Holds and quintic moves (32) through the set-points (paper-corrections §14).
     Setpoint,
 }
 

@@ -16,7 +16,7 @@ use super::{print_json, CliError, DeviceArgs};
 pub enum StartKind {
     /// θ = 0, ω = 0, V_ap = V_B.
     Rest,
-    /// θ = 0, ω = 0, V_ap = √α2(0), so that z3(0) = 0 (ERRATA 11).
+    /// θ = 0, ω = 0, V_ap = √α2(0), so that z3(0) = 0 (paper-corrections §11).
     Precharge,
 }
 

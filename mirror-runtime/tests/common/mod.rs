@@ -1,5 +1,5 @@
 //! Test-only hand-written model of the paper's rectangular mirror: plant (7) and the
-//! backstepping controller (11), (15), (21) with ERRATA 3, 5–7, using tiny forward-mode duals.
+//! backstepping controller (11), (15), (21) with paper-corrections §3, §5–7, using tiny forward-mode duals.
 #![allow(dead_code)]
 
 use mirror_runtime::{ControlOutput, Controller, Plant};
