@@ -60,7 +60,7 @@ fn check_json_default_device() {
     let v = json(&["check", "--json"], 0);
     let g0 = arr(&v["gamma_at_zero"]);
     assert_eq!(g0.len(), 4);
-    // ERRATA 1: γ(0) = 1 − l/(2L) with l = 40 µm, L = 230 µm.
+    // paper-corrections §1: γ(0) = 1 − l/(2L) with l = 40 µm, L = 230 µm.
     assert!(
         (g0[0] - 0.9130434782608696).abs() < 1e-13,
         "γ(0) = {}",
@@ -223,7 +223,8 @@ fn scan_from_rest_leaves_the_barrier_domain() {
         "rest",
         "--json",
     ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // A run that fails its constraints exits 1, with the summary still on stdout.
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["barrier_violated"], Value::Bool(true));
     let z0 = arr(&v["z0"]);
@@ -325,7 +326,7 @@ fn paper_writes_figures_and_table() {
     }
     assert!(out.join("fig5_dynamic_range.svg").exists());
     let csv = std::fs::read_to_string(out.join("fig7_setpoint_0p5deg.csv")).unwrap();
-    assert!(csv.starts_with("t,theta,omega,vap,yd,u,z1,z2,z3"));
+    assert!(csv.starts_with("t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -382,4 +383,337 @@ fn generate_and_analyze() {
     assert_eq!(v["bias_sweep"]["bias_v"].as_array().unwrap().len(), 6);
     assert!(f(&v["pull_in"]["voltage_v"]) > 0.0);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The exit-code rows of `mirror --help` (`code`, meaning).
+fn exit_code_rows(help: &str) -> Vec<(String, String)> {
+    let block = help
+        .split("Exit codes (every command):\n")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no exit-code table in:\n{help}"));
+    block
+        .lines()
+        .take_while(|l| l.starts_with("  "))
+        .map(|l| {
+            let l = l.trim_start();
+            let (code, meaning) = l.split_once(' ').expect("code and meaning");
+            (code.to_string(), meaning.trim_start().to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn exit_code_table_is_in_every_help_and_the_readme() {
+    let top = stdout(&mirror(&["--help"]));
+    let rows = exit_code_rows(&top);
+    let codes: Vec<&str> = rows.iter().map(|(c, _)| c.as_str()).collect();
+    assert_eq!(codes, ["0", "1", "2", "141"]);
+    for cmd in [
+        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "bench",
+    ] {
+        let o = mirror(&[cmd, "--help"]);
+        assert_eq!(o.status.code(), Some(0));
+        assert_eq!(exit_code_rows(&stdout(&o)), rows, "mirror {cmd} --help");
+    }
+    assert!(stdout(&mirror(&["check", "--help"])).contains("exits 2 if a check fails"));
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    for (code, meaning) in &rows {
+        let row = format!("| {code} | {meaning} |");
+        assert!(readme.contains(&row), "README lacks the row\n{row}");
+    }
+}
+
+/// A spec derived from the built-in rectangular device with one substitution.
+fn variant(dir: &Path, name: &str, from: &str, to: &str) -> String {
+    let good = std::fs::read_to_string(RECT).unwrap();
+    assert!(good.contains(from), "{from}");
+    write(dir, name, &good.replace(from, to))
+}
+
+#[test]
+fn exit_code_0_for_success() {
+    for args in [
+        &["check"][..],
+        &["eval", "--theta", "0"],
+        &["generate"],
+        &["analyze", "--bias-steps", "2"],
+        &[
+            "simulate",
+            "--scenario",
+            "setpoint",
+            "--setpoints-deg",
+            "0.5,0",
+        ],
+    ] {
+        let o = mirror(args);
+        assert_eq!(o.status.code(), Some(0), "mirror {args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn exit_code_1_for_runs_that_fail_their_constraints() {
+    // Sampled at 200 kHz the loop diverges: barrier violated, then θ leaves the range.
+    let args = [
+        "simulate",
+        "--scenario",
+        "setpoint",
+        "--setpoints-deg",
+        "1.5,0",
+        "--sample-rate-hz",
+        "200000",
+        "--json",
+    ];
+    let v = json(&args, 1);
+    assert_eq!(v["barrier_violated"], Value::Bool(true));
+    let err = stderr(&mirror(&args));
+    let last = err.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: the run failed its constraints:")
+            && last.contains("barrier violated"),
+        "{err}"
+    );
+    // A run that stops early (θ out of range) fails even without --json.
+    let o = mirror(&args[..7]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stdout(&o).contains("barrier violated: true"));
+    assert!(stderr(&o).contains("stopped early"), "{}", stderr(&o));
+
+    // robust: 0 of 2 ok is below the default --require-ok 1; --require-ok 0 accepts it.
+    let robust = [
+        "robust",
+        "--setpoints-deg",
+        "1,0",
+        "--move-ms",
+        "1",
+        "--hold-ms",
+        "0.5",
+        "--samples",
+        "2",
+        "--k-tol",
+        "0.1",
+        "--c0-tol",
+        "0.1",
+        "--json",
+    ];
+    let v = json(&robust, 1);
+    assert!(f(&v["fraction_ok"]) < 1.0, "{v}");
+    let err = stderr(&mirror(&robust));
+    assert!(err.contains("below --require-ok 1"), "{err}");
+    let mut lenient = robust.to_vec();
+    lenient.extend(["--require-ok", "0"]);
+    json(&lenient, 0);
+}
+
+#[test]
+fn exit_code_2_for_bad_input_and_failed_checks() {
+    let dir = scratch("exit2");
+    let bad = variant(
+        &dir,
+        "gains.toml",
+        "sigma = [0.5, 0.5]",
+        "c = [1.0e5, 2.0e5, 6.0e5]",
+    );
+    for args in [
+        vec!["check", bad.as_str()],
+        vec!["robust", bad.as_str(), "--samples", "1"],
+        vec!["simulate", bad.as_str()],
+    ] {
+        let o = mirror(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "mirror {args:?}: {err}");
+        assert!(err.contains("gain condition (18) fails"), "{err}");
+    }
+    // Bad options and command lines (clap's own errors included).
+    assert_eq!(mirror(&["check", "--no-such-flag"]).status.code(), Some(2));
+    assert_eq!(
+        mirror(&["robust", "--require-ok", "1.5"]).status.code(),
+        Some(2)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn exit_code_141_when_stdout_is_closed() {
+    // A pipe whose reader has already exited: the write end of `true`'s stdin, after `true`
+    // is gone. Printing then fails with a broken pipe and the process ends quietly.
+    let mut reader = Command::new("true")
+        .stdin(std::process::Stdio::piped())
+        .spawn()
+        .expect("`true` runs");
+    let write_end = reader.stdin.take().expect("piped stdin");
+    reader.wait().expect("`true` exits");
+    let o = Command::new(env!("CARGO_BIN_EXE_mirror"))
+        .arg("check")
+        .stdout(std::process::Stdio::from(write_end))
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("mirror runs");
+    assert_eq!(o.status.code(), Some(141), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
+
+#[test]
+fn references_follow_the_device_range() {
+    let dir = scratch("range");
+    let small = variant(
+        &dir,
+        "small.toml",
+        "theta_max_deg = 2.7",
+        "theta_max_deg = 2.0",
+    );
+    // Defaults: 2.5° does not fit a 2° range, so 90 % of θ_max (1.8°) is used.
+    let v = json(&["simulate", &small, "--scenario", "setpoint", "--json"], 0);
+    assert_eq!(
+        v["scenario"],
+        "set-points 0° → 1.8° → 0° (5 ms moves, 2 ms holds)"
+    );
+    assert_eq!(v["stop_reason"], "completed");
+    let v = json(&["simulate", &small, "--period-ms", "5", "--json"], 0);
+    assert!(
+        v["scenario"]
+            .as_str()
+            .unwrap()
+            .starts_with("scan A = 1.800°"),
+        "{v}"
+    );
+    // The built-in keeps the paper's 2.5°.
+    let v = json(&["simulate", "--scenario", "setpoint", "--json"], 0);
+    assert!(v["scenario"].as_str().unwrap().contains("→ 2.5° →"), "{v}");
+    // An explicit reference outside the range is refused before running, naming the flag.
+    assert_bad_input(
+        &[
+            "simulate",
+            &small,
+            "--scenario",
+            "setpoint",
+            "--setpoints-deg",
+            "2.5,0",
+        ],
+        "error: --setpoints-deg 2.5° is outside the operating range [-0.2000°, 2.0000°]",
+    );
+    assert_bad_input(
+        &["simulate", &small, "--amplitude-deg", "2.1"],
+        "error: --amplitude-deg 2.1° is outside the operating range",
+    );
+    assert_bad_input(
+        &["robust", &small, "--setpoints-deg=-0.5,0"],
+        "error: --setpoints-deg -0.5° is outside the operating range",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn early_stop_is_marked_in_the_summary_and_the_plot() {
+    let dir = scratch("stop");
+    let svg = dir.join("stop.svg");
+    let o = mirror(&[
+        "simulate",
+        "--scenario",
+        "setpoint",
+        "--setpoints-deg",
+        "1.5,0",
+        "--sample-rate-hz",
+        "200000",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = stdout(&o);
+    let line = text
+        .lines()
+        .find(|l| l.contains("STOPPED EARLY"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("of 16.0000 ms: theta_out_of_range"), "{line}");
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(plot.matches("stopped: theta_out_of_range").count(), 4);
+    // A completed run has no marker.
+    let o = mirror(&[
+        "simulate",
+        "--scenario",
+        "setpoint",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(!stdout(&o).contains("STOPPED"));
+    assert!(!std::fs::read_to_string(&svg).unwrap().contains("stopped:"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn plausibility_errors_and_warnings() {
+    let dir = scratch("plausible");
+    // d in metres: the geometry, not the bias, is named first.
+    let d = variant(&dir, "d.toml", "d = 12e-6", "d = 12");
+    let o = mirror(&["check", &d]);
+    assert_eq!(o.status.code(), Some(2));
+    let first = stderr(&o).lines().next().unwrap_or("").to_string();
+    assert!(first.ends_with("(key `geometry.d`)"), "{first}");
+    assert!(first.contains("values are SI (m, not µm)"), "{first}");
+    // Unused names are warnings with their location; the design still passes.
+    let unused = variant(
+        &dir,
+        "unused.toml",
+        "eps = 8.85e-12",
+        "eps = 8.85e-12\nspare = 1.0",
+    );
+    let o = mirror(&["check", &unused]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let line = 1 + std::fs::read_to_string(&unused)
+        .unwrap()
+        .lines()
+        .position(|l| l.starts_with("spare"))
+        .unwrap();
+    assert_eq!(
+        stderr(&o).trim_end(),
+        format!(
+            "{unused}:{line}:1: warning: geometry parameter `spare` is not used by γ, C0 or any \
+             helper they use (key `geometry.spare`)"
+        )
+    );
+    let v = json(&["check", &unused, "--json"], 0);
+    assert_eq!(v["warnings"].as_array().unwrap().len(), 1);
+    // The built-in devices use every name.
+    for dev in ["rectangular", "parallel_plate", "partial_electrode"] {
+        let o = mirror(&["check", "--device", dev]);
+        assert_eq!(o.status.code(), Some(0));
+        assert!(stderr(&o).is_empty(), "{dev}: {}", stderr(&o));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn negative_numbers_in_every_numeric_option() {
+    let v = json(&["eval", "--theta", "0", "-1e-3", "--json"], 0);
+    let thetas: Vec<f64> = v["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| f(&p["theta"]))
+        .collect();
+    assert_eq!(thetas, [0.0, -1e-3]);
+    let v = json(&["eval", "--theta", "-1e-3,2e-3", "--json"], 0);
+    assert_eq!(v["points"].as_array().unwrap().len(), 2);
+    let v = json(
+        &[
+            "simulate",
+            "--scenario",
+            "setpoint",
+            "--setpoints-deg",
+            "-0.1,0",
+            "--json",
+        ],
+        0,
+    );
+    assert!(v["scenario"].as_str().unwrap().contains("-0.1°"), "{v}");
+    // Negative values reach the option's own check (one line, exit 2), not clap's.
+    assert_bad_input(
+        &["simulate", "--duration-ms", "-1"],
+        "--duration-ms must be finite and > 0",
+    );
+    assert_bad_input(&["robust", "--k-tol", "-1e-1"], "error:");
+    // --json errors are JSON on stdout too.
+    let v = json(&["eval", "--theta", "nan", "--json"], 2);
+    assert_eq!(v["errors"][0]["message"], "--theta must be finite, got NaN");
 }

@@ -3,7 +3,7 @@
 //!
 //! The torque is the θ-derivative of the two electrode capacitances C0·γ(θ) (driven through
 //! the amplifier) and C0·γ(−θ) (held at V_B), so the second electrode's sign comes out of
-//! the chain rule (paper corrections §3). The electrical equation is the amplifier circuit:
+//! the chain rule (paper-corrections §3). The electrical equation is the amplifier circuit:
 //! the current through R charges Cp and the device, `(V_sp − V)/R = Cp·V̇ + d(C_ep·V)/dt`.
 
 use mirror_symbolic::{
@@ -66,7 +66,7 @@ pub(crate) fn params(spec: &DeviceSpec, c0: f64) -> Params {
     }
 }
 
-/// γ's kernel over [−span, span], normalised by γ(0) on request (paper corrections §1), and
+/// γ's kernel over [−span, span], normalised by γ(0) on request (paper-corrections §1), and
 /// its γ family. Fails where γ is undefined inside the range or a branch cannot be designed.
 fn gamma_kernel(
     g: &mut Graph,
@@ -163,7 +163,7 @@ pub(crate) fn build(
     let gp = g.apply(gamma, 0, th);
     let gn = g.apply(gamma, 0, mth);
     let cep = g.mul(c0n, gp); // C_ep(θ) = C0 γ(θ)
-    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (paper corrections §3)
+    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (paper-corrections §3)
     let dcep = g.derivative(cep, theta_s);
     let dcen = g.derivative(cen, theta_s);
     let vb = g.constant(params.v_bias);

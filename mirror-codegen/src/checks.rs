@@ -14,7 +14,7 @@ use crate::strict_feedback::StrictFeedback;
 pub(crate) const GRID: usize = 4096;
 
 /// θ ↦ v_ap*(θ), the static v_ap = V_ap² holding θ at the bias (may be negative), from the
-/// strict-feedback form at rest (paper corrections §13).
+/// strict-feedback form at rest (paper-corrections §13).
 pub(crate) fn static_vap2(
     g: &mut Graph,
     act: &Actuator,
@@ -38,7 +38,8 @@ pub(crate) fn static_vap2(
     .map_err(|e| vec![DesignError::at("capacitance.gamma", e.to_string())])
 }
 
-/// Runs the checks of `act` (static V_ap from `static_vap2`).
+/// Runs the checks of `act` (static V_ap from `static_vap2`); the law's own check,
+/// `law_non_finite`, is filled in once the controller is lowered.
 pub(crate) fn run(g: &mut Graph, act: &Actuator, static_vap2: &Program) -> Checks {
     let p = &act.params;
     let mut fam = Evaluator::new(&act.family);
@@ -98,5 +99,6 @@ pub(crate) fn run(g: &mut Graph, act: &Actuator, static_vap2: &Program) -> Check
         dgamma_ok: dgamma_finite && (dmin > 0.0 || dmax < 0.0),
         vap_static_range: [vmin, vmax],
         infeasible_static_angles: infeasible,
+        law_non_finite: None,
     }
 }

@@ -186,6 +186,8 @@ pub struct Checks {
     pub vap_static_range: [f64; 2],
     /// Angles of the range where no real static V_ap exists at the bias.
     pub infeasible_static_angles: usize,
+    /// A state of the barrier domain where the control law is not finite, if any.
+    pub law_non_finite: Option<crate::plausible::LawSample>,
 }
 
 /// A complete, derived and checked design.
@@ -329,7 +331,7 @@ pub fn derive(spec: &DeviceSpec) -> Result<Design, Vec<DesignError>> {
     derive_with(spec, f64::EPSILON / 2.0)
 }
 
-/// As [`derive`], with series branches designed for unit roundoff `eps` (f32: 2⁻²⁴).
+/// As [`derive()`], with series branches designed for unit roundoff `eps` (f32: 2⁻²⁴).
 pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     derive_inner(spec, eps).map_err(|es| {
         es.into_iter()
@@ -385,7 +387,9 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     )
     .map_err(lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
-    let checks = crate::checks::run(&mut g, &act, &static_vap2);
+    let mut checks = crate::checks::run(&mut g, &act, &static_vap2);
+    checks.law_non_finite =
+        crate::plausible::law_non_finite(&controller, &static_vap2, &act.params, out.gains.c);
     Ok(Design {
         spec: spec.clone(),
         law: law.name(),
@@ -422,7 +426,7 @@ impl Design {
     /// The failed design checks and gain conditions, each naming the spec key it concerns
     /// and where that key is written.
     pub fn failure_errors(&self) -> Vec<DesignError> {
-        let mut v = Vec::new();
+        let mut v = self.plausibility_errors();
         let mut push = |key: &str, message: String| {
             v.push(DesignError {
                 key: key.to_string(),

@@ -8,6 +8,7 @@ pub mod design;
 pub mod interp;
 pub mod law;
 pub mod module;
+pub mod plausible;
 pub mod spec;
 pub mod strict_feedback;
 

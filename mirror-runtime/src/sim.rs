@@ -6,7 +6,7 @@
 use crate::integrate::{hermite, rk4_step_with, Dp45, Dp45Options, IntegrateError, Stats};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
 
-/// How the initial state is chosen (ERRATA 11).
+/// How the initial state is chosen (paper-corrections §11).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Start {
     /// Rest: θ = 0, ω = 0, V_ap = V_B.
@@ -295,7 +295,7 @@ pub struct SimResult {
     pub x0: [f64; 3],
     /// Final state.
     pub x_final: [f64; 3],
-    /// Initial errors z(0) = [z1, z2, z3](0).
+    /// Initial errors z(0) = (z1, z2, z3) at t = 0.
     pub z0: [f64; 3],
     /// Whether |z_i(0)| < κ_i for all i (the barrier domain (27)).
     pub z0_inside: bool,

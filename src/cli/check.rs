@@ -17,7 +17,7 @@ pub struct CheckArgs {
     device: DeviceArgs,
     /// Print the report as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
 }
 
 /// Runs `mirror check`.
@@ -31,12 +31,20 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     // The report shows what holds and what fails; failed checks then exit 2 (bad input),
     // one line each at the spec key they concern.
     let failures = dev.design.failure_errors();
+    let warnings = dev.design.warnings();
+    let warnings = warnings.iter().map(|w| w.render_warning(&dev.label));
     if failures.is_empty() {
+        for w in warnings {
+            eprintln!("{w}");
+        }
         Ok(0)
     } else {
-        Err(CliError::inputs(
-            failures.iter().map(|e| e.render(&dev.label)).collect(),
-        ))
+        // Errors first, then the warnings.
+        let lines = failures
+            .iter()
+            .map(|e| e.render(&dev.label))
+            .chain(warnings);
+        Err(CliError::inputs(lines.collect()).after_json(args.json))
     }
 }
 
@@ -66,7 +74,7 @@ fn cond_key(c: &Condition) -> String {
     }
 }
 
-/// The one-electrode, unbiased, static pull-in (model value, ERRATA 12), as JSON.
+/// The one-electrode, unbiased, static pull-in (model value, paper-corrections §12), as JSON.
 fn pull_in_json(dev: &Loaded) -> Value {
     let fam = dev.family();
     let p = StaticParams::from(&dev.design.params);
@@ -135,6 +143,10 @@ pub fn report_json(dev: &Loaded) -> Value {
             "gamma_family": ops_json(&d.family),
         },
         "failures": d.failures(),
+        "errors": d.failure_errors().iter().map(|e| {
+            super::error_record(Some(&dev.label), e.location, Some(&e.key), &e.message)
+        }).collect::<Vec<_>>(),
+        "warnings": d.warnings().iter().map(|w| w.to_string()).collect::<Vec<_>>(),
         "pull_in": pull_in_json(dev),
     })
 }
@@ -171,7 +183,7 @@ pub fn report_text(dev: &Loaded) -> String {
         if ch.gamma0_is_one {
             ""
         } else {
-            "   (γ(0) ≠ 1: ERRATA 1, formulas evaluated as declared)"
+            "   (γ(0) ≠ 1: paper-corrections §1, formulas evaluated as declared)"
         }
     );
     let touch = |t: Option<f64>| match t {

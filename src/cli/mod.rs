@@ -23,6 +23,9 @@ pub struct CliError {
     pub code: i32,
     /// The lines to print on stderr.
     pub lines: Vec<String>,
+    /// The command already printed its JSON document (which then holds the errors), so no
+    /// separate `{"errors": …}` document follows under `--json`.
+    pub json_printed: bool,
 }
 
 impl CliError {
@@ -31,25 +34,49 @@ impl CliError {
         CliError {
             code: 2,
             lines: vec![line.into()],
+            json_printed: false,
         }
     }
 
     /// A bad-input error (exit code 2) with one line per problem.
     pub fn inputs(lines: Vec<String>) -> Self {
-        CliError { code: 2, lines }
+        CliError {
+            code: 2,
+            lines,
+            json_printed: false,
+        }
     }
 
     /// A failure (exit code 1) with one line per problem.
     pub fn failed(lines: Vec<String>) -> Self {
-        CliError { code: 1, lines }
+        CliError {
+            code: 1,
+            lines,
+            json_printed: false,
+        }
+    }
+
+    /// Marks the error as reported inside a JSON document already printed on stdout.
+    pub fn after_json(mut self, printed: bool) -> Self {
+        self.json_printed = printed;
+        self
     }
 }
+
+/// The exit codes of every command, one row per code (shown by every `--help`, copied into
+/// the README's table; `tests/cli.rs` checks both and exercises each row).
+pub const EXIT_CODES: &str = "\
+Exit codes (every command):
+  0    success: the design's checks pass; simulate and paper runs held every constraint; robust reached --require-ok
+  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; an infeasible pre-charge; an output file that cannot be written
+  2    bad input: a spec that cannot be read or is invalid, a design whose checks fail (check prints its report first), a bad option or command line
+  141  stdout was closed early (e.g. `mirror check | head`)";
 
 /// mirror: checked backstepping–barrier controllers for electrostatic torsional micro-mirrors.
 ///
 /// Without a subcommand it runs `paper` (the paper's simulations on the built-in device).
 #[derive(Parser, Debug)]
-#[command(name = "mirror", version, about, long_about = None)]
+#[command(name = "mirror", version, about, long_about = None, after_help = EXIT_CODES)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -68,27 +95,69 @@ pub struct DeviceArgs {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Derive the design and print the report; exits 1 if a check fails.
+    /// Derive the design and print the report; exits 2 if a check fails.
+    #[command(after_help = EXIT_CODES)]
     Check(check::CheckArgs),
     /// Evaluate γ and its derivatives at angles.
+    #[command(after_help = EXIT_CODES)]
     Eval(eval::EvalArgs),
     /// Simulate the closed loop on a scan or set-point reference.
+    #[command(after_help = EXIT_CODES)]
     Simulate(Box<simulate::SimulateArgs>),
     /// Run the paper's simulations (Figs. 6 and 7) and write the figures.
+    #[command(after_help = EXIT_CODES)]
     Paper(paper_cmd::PaperArgs),
     /// Static analyses: pull-in, static curve, dynamic range of u vs bias (Fig. 5).
+    #[command(after_help = EXIT_CODES)]
     Analyze(analyze_cmd::AnalyzeArgs),
     /// Emit the specialised Rust module of a device.
+    #[command(after_help = EXIT_CODES)]
     Generate(generate::GenerateArgs),
     /// Robustness: the nominal controller against perturbed plants, noise, sampling, limits.
+    #[command(after_help = EXIT_CODES)]
     Robust(Box<robust_cmd::RobustArgs>),
     /// Performance medians: control law, γ family, scan, code generation and its scaling.
+    #[command(after_help = EXIT_CODES)]
     Bench(bench_cmd::BenchArgs),
+}
+
+/// Whether `arg` is a negative number or a comma-separated list of numbers starting with
+/// one (`-1e-3`, `-0.1,0`), which clap alone would take for short flags.
+fn is_negative_number_list(arg: &str) -> bool {
+    let mut chars = arg.chars();
+    chars.next() == Some('-')
+        && chars.next().is_some_and(|c| c.is_ascii_digit() || c == '.')
+        && arg.split(',').all(|p| p.trim().parse::<f64>().is_ok())
+}
+
+/// Lets every numeric option take negative values and lists: `--opt -1e-3` and
+/// `--opt -0.1,0` become `--opt=…`; a negative value after another value of a multi-valued
+/// option (`--theta 0 -1e-3,-2e-3`) is split at its commas and each number written without an
+/// exponent (`-0.001`), a form clap recognises as a negative number.
+fn negative_numbers(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    let mut out: Vec<std::ffi::OsString> = Vec::with_capacity(args.len());
+    for arg in args {
+        let Some(s) = arg.to_str().filter(|s| is_negative_number_list(s)) else {
+            out.push(arg);
+            continue;
+        };
+        let prev = out.last().and_then(|p| p.to_str()).unwrap_or("");
+        if prev.starts_with("--") && prev.len() > 2 && !prev.contains('=') {
+            let merged = format!("{prev}={s}");
+            *out.last_mut().expect("a previous argument") = merged.into();
+        } else {
+            for piece in s.split(',') {
+                let v: f64 = piece.trim().parse().expect("checked above");
+                out.push(format!("{v}").into());
+            }
+        }
+    }
+    out
 }
 
 /// Parses the arguments, runs the command and returns the exit code.
 pub fn run() -> i32 {
-    let cli = match Cli::try_parse() {
+    let cli = match Cli::try_parse_from(negative_numbers(std::env::args_os().collect())) {
         Ok(c) => c,
         Err(e) => {
             let code = e.exit_code();
@@ -96,6 +165,7 @@ pub fn run() -> i32 {
             return code;
         }
     };
+    let json = cli.command.as_ref().is_some_and(Command::json);
     let result = match cli.command {
         None => paper_cmd::run(&paper_cmd::PaperArgs::default()),
         Some(Command::Check(a)) => check::run(&a),
@@ -110,12 +180,87 @@ pub fn run() -> i32 {
     match result {
         Ok(code) => code,
         Err(e) => {
+            if json && !e.json_printed {
+                print_json(&serde_json::json!({ "errors": error_records(&e.lines) }));
+            }
             for l in &e.lines {
                 eprintln!("{l}");
             }
             e.code
         }
     }
+}
+
+impl Command {
+    /// Whether the command was asked for JSON output.
+    fn json(&self) -> bool {
+        match self {
+            Command::Check(a) => a.json,
+            Command::Eval(a) => a.json,
+            Command::Simulate(a) => a.json,
+            Command::Analyze(a) => a.json,
+            Command::Robust(a) => a.json,
+            Command::Bench(a) => a.json,
+            Command::Paper(_) | Command::Generate(_) => false,
+        }
+    }
+}
+
+/// One error as JSON: `{file, line, column, key, message}` (null where unknown).
+pub fn error_record(
+    file: Option<&str>,
+    location: Option<(usize, usize)>,
+    key: Option<&str>,
+    message: &str,
+) -> serde_json::Value {
+    serde_json::json!({
+        "file": file,
+        "line": location.map(|l| l.0),
+        "column": location.map(|l| l.1),
+        "key": key,
+        "message": message,
+    })
+}
+
+/// The error lines (`[file[:line:col]: ]error: message[ (key `k`)]`) as JSON records; other
+/// lines (explanations) are appended to the previous record's `notes`.
+pub fn error_records(lines: &[String]) -> Vec<serde_json::Value> {
+    let mut out: Vec<serde_json::Value> = Vec::new();
+    for l in lines {
+        let (prefix, rest) = if let Some(rest) = l.strip_prefix("error: ") {
+            ("", rest)
+        } else if let Some((p, rest)) = l.split_once(": error: ") {
+            (p, rest)
+        } else {
+            if let Some(last) = out.last_mut() {
+                let notes = last["notes"].as_array().cloned().unwrap_or_default();
+                let mut notes = notes;
+                notes.push(l.trim().into());
+                last["notes"] = notes.into();
+            }
+            continue;
+        };
+        // `file:line:col` or `file`.
+        let mut parts = prefix.rsplitn(3, ':');
+        let (c, li, f) = (parts.next(), parts.next(), parts.next());
+        let (file, location) = match (
+            f,
+            li.and_then(|x| x.parse().ok()),
+            c.and_then(|x| x.parse().ok()),
+        ) {
+            (Some(f), Some(li), Some(c)) => (Some(f), Some((li, c))),
+            _ => ((!prefix.is_empty()).then_some(prefix), None),
+        };
+        let (message, key) = match rest
+            .strip_suffix("`)")
+            .and_then(|r| r.rsplit_once(" (key `"))
+        {
+            Some((m, k)) => (m, Some(k)),
+            None => (rest, None),
+        };
+        out.push(error_record(file, location, key, message));
+    }
+    out
 }
 
 /// Prints a JSON value, pretty, on stdout.

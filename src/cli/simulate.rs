@@ -16,7 +16,7 @@ use super::{print_json, CliError, DeviceArgs};
 pub enum StartKind {
     /// θ = 0, ω = 0, V_ap = V_B.
     Rest,
-    /// θ = 0, ω = 0, V_ap = √α2(0), so that z3(0) = 0 (ERRATA 11).
+    /// θ = 0, ω = 0, V_ap = √α2(0), so that z3(0) = 0 (paper-corrections §11).
     Precharge,
 }
 
@@ -44,7 +44,7 @@ pub struct SimulateArgs {
     output_us: f64,
     /// Print the run summary as JSON.
     #[arg(long)]
-    json: bool,
+    pub(super) json: bool,
     /// Write the trace as CSV.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
@@ -101,7 +101,6 @@ fn sim_error(e: SimError) -> CliError {
 
 /// Runs `mirror simulate`.
 pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
-    let sc = args.reference.scenario(args.scenario)?;
     let mut opts = RunOptions::new([0.0, 0.0]);
     opts.start = match args.start {
         StartKind::Rest => Start::Rest,
@@ -119,6 +118,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     opts.output_interval = args.output_us * 1e-6;
     let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
     opts.theta_range = dev.theta_range();
+    let sc = args
+        .reference
+        .scenario(args.scenario, dev.theta_range(), &dev.label)?;
 
     if let Some(v) = paper::check_initial(&dev, &sc, opts.start).map_err(sim_error)? {
         for l in v.explain() {
@@ -135,7 +137,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         })?;
     }
     if let Some(p) = &args.plot {
-        let svg = plot::response_svg(&trace)
+        let stop = (result.stop_reason != StopReason::Completed)
+            .then(|| (result.t_final, result.stop_reason.as_str()));
+        let svg = plot::response_svg_stopped(&trace, stop)
             .map_err(|e| CliError::failed(vec![format!("error: plotting failed: {e}")]))?;
         std::fs::write(p, svg).map_err(|e| {
             CliError::failed(vec![format!(
@@ -146,9 +150,16 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     }
     let gains = dev.design.gains.c;
     if args.json {
-        print_json(&result_json(&result, gains, &sc, dev.backend_name()));
+        let mut v = result_json(&result, gains, &sc, dev.backend_name());
+        v["broken_constraints"] = broken_constraints(&result, opts.theta_range).into();
+        print_json(&v);
     } else {
-        print_text(&result, &sc, dev.backend_name());
+        print_text(
+            &result,
+            &sc,
+            dev.backend_name(),
+            opts.duration.unwrap_or(sc.duration),
+        );
     }
     if result.stop_reason != StopReason::Completed {
         eprintln!(
@@ -177,13 +188,60 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
             result.metrics.first_violation_t.unwrap_or(f64::NAN)
         );
     }
-    Ok(0)
+    let broken = broken_constraints(&result, opts.theta_range);
+    if broken.is_empty() {
+        Ok(0)
+    } else {
+        Err(CliError::failed(vec![format!(
+            "error: the run failed its constraints: {}",
+            broken.join("; ")
+        )])
+        .after_json(args.json))
+    }
 }
 
-fn print_text(r: &SimResult, sc: &Scenario, backend: &str) {
+/// The constraints a run broke (empty when it completed with |z_i| < κ_i throughout and θ
+/// inside the operating range).
+pub fn broken_constraints(r: &SimResult, theta_range: [f64; 2]) -> Vec<String> {
+    let m = &r.metrics;
+    let mut v = Vec::new();
+    if r.stop_reason != StopReason::Completed {
+        v.push(format!(
+            "stopped early at t = {:.6e} s ({})",
+            r.t_final, r.stop_reason
+        ));
+    }
+    if m.barrier_violated {
+        let which: Vec<String> = (0..3)
+            .filter(|&i| m.max_z_over_kappa[i] >= 1.0 || !m.max_z_over_kappa[i].is_finite())
+            .map(|i| format!("|z{}|/κ{} = {:.3e}", i + 1, i + 1, m.max_z_over_kappa[i]))
+            .collect();
+        v.push(format!("barrier violated ({})", which.join(", ")));
+    }
+    if m.theta.min < theta_range[0] || m.theta.max > theta_range[1] {
+        v.push(format!(
+            "θ reached [{:.4}°, {:.4}°] outside the operating range [{:.4}°, {:.4}°]",
+            m.theta.min.to_degrees(),
+            m.theta.max.to_degrees(),
+            theta_range[0].to_degrees(),
+            theta_range[1].to_degrees()
+        ));
+    }
+    v
+}
+
+fn print_text(r: &SimResult, sc: &Scenario, backend: &str, duration: f64) {
     let m = &r.metrics;
     println!("{} ({backend})", sc.description);
     println!("  stop reason          {}", r.stop_reason);
+    if r.stop_reason != StopReason::Completed {
+        println!(
+            "  STOPPED EARLY        at t = {:.4} ms of {:.4} ms: {} (the trace and plot end there)",
+            r.t_final * 1e3,
+            duration * 1e3,
+            r.stop_reason
+        );
+    }
     println!(
         "  z(0)                 [{:.4e}, {:.4e}, {:.4e}]  inside barrier: {}",
         r.z0[0], r.z0[1], r.z0[2], r.z0_inside

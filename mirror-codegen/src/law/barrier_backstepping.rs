@@ -1,7 +1,7 @@
 //! The paper's law (section 3): backstepping with barrier Lyapunov functions.
 //!
 //! z1 = θ − y_d, α1 = −c1 z1 + ẏ_d (11); z2 = ω − α1; α2 is the v_ap that makes
-//! ω̇ = −c2 z2 + α̇1, i.e. α2 = (−c2 z2 + α̇1 − f2)/g2 (15, paper corrections §6);
+//! ω̇ = −c2 z2 + α̇1, i.e. α2 = (−c2 z2 + α̇1 − f2)/g2 (15, paper-corrections §6);
 //! z3 = v_ap − α2; u is the drive that makes v̇_ap = α̇2 − c3 z3, i.e.
 //! V_sp = (α̇2 − c3 z3 − f3)/g3 and u = V_sp − V_B (21). α̇1 and α̇2 are total time
 //! derivatives along the plant and the reference (§7). The barrier bounds κ_i and weights
@@ -43,7 +43,7 @@ impl ControlLaw for BarrierBackstepping {
         let alpha1 = g.add(c1z1, y[1]); // (11)
         let z2 = g.sub(om, alpha1);
         let dalpha1 = total_dt(g, input, alpha1);
-        // α2: the v_ap that makes ω̇ = −c2 z2 + α̇1 (paper corrections §6).
+        // α2: the v_ap that makes ω̇ = −c2 z2 + α̇1 (paper-corrections §6).
         let c2z2 = g.scale(-c2, z2);
         let target2 = g.add(c2z2, dalpha1);
         let diff2 = g.sub(target2, form.f[1]);
