@@ -140,6 +140,8 @@ fn toml_string(s: &str) -> String {
             '"' => o.push_str("\\\""),
             '\\' => o.push_str("\\\\"),
             '\n' => o.push(' '),
+            // TOML basic strings take no raw control characters (a CR in a description).
+            c if c.is_control() => o.push_str(&format!("\\u{:04X}", c as u32)),
             c => o.push(c),
         }
     }

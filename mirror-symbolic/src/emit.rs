@@ -56,7 +56,9 @@ impl Default for EmitOptions {
 
 /// Emits `program` as `#[doc] #[inline] pub fn name(inputs...) -> [f; N] { ... }`.
 ///
-/// `doc` becomes the doc comment (one `///` line per line of `doc`).
+/// `doc` becomes the doc comment through [`doc_attrs`](crate::doc_attrs) (one `///` line per
+/// line of `doc`); outside text in it must have gone through [`doc_text`](crate::doc_text) or
+/// [`doc_code`](crate::doc_code).
 ///
 /// # Panics
 ///
@@ -69,16 +71,9 @@ pub fn emit_fn(program: &Program, name: &str, doc: &str, opts: &EmitOptions) -> 
     let params = cx.inputs.iter().map(|i| quote!(#i: #ty));
     let n = proc_macro2::Literal::usize_unsuffixed(program.outputs.len());
     let body = cx.body();
-    let docs = doc.lines().map(|l| {
-        let l = if l.is_empty() {
-            String::new()
-        } else {
-            format!(" {l}")
-        };
-        quote!(#[doc = #l])
-    });
+    let docs = crate::doc::doc_attrs(doc);
     quote! {
-        #(#docs)*
+        #docs
         #[inline]
         #[must_use]
         #[allow(

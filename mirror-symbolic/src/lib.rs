@@ -6,6 +6,7 @@
 #![deny(missing_docs)]
 
 pub mod diff;
+pub mod doc;
 pub mod emit;
 pub mod eval;
 pub mod family;
@@ -16,6 +17,7 @@ pub mod print;
 pub mod program;
 pub mod series;
 
+pub use doc::{doc_attrs, doc_code, doc_text};
 pub use emit::{emit_expr, emit_fn, format_items, literal, EmitOptions, FloatTy, MathLib};
 pub use eval::Evaluator;
 pub use family::{design_kernel, family_program, KernelDesign};

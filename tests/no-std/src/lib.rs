@@ -5,6 +5,10 @@
 //! ([`f32dev`], series branches re-derived for f32). This crate is `#![no_std]` without
 //! `extern crate alloc`, so compiling it proves that neither the generated code nor the
 //! parts of `mirror-runtime` it uses (traits, fixed-step RK4) need `std` or an allocator.
+//!
+//! Both files also hold `hostile_text` (`hostile.toml`), whose description and γ comment
+//! carry code blocks that fail when run, control characters and line separators: this crate
+//! compiling, and having no doc tests, shows that spec text never becomes code.
 #![no_std]
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
