@@ -3,8 +3,9 @@
 mod cli;
 
 fn main() {
-    // A closed stdout (e.g. `mirror check | head`) ends the process quietly, like other
-    // command-line tools, instead of printing a panic.
+    // Every write to stdout goes through `cli::stdout_fmt`, which ends the process on a
+    // failed write: quietly for a closed pipe (`mirror check | head`), with an error and exit
+    // code 2 otherwise. This hook does the same for a `println!` that is not routed there.
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         let msg = info
@@ -13,10 +14,19 @@ fn main() {
             .map(String::as_str)
             .or_else(|| info.payload().downcast_ref::<&str>().copied())
             .unwrap_or("");
-        if msg.contains("failed printing to stdout") {
-            std::process::exit(141);
+        if let Some(why) = msg.strip_prefix("failed printing to stdout: ") {
+            if why.starts_with("Broken pipe") {
+                std::process::exit(141);
+            }
+            eprintln!("error: cannot write to stdout: {why}");
+            std::process::exit(2);
         }
         default_hook(info);
     }));
-    std::process::exit(cli::run());
+    let code = cli::run();
+    // What is still buffered (a last line without a newline) must reach stdout too.
+    if let Err(e) = std::io::Write::flush(&mut std::io::stdout()) {
+        cli::stdout_failed(&e);
+    }
+    std::process::exit(code);
 }

@@ -8,6 +8,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use mirror_codegen::write::{write_atomic, WriteError};
 use mirror_runtime::plot;
 use mirror_runtime::reference::{DEFAULT_HOLD, DEFAULT_MOVE};
 use mirror_runtime::trace::Trace;
@@ -289,20 +290,26 @@ impl PaperRun {
     }
 }
 
-/// Why the paper runner failed.
+/// Why the paper runner failed. `Display` gives one `… error: …` line.
 #[derive(Debug)]
 pub enum PaperError {
     /// A simulation could not start.
     Sim(String, SimError),
+    /// The output folder is not a folder or cannot be created (the path, why).
+    OutDir(PathBuf, String),
+    /// A figure could not be drawn (the file it was for, why).
+    Plot(PathBuf, String),
     /// A file could not be written.
-    Io(PathBuf, String),
+    Write(WriteError),
 }
 
 impl std::fmt::Display for PaperError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            PaperError::Sim(name, e) => write!(f, "scenario {name}: {e}"),
-            PaperError::Io(p, e) => write!(f, "{}: error: cannot write: {e}", p.display()),
+            PaperError::Sim(name, e) => write!(f, "error: scenario {name}: {e}"),
+            PaperError::OutDir(p, why) => write!(f, "{}: error: {why}", p.display()),
+            PaperError::Plot(p, why) => write!(f, "{}: error: cannot draw: {why}", p.display()),
+            PaperError::Write(e) => write!(f, "{e}"),
         }
     }
 }
@@ -310,28 +317,26 @@ impl std::fmt::Display for PaperError {
 impl std::error::Error for PaperError {}
 
 /// Runs every scenario of [`paper_scenarios`] with the pre-charged start and writes
-/// `<name>.csv` and `<name>.svg` for each into `out_dir` (created if missing).
+/// `<name>.csv` and `<name>.svg` for each into `out_dir` (created if missing), through
+/// [`write_atomic`], never over one of `inputs`.
 pub fn run_paper<D: Plant + Controller>(
     device: &D,
     theta_range: [f64; 2],
     out_dir: &Path,
+    inputs: &[&Path],
 ) -> Result<Vec<PaperRun>, PaperError> {
-    std::fs::create_dir_all(out_dir)
-        .map_err(|e| PaperError::Io(out_dir.to_path_buf(), e.to_string()))?;
+    prepare_out_dir(out_dir)?;
     let opts = RunOptions::new(theta_range);
     let mut runs = Vec::new();
     for scenario in paper_scenarios() {
         let (result, trace) = run_scenario(device, &scenario, &opts)
             .map_err(|e| PaperError::Sim(scenario.name.clone(), e))?;
         let csv = out_dir.join(format!("{}.csv", scenario.name));
-        trace
-            .write_csv_file(&csv)
-            .map_err(|e| PaperError::Io(csv.clone(), e.to_string()))?;
+        write_atomic(&csv, trace.to_csv_string().as_bytes(), inputs).map_err(PaperError::Write)?;
         let svg_path = out_dir.join(format!("{}.svg", scenario.name));
         let svg = plot::response_svg(&trace)
-            .map_err(|e| PaperError::Io(svg_path.clone(), e.to_string()))?;
-        std::fs::write(&svg_path, svg)
-            .map_err(|e| PaperError::Io(svg_path.clone(), e.to_string()))?;
+            .map_err(|e| PaperError::Plot(svg_path.clone(), e.to_string()))?;
+        write_atomic(&svg_path, svg.as_bytes(), inputs).map_err(PaperError::Write)?;
         runs.push(PaperRun {
             scenario,
             result,
@@ -340,6 +345,19 @@ pub fn run_paper<D: Plant + Controller>(
         });
     }
     Ok(runs)
+}
+
+/// Makes sure `dir` is a folder, creating it (and its parents) if missing.
+pub fn prepare_out_dir(dir: &Path) -> Result<(), PaperError> {
+    let err = |why: String| PaperError::OutDir(dir.to_path_buf(), why);
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(err(
+            "is not a directory (the output folder for the figures and traces)".into(),
+        )),
+        Err(_) => std::fs::create_dir_all(dir)
+            .map_err(|e| err(format!("cannot create the output folder: {e}"))),
+    }
 }
 
 /// The summary table: scenario, constraints held, max |z_i|/κ_i, peak V_ap, peak |u|,

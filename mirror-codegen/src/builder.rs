@@ -16,6 +16,7 @@ use mirror_symbolic::FloatTy;
 
 use crate::module::{derive_for, module_tokens, ModuleOptions};
 use crate::spec::{load_spec, SpecLoadError};
+use crate::write::{write_atomic, WriteError};
 
 /// Why a build failed; `Display` renders every error as `file:line:col: error: …`.
 #[derive(Debug)]
@@ -164,26 +165,34 @@ impl Builder {
             })?),
         };
         let path = dir.join(&self.file_name);
-        write_if_changed(&path, &src).map_err(|e| BuildError {
-            messages: vec![format!("{}: error: {e}", path.display())],
+        let inputs: Vec<&Path> = self.devices.iter().map(PathBuf::as_path).collect();
+        write_if_changed_from(&path, &src, &inputs).map_err(|e| BuildError {
+            messages: vec![e.to_string()],
         })?;
         Ok(path)
     }
 }
 
-/// Writes `content` to `path` atomically (temp file + rename), and only if it differs.
-pub fn write_if_changed(path: &Path, content: &str) -> std::io::Result<()> {
-    if std::fs::read_to_string(path).is_ok_and(|old| old == content) {
+/// Writes `content` to `path` through [`write_atomic`] (folders created as needed), and only
+/// if it differs from what is there.
+pub fn write_if_changed(path: &Path, content: &str) -> Result<(), WriteError> {
+    write_if_changed_from(path, content, &[])
+}
+
+/// [`write_if_changed`], refusing to write over any of `inputs`.
+fn write_if_changed_from(path: &Path, content: &str, inputs: &[&Path]) -> Result<(), WriteError> {
+    if std::fs::metadata(path).is_ok_and(|m| m.is_file())
+        && std::fs::read(path).is_ok_and(|old| old == content.as_bytes())
+    {
         return Ok(());
     }
     if let Some(dir) = path.parent() {
         if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)?;
+            std::fs::create_dir_all(dir).map_err(|source| WriteError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         }
     }
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-    std::fs::write(&tmp, content)?;
-    std::fs::rename(&tmp, path).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })
+    write_atomic(path, content.as_bytes(), inputs)
 }

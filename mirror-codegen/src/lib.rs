@@ -6,6 +6,7 @@ pub mod design;
 pub mod interp;
 pub mod module;
 pub mod spec;
+pub mod write;
 
 pub use builder::{write_if_changed, BuildError, Builder};
 pub use design::{derive, derive_with, Design, DesignError};
@@ -14,3 +15,4 @@ pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};
 pub use spec::{
     builtin_devices, load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError,
 };
+pub use write::{write_atomic, WriteError};

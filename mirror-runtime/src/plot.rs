@@ -7,7 +7,6 @@
 use crate::trace::Trace;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
 
 /// A plotting failure (plotters' message).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -227,9 +226,4 @@ pub fn response_panels(trace: &Trace) -> [Panel; 4] {
 /// The Figs. 6/7 figure as an SVG string (2×2 panels, 1200×900 px).
 pub fn response_svg(trace: &Trace) -> Result<String, PlotError> {
     panels_svg(&response_panels(trace), (2, 2), (1200, 900))
-}
-
-/// Writes an SVG string to `path`.
-pub fn write_svg(path: impl AsRef<Path>, svg: &str) -> Result<(), PlotError> {
-    std::fs::write(path, svg).map_err(perr)
 }

@@ -64,12 +64,6 @@ impl Trace {
             .expect("writing to a Vec cannot fail");
         String::from_utf8(buf).expect("CSV is UTF-8")
     }
-
-    /// Writes the CSV to a file.
-    pub fn write_csv_file(&self, path: impl AsRef<std::path::Path>) -> io::Result<()> {
-        let f = std::fs::File::create(path)?;
-        self.write_csv(io::BufWriter::new(f))
-    }
 }
 
 /// The run summary as a JSON value: `stop_reason`, `t_final`, `x0`, `x_final`, `z0`,

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{Backstepping, Mirror, DEG};
-use mirror_runtime::plot::{panels_svg, response_svg, write_svg, Panel};
+use mirror_runtime::plot::{panels_svg, response_svg, Panel};
 use mirror_runtime::trace::{summary_json, summary_value, Trace, CSV_HEADER};
 use mirror_runtime::{simulate, Scan, SimOptions, Start};
 
@@ -106,13 +106,7 @@ fn svg_figure_is_written() {
     ] {
         assert!(svg.contains(t), "missing {t}");
     }
-    let dir = std::env::temp_dir().join(format!("mirror-runtime-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("fig6.svg");
-    write_svg(&path, &svg).unwrap();
-    let meta = std::fs::metadata(&path).unwrap();
-    assert!(meta.len() > 10_000, "{} bytes", meta.len());
-    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(svg.len() > 10_000, "{} bytes", svg.len());
 }
 
 #[test]

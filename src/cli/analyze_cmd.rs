@@ -6,7 +6,7 @@ use clap::Args;
 use mirror::analyze::{self, Analysis, BiasSweep, StaticParams};
 
 use super::device::{load, Loaded};
-use super::{print_json, CliError, DeviceArgs};
+use super::{print_json, write_output, CliError, DeviceArgs};
 
 /// Arguments of `mirror analyze`.
 #[derive(Args, Debug)]
@@ -42,15 +42,6 @@ pub fn analysis(dev: &Loaded, sweep: &BiasSweep) -> Analysis {
     analyze::analyze(&*fam, &StaticParams::from(&dev.design.params), sweep)
 }
 
-fn write(path: &PathBuf, what: &str, data: &[u8]) -> Result<(), CliError> {
-    std::fs::write(path, data).map_err(|e| {
-        CliError::failed(vec![format!(
-            "{}: error: cannot write {what}: {e}",
-            path.display()
-        )])
-    })
-}
-
 /// Runs `mirror analyze`.
 pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
     if !(args.bias_from.is_finite() && args.bias_to.is_finite()) {
@@ -71,15 +62,19 @@ pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
     };
     let a = analysis(&dev, &sweep);
     if let Some(p) = &args.plot {
-        write(p, "SVG", analyze::fig5_svg(&a).as_bytes())?;
+        write_output(p, analyze::fig5_svg(&a).as_bytes(), &args.device.inputs())?;
     }
     if let Some(p) = &args.static_plot {
-        write(p, "SVG", analyze::static_curve_svg(&a).as_bytes())?;
+        write_output(
+            p,
+            analyze::static_curve_svg(&a).as_bytes(),
+            &args.device.inputs(),
+        )?;
     }
     if let Some(p) = &args.csv {
         let mut buf = Vec::new();
         analyze::write_csv(&a, &mut buf).expect("writing to a Vec cannot fail");
-        write(p, "CSV", &buf)?;
+        write_output(p, &buf, &args.device.inputs())?;
     }
     if args.json {
         let mut v = a.to_json();
@@ -94,55 +89,60 @@ pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
 
 fn print_text(dev: &Loaded, a: &Analysis) {
     let o = |x: Option<f64>, unit: &str| x.map_or("none".to_string(), |v| format!("{v:.4} {unit}"));
-    println!(
+    outln!(
         "device {} ({}, {} backend); γ as declared, static: ω = 0, V_ap = u + V_B",
         dev.design.spec.name,
         dev.label,
         dev.backend_name()
     );
     match a.pull_in {
-        Some(p) => println!(
+        Some(p) => outln!(
             "  pull-in (one electrode, no bias)   {:.4}° at {:.2} V{}",
             p.angle_rad.to_degrees(),
             p.voltage_v,
             p.normalized_angle
                 .map_or(String::new(), |n| format!("  ({n:.4} of the touch angle)"))
         ),
-        None => println!("  pull-in (one electrode, no bias)   none before touch"),
+        None => outln!("  pull-in (one electrode, no bias)   none before touch"),
     }
-    println!(
+    outln!(
         "  touch angle                        {}",
         o(a.touch_angle_rad.map(f64::to_degrees), "°")
     );
-    println!(
+    outln!(
         "  k_eff/k at V_B = {} V             {:.6}",
-        a.params.v_bias, a.k_eff_over_k
+        a.params.v_bias,
+        a.k_eff_over_k
     );
-    println!(
+    outln!(
         "  critical bias (k_eff = 0)          {}",
         o(a.critical_bias_v, "V")
     );
     if let Some(b) = a.biased_pull_in {
-        println!(
+        outln!(
             "  biased pull-in (V_ap held)         {:.4}° at V_ap = {:.2} V",
             b.angle_rad.to_degrees(),
             b.vap_v
         );
     }
     if let Some(m) = a.min_dynamic_range() {
-        println!(
+        outln!(
             "  smallest dynamic range of u        {:.3} V at V_B = {:.1} V",
             m.u_dynamic_range_v.unwrap_or(f64::NAN),
             m.bias_v
         );
     }
-    println!(
+    outln!(
         "\n  {:>8} {:>10} {:>10} {:>12} {:>10}",
-        "V_B (V)", "min u", "max u", "max−min", "infeasible"
+        "V_B (V)",
+        "min u",
+        "max u",
+        "max−min",
+        "infeasible"
     );
     let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
     for s in &a.bias_sweep {
-        println!(
+        outln!(
             "  {:>8.2} {:>10} {:>10} {:>12} {:>10}",
             s.bias_v,
             f(s.u_min_v),

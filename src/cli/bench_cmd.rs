@@ -56,17 +56,12 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
                 report.naive.note
             )])
         })?;
-        std::fs::write(path, src).map_err(|e| {
-            CliError::failed(vec![format!(
-                "{}: error: cannot write: {e}",
-                path.display()
-            )])
-        })?;
+        super::write_output(path, src.as_bytes(), &[])?;
     }
     if args.json {
         print_json(&report.to_json());
     } else {
-        print!("{}", report.to_table());
+        out!("{}", report.to_table());
     }
     Ok(0)
 }

@@ -26,7 +26,7 @@ pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
     if args.json {
         print_json(&report_json(&dev));
     } else {
-        print!("{}", report_text(&dev));
+        out!("{}", report_text(&dev));
     }
     // The report shows what holds and what fails; failed checks then exit 2 (bad input),
     // one line each at the spec key they concern.

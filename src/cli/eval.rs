@@ -46,19 +46,27 @@ pub fn run(args: &EvalArgs) -> Result<i32, CliError> {
             "points": points,
         }));
     } else {
-        println!(
+        outln!(
             "device {} ({} backend)",
             dev.design.spec.name,
             dev.backend_name()
         );
-        println!(
+        outln!(
             "{:>14} {:>24} {:>24} {:>24} {:>24}",
-            "θ (rad)", "γ", "γ′", "γ″", "γ‴"
+            "θ (rad)",
+            "γ",
+            "γ′",
+            "γ″",
+            "γ‴"
         );
         for (t, g) in &rows {
-            println!(
+            outln!(
                 "{:>14.6e} {:>24.16e} {:>24.16e} {:>24.16e} {:>24.16e}",
-                t, g[0], g[1], g[2], g[3]
+                t,
+                g[0],
+                g[1],
+                g[2],
+                g[3]
             );
         }
     }

@@ -1,21 +1,20 @@
 //! `mirror generate`: the specialised Rust module of a device.
 
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 use mirror::codegen::{derive_for, emit_module, ModuleOptions};
 use mirror::symbolic::FloatTy;
 
 use super::device::load_source;
-use super::{CliError, DeviceArgs};
+use super::{write_output, CliError, DeviceArgs};
 
 /// Arguments of `mirror generate`.
 #[derive(Args, Debug)]
 pub struct GenerateArgs {
     #[command(flatten)]
     device: DeviceArgs,
-    /// Output file (written atomically); stdout when absent.
+    /// Output file (replaced atomically; written through if a FIFO or device); stdout when absent.
     #[arg(short, long, value_name = "FILE")]
     output: Option<PathBuf>,
     /// Use libm (through the runtime) instead of std float methods.
@@ -24,29 +23,6 @@ pub struct GenerateArgs {
     /// Emit f32 code (series branches re-derived for f32 roundoff).
     #[arg(long)]
     f32: bool,
-}
-
-/// Writes `data` to `path` through a temporary file in the same folder and a rename.
-fn write_atomic(path: &Path, data: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let res = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(data)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
 }
 
 /// Runs `mirror generate`.
@@ -68,11 +44,9 @@ pub fn run(args: &GenerateArgs) -> Result<i32, CliError> {
     let code =
         emit_module(&design, &opts).map_err(|e| CliError::failed(vec![e.render(&src.label)]))?;
     match &args.output {
-        None => print!("{code}"),
+        None => out!("{code}"),
         Some(p) => {
-            write_atomic(p, code.as_bytes()).map_err(|e| {
-                CliError::failed(vec![format!("{}: error: cannot write: {e}", p.display())])
-            })?;
+            write_output(p, code.as_bytes(), &args.device.inputs())?;
             eprintln!("wrote {}", p.display());
         }
     }

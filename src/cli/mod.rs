@@ -1,5 +1,22 @@
 //! Command-line parsing, dispatch and error reporting of the `mirror` binary.
 
+/// `print!` that ends the process on a failed write (see [`stdout_fmt`]).
+macro_rules! out {
+    ($($t:tt)*) => {
+        $crate::cli::stdout_fmt(format_args!($($t)*))
+    };
+}
+
+/// `println!` that ends the process on a failed write (see [`stdout_fmt`]).
+macro_rules! outln {
+    () => {
+        $crate::cli::stdout_fmt(format_args!("\n"))
+    };
+    ($($t:tt)*) => {
+        $crate::cli::stdout_fmt(format_args!("{}\n", format_args!($($t)*)))
+    };
+}
+
 mod analyze_cmd;
 mod bench_cmd;
 mod check;
@@ -11,7 +28,7 @@ mod reference;
 mod robust_cmd;
 mod simulate;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
@@ -66,6 +83,20 @@ pub struct DeviceArgs {
     pub device: Option<String>,
 }
 
+impl DeviceArgs {
+    /// The files the run reads (the device spec, if one is given), which no output may
+    /// overwrite.
+    pub fn inputs(&self) -> Vec<&Path> {
+        self.file.as_deref().into_iter().collect()
+    }
+}
+
+/// Writes an output file through the one writer ([`mirror::codegen::write_atomic`]): a
+/// refused target or a failed write is an error (exit 2) naming the file.
+pub fn write_output(path: &Path, data: &[u8], inputs: &[&Path]) -> Result<(), CliError> {
+    mirror::codegen::write_atomic(path, data, inputs).map_err(|e| CliError::input(e.to_string()))
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Derive the design and print the report; exits 1 if a check fails.
@@ -92,7 +123,12 @@ pub fn run() -> i32 {
         Ok(c) => c,
         Err(e) => {
             let code = e.exit_code();
-            let _ = e.print();
+            // Help and version go to stdout, which may fail like any other output.
+            if let Err(io) = e.print() {
+                if !e.use_stderr() {
+                    stdout_failed(&io);
+                }
+            }
             return code;
         }
     };
@@ -118,9 +154,28 @@ pub fn run() -> i32 {
     }
 }
 
+/// Writes to stdout. If that fails the process ends: quietly with exit code 141 (as SIGPIPE
+/// would) when the reader has gone (`mirror check | head`), otherwise (a full disk, an I/O
+/// error) with `error: cannot write to stdout: …` and exit code 2.
+pub fn stdout_fmt(args: std::fmt::Arguments<'_>) {
+    use std::io::Write as _;
+    if let Err(e) = std::io::stdout().lock().write_fmt(args) {
+        stdout_failed(&e);
+    }
+}
+
+/// Ends the process after a failed write to stdout (see [`stdout_fmt`]).
+pub fn stdout_failed(e: &std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(141);
+    }
+    eprintln!("error: cannot write to stdout: {e}");
+    std::process::exit(2);
+}
+
 /// Prints a JSON value, pretty, on stdout.
 pub fn print_json(v: &serde_json::Value) {
-    println!(
+    outln!(
         "{}",
         serde_json::to_string_pretty(v).expect("JSON values serialise")
     );

@@ -6,7 +6,7 @@ use clap::Args;
 use mirror::paper;
 
 use super::device::load;
-use super::{CliError, DeviceArgs};
+use super::{write_output, CliError, DeviceArgs};
 
 /// Arguments of `mirror paper`.
 #[derive(Args, Debug)]
@@ -33,27 +33,26 @@ impl Default for PaperArgs {
 /// Runs `mirror paper`.
 pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
     let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
-    println!(
+    outln!(
         "device {} ({}, {} backend); pre-charged start, continuous control",
         dev.design.spec.name,
         dev.label,
         dev.backend_name()
     );
-    let runs = paper::run_paper(&dev, dev.theta_range(), &args.out)
-        .map_err(|e| CliError::failed(vec![format!("error: {e}")]))?;
+    let inputs = args.device.inputs();
+    let runs =
+        paper::run_paper(&dev, dev.theta_range(), &args.out, &inputs).map_err(|e| match e {
+            paper::PaperError::Sim(..) => CliError::failed(vec![e.to_string()]),
+            _ => CliError::input(e.to_string()),
+        })?;
     let a = super::analyze_cmd::analysis(&dev, &mirror::analyze::BiasSweep::default());
     let fig5 = args.out.join("fig5_dynamic_range.svg");
-    std::fs::write(&fig5, mirror::analyze::fig5_svg(&a)).map_err(|e| {
-        CliError::failed(vec![format!(
-            "{}: error: cannot write: {e}",
-            fig5.display()
-        )])
-    })?;
-    println!();
-    print!("{}", paper::summary_table(&runs));
-    println!();
+    write_output(&fig5, mirror::analyze::fig5_svg(&a).as_bytes(), &inputs)?;
+    outln!();
+    out!("{}", paper::summary_table(&runs));
+    outln!();
     if let Some(m) = a.min_dynamic_range() {
-        println!(
+        outln!(
             "Fig. 5: smallest dynamic range of u {:.3} V at V_B = {:.1} V (bias sweep {}–{} V)",
             m.u_dynamic_range_v.unwrap_or(f64::NAN),
             m.bias_v,
@@ -63,10 +62,10 @@ pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
     }
     for r in &runs {
         for f in &r.files {
-            println!("wrote {}", f.display());
+            outln!("wrote {}", f.display());
         }
     }
-    println!("wrote {}", fig5.display());
+    outln!("wrote {}", fig5.display());
     let failed: Vec<String> = runs
         .iter()
         .filter(|r| !r.constraints_held())

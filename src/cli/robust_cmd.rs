@@ -10,7 +10,7 @@ use mirror::robust::{self, Report, Settings, NPARAMS, PARAMS};
 
 use super::device::load_source;
 use super::reference::{ReferenceArgs, ScenarioKind};
-use super::{print_json, CliError, DeviceArgs};
+use super::{print_json, write_output, CliError, DeviceArgs};
 
 /// Arguments of `mirror robust`.
 #[derive(Args, Debug)]
@@ -194,12 +194,7 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     let report =
         robust::run(&design, &s, &progress).map_err(|e| CliError::input(format!("error: {e}")))?;
     if let Some(p) = &a.csv {
-        std::fs::write(p, report.to_csv()).map_err(|e| {
-            CliError::failed(vec![format!(
-                "{}: error: cannot write CSV: {e}",
-                p.display()
-            )])
-        })?;
+        write_output(p, report.to_csv().as_bytes(), &a.device.inputs())?;
     }
     if a.json {
         print_json(&report.to_json());
@@ -215,9 +210,11 @@ fn pct(x: f64) -> String {
 
 fn print_text(r: &Report, label: &str) {
     let s = &r.settings;
-    println!(
+    outln!(
         "{} on {label} (nominal controller, interpreted), {} samples, seed {}",
-        s.scenario.description, s.samples, s.seed
+        s.scenario.description,
+        s.samples,
+        s.seed
     );
     let mut pert = Vec::new();
     for (i, p) in PARAMS.iter().enumerate() {
@@ -230,7 +227,7 @@ fn print_text(r: &Report, label: &str) {
             pert.push(format!("{p} {center}±{}", pct(s.tol[i])));
         }
     }
-    println!(
+    outln!(
         "  plant                {}",
         if pert.is_empty() {
             "nominal".to_string()
@@ -239,23 +236,25 @@ fn print_text(r: &Report, label: &str) {
         }
     );
     match s.effective_rate_hz() {
-        Some(f) => println!("  control              sampled at {f} Hz (zero-order hold on u)"),
-        None => println!("  control              continuous"),
+        Some(f) => outln!("  control              sampled at {f} Hz (zero-order hold on u)"),
+        None => outln!("  control              continuous"),
     }
     if s.noisy() {
-        println!(
+        outln!(
             "  noise σ              θ {:e} rad, ω {:e} rad/s, V_ap {:e} V",
-            s.noise[0], s.noise[1], s.noise[2]
+            s.noise[0],
+            s.noise[1],
+            s.noise[2]
         );
     }
     if let Some(v) = s.vmax {
-        println!(
+        outln!(
             "  amplifier            |V_sp| ≤ {v} V ({} samples saturated)",
             r.saturated_count()
         );
     }
     let c = &r.center;
-    println!(
+    outln!(
         "  center run           {} ({}), max |z_i|/κ_i [{:.3e}, {:.3e}, {:.3e}]",
         if c.ok { "ok" } else { "BROKEN" },
         c.stop_reason,
@@ -263,40 +262,42 @@ fn print_text(r: &Report, label: &str) {
         c.max_z_over_kappa[1],
         c.max_z_over_kappa[2]
     );
-    println!(
+    outln!(
         "  fraction ok          {:.4} ({}/{})",
         r.fraction_ok(),
         r.ok_count(),
         r.rows.len()
     );
-    println!(
+    outln!(
         "  fraction tracking ok {:.4} (completed, θ in range, |z1| < κ1)",
         r.fraction_tracking_ok()
     );
     let w = r.worst_max_z_over_kappa();
-    println!(
+    outln!(
         "  worst max |z_i|/κ_i  [{:.3e}, {:.3e}, {:.3e}]",
-        w[0], w[1], w[2]
+        w[0],
+        w[1],
+        w[2]
     );
     match r.worst_steady_state_error() {
-        Some(e) => println!("  worst steady error   {e:.3e} rad"),
-        None => println!("  worst steady error   – (no run completed)"),
+        Some(e) => outln!("  worst steady error   {e:.3e} rad"),
+        None => outln!("  worst steady error   – (no run completed)"),
     }
     let reasons: Vec<String> = r
         .stop_reasons()
         .iter()
         .map(|(k, v)| format!("{k} {v}"))
         .collect();
-    println!("  stop reasons         {}", reasons.join(", "));
+    outln!("  stop reasons         {}", reasons.join(", "));
     if let Some(e) = std::iter::once(&r.center)
         .chain(&r.rows)
         .find_map(|row| row.error.as_ref())
     {
-        println!("  first run error      {e}");
+        outln!("  first run error      {e}");
     }
     let viol = r.violations();
     if !viol.is_empty() {
         let v: Vec<String> = viol.iter().map(|(k, n)| format!("{k} {n}")).collect();
-        println!("  broken constraints   {}", v.join(", "));
+        outln!("  broken constraints   {}", v.join(", "));
     }
 }

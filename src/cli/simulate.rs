@@ -9,7 +9,7 @@ use serde_json::{json, Value};
 
 use super::device::load;
 use super::reference::{positive, ReferenceArgs, ScenarioKind};
-use super::{print_json, CliError, DeviceArgs};
+use super::{print_json, write_output, CliError, DeviceArgs};
 
 /// The initial state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -127,22 +127,12 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     }
     let (result, trace) = paper::run_scenario(&dev, &sc, &opts).map_err(sim_error)?;
     if let Some(p) = &args.csv {
-        trace.write_csv_file(p).map_err(|e| {
-            CliError::failed(vec![format!(
-                "{}: error: cannot write CSV: {e}",
-                p.display()
-            )])
-        })?;
+        write_output(p, trace.to_csv_string().as_bytes(), &args.device.inputs())?;
     }
     if let Some(p) = &args.plot {
         let svg = plot::response_svg(&trace)
             .map_err(|e| CliError::failed(vec![format!("error: plotting failed: {e}")]))?;
-        std::fs::write(p, svg).map_err(|e| {
-            CliError::failed(vec![format!(
-                "{}: error: cannot write SVG: {e}",
-                p.display()
-            )])
-        })?;
+        write_output(p, svg.as_bytes(), &args.device.inputs())?;
     }
     let gains = dev.design.gains.c;
     if args.json {
@@ -182,35 +172,47 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
 
 fn print_text(r: &SimResult, sc: &Scenario, backend: &str) {
     let m = &r.metrics;
-    println!("{} ({backend})", sc.description);
-    println!("  stop reason          {}", r.stop_reason);
-    println!(
+    outln!("{} ({backend})", sc.description);
+    outln!("  stop reason          {}", r.stop_reason);
+    outln!(
         "  z(0)                 [{:.4e}, {:.4e}, {:.4e}]  inside barrier: {}",
-        r.z0[0], r.z0[1], r.z0[2], r.z0_inside
+        r.z0[0],
+        r.z0[1],
+        r.z0[2],
+        r.z0_inside
     );
-    println!(
+    outln!(
         "  max |z_i|/κ_i        [{:.4e}, {:.4e}, {:.4e}]  barrier violated: {}",
-        m.max_z_over_kappa[0], m.max_z_over_kappa[1], m.max_z_over_kappa[2], m.barrier_violated
+        m.max_z_over_kappa[0],
+        m.max_z_over_kappa[1],
+        m.max_z_over_kappa[2],
+        m.barrier_violated
     );
-    println!(
+    outln!(
         "  tracking error       max {:.4e} rad, rms {:.4e} rad",
-        m.max_abs_error, m.rms_error
+        m.max_abs_error,
+        m.rms_error
     );
-    println!(
+    outln!(
         "  θ range              [{:.6e}, {:.6e}] rad",
-        m.theta.min, m.theta.max
+        m.theta.min,
+        m.theta.max
     );
-    println!(
+    outln!(
         "  ω range              [{:.4}, {:.4}] rad/s",
-        m.omega.min, m.omega.max
+        m.omega.min,
+        m.omega.max
     );
-    println!(
+    outln!(
         "  V_ap range           [{:.3}, {:.3}] V",
-        m.vap.min, m.vap.max
+        m.vap.min,
+        m.vap.max
     );
-    println!("  u range              [{:.3}, {:.3}] V", m.u.min, m.u.max);
-    println!(
+    outln!("  u range              [{:.3}, {:.3}] V", m.u.min, m.u.max);
+    outln!(
         "  work                 {} steps ({} rejected), {} RHS evaluations",
-        m.stats.accepted, m.stats.rejected, m.stats.rhs_evals
+        m.stats.accepted,
+        m.stats.rejected,
+        m.stats.rhs_evals
     );
 }
