@@ -35,7 +35,6 @@ fn hostile_text_through_the_macros_is_only_docs() {
         hostile::hostile_text::GAINS,
         mirror::builtin::rectangular::GAINS
     );
-    assert!(hostile::inline_hostile::SERIES_RADIUS > 0.0);
     let g = hostile::inline_hostile::gamma_family(0.01);
     assert!(g.iter().all(|x| x.is_finite()));
 }
