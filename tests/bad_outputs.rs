@@ -237,7 +237,10 @@ fn a_fifo_is_written_through() {
     drop(hold);
     let got = reader.join().expect("reader");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert!(got.contains("pub mod rectangular"), "the FIFO's reader got {got:?}");
+    assert!(
+        got.contains("pub mod rectangular"),
+        "the FIFO's reader got {got:?}"
+    );
     let meta = std::fs::symlink_metadata(&fifo).expect("still there");
     assert!(meta.file_type().is_fifo(), "the FIFO was replaced");
     assert_eq!(leftovers(&dir), Vec::<String>::new());
