@@ -24,7 +24,8 @@ fn both_precisions_use_libm_through_the_runtime() {
         ] {
             assert!(!src.contains(m), "std float method {m} in no_std code");
         }
-        assert_eq!(src.matches("pub mod ").count(), 3);
+        // The three built-ins and `hostile.toml`.
+        assert_eq!(src.matches("pub mod ").count(), 4);
     }
     assert!(F64_SRC.contains("::mirror_runtime::libm::log1p("));
 }
@@ -35,10 +36,10 @@ fn f32_series_branches_are_documented_as_designed_for_f32() {
         F32_SRC
             .matches("designed for f32 (unit roundoff 5.96")
             .count(),
-        3
+        4
     );
     assert_eq!(
         F64_SRC.matches("designed for unit roundoff 1.11").count(),
-        3
+        4
     );
 }
