@@ -11,6 +11,7 @@ pub mod module;
 pub mod plausible;
 pub mod spec;
 pub mod strict_feedback;
+pub mod write;
 
 pub use builder::{write_if_changed, BuildError, Builder};
 pub use design::{derive, derive_with, Design, DesignError};
@@ -20,3 +21,4 @@ pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};
 pub use spec::{
     builtin_devices, load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError,
 };
+pub use write::{write_atomic, WriteError};

@@ -7,7 +7,6 @@
 use crate::trace::Trace;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
 
 /// A plotting failure (plotters' message).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -278,9 +277,4 @@ pub fn response_svg_stopped(trace: &Trace, stop: Option<(f64, &str)>) -> Result<
         }
     }
     panels_svg(&panels, (2, 2), (1200, 900))
-}
-
-/// Writes an SVG string to `path`.
-pub fn write_svg(path: impl AsRef<Path>, svg: &str) -> Result<(), PlotError> {
-    std::fs::write(path, svg).map_err(perr)
 }
