@@ -717,3 +717,59 @@ fn negative_numbers_in_every_numeric_option() {
     let v = json(&["eval", "--theta", "nan", "--json"], 2);
     assert_eq!(v["errors"][0]["message"], "--theta must be finite, got NaN");
 }
+
+/// `mirror laws` lists every law with its keys, and `--law` picks one for any command.
+#[test]
+fn laws_are_listed_and_chosen_by_name() {
+    let o = mirror(&["laws"]);
+    assert_eq!(o.status.code(), Some(0));
+    let out = stdout(&o);
+    for law in ["barrier_backstepping", "flatness_feedback"] {
+        assert!(out.contains(law), "{out}");
+    }
+    assert!(out.contains("keys: kappa, bandwidth_hz"), "{out}");
+    let v = json(&["check", "--law", "flatness_feedback", "--json"], 0);
+    assert_eq!(v["law"], "flatness_feedback");
+    assert_eq!(v["conditions"]["drive"], Value::Bool(true));
+    let o = mirror(&["check", "--law", "flatness_fedback"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("unknown control law `flatness_fedback`"));
+}
+
+/// The flatness-based baseline tracks the four paper scenarios on the built-in device,
+/// interpreted (the compiled built-in carries the paper's law).
+#[test]
+fn flatness_feedback_tracks_the_paper_scenarios() {
+    for (name, flags) in PAPER {
+        let mut args = vec!["--law", "flatness_feedback"];
+        args.extend_from_slice(flags);
+        let v = simulate(&args);
+        assert_eq!(v["backend"], "interpreted", "{name}");
+        assert_eq!(v["stop_reason"], "completed", "{name}");
+        let e = f(&v["max_tracking_error_rad"]);
+        assert!(e < 1e-9, "{name}: tracking error {e}");
+    }
+}
+
+/// An unknown law in a spec is a located error with a suggestion.
+#[test]
+fn unknown_law_in_a_spec_is_located() {
+    let dir = scratch("unknown_law");
+    let text = std::fs::read_to_string(RECT)
+        .expect("rectangular.toml")
+        .replace(
+            "sigma = [0.5, 0.5]",
+            "sigma = [0.5, 0.5]\nlaw = \"barrier_backsteping\"",
+        );
+    let file = write(&dir, "dev.toml", &text);
+    let o = mirror(&["check", &file]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains(
+            "unknown control law `barrier_backsteping`; did you mean `barrier_backstepping`?"
+        ),
+        "{err}"
+    );
+    assert!(err.contains(":52:7:"), "{err}");
+}

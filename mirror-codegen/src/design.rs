@@ -114,12 +114,16 @@ pub enum GainSource {
 /// The controller gains.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Gains {
-    /// c1, c2, c3 in 1/s.
+    /// The law's three gains (the paper's law: c1, c2, c3 in 1/s).
     pub c: [f64; 3],
-    /// σ_z1, σ_z2 (NaN when not given).
+    /// Their names and units, as reports print them.
+    pub labels: [&'static str; 3],
+    /// σ_z1, σ_z2 (NaN when not given or not used by the law).
     pub sigma: [f64; 2],
     /// Synthesised or given.
     pub source: GainSource,
+    /// The fastest rate the gains give the closed loop, 1/s (sampling-rate advice).
+    pub loop_rate: f64,
 }
 
 /// A law's gain conditions, each with the bound it imposes (the paper's law: (18), (19),
@@ -388,8 +392,13 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     .map_err(lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
     let mut checks = crate::checks::run(&mut g, &act, &static_vap2);
-    checks.law_non_finite =
-        crate::plausible::law_non_finite(&controller, &static_vap2, &act.params, out.gains.c);
+    checks.law_non_finite = crate::plausible::law_non_finite(
+        &controller,
+        &static_vap2,
+        &act.params,
+        out.gains.c,
+        law.barrier_domain(),
+    );
     Ok(Design {
         spec: spec.clone(),
         law: law.name(),

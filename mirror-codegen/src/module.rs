@@ -150,18 +150,10 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         "Plant (7): [θ̇, ω̇, V̇_ap] from (θ, ω, V_ap) and the amplifier command V_sp, with torque (6) from C_ep = C0γ(θ) and C_en = C0γ(−θ) (paper-corrections §3) and the amplifier circuit (R, Cp) of Fig. 3.",
         &eo,
     );
-    let controller = emit_fn(
-        &design.controller,
-        "controller",
-        "Backstepping–barrier controller: [u (21), z1 = θ − y_d, z2 = ω − α1 (11), z3 = V_ap² − α2 (15), α2] from the state and y_d…y_d‴; α̇1, α̇2 are total time derivatives along (8) (paper-corrections §5–7).",
-        &eo,
-    );
-    let lyap = emit_fn(
-        &design.lyapunov,
-        "lyapunov",
-        "Barrier Lyapunov function V of (20), for monitoring (infinite or NaN outside the domain (27)).",
-        &eo,
-    );
+    let law = crate::law::law(design.law).expect("a design's law is registered");
+    let controller = emit_fn(&design.controller, "controller", law.controller_doc(), &eo);
+    let lyap = emit_fn(&design.lyapunov, "lyapunov", law.lyapunov_doc(), &eo);
+    let gains_doc = doc_attrs(law.gains_doc());
     let description = doc_text(&design.spec.description);
     let description = description.trim_end();
     let doc = doc_attrs(&format!(
@@ -188,7 +180,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             pub const KAPPA: [#ty; 3] = #kappa;
             /// Barrier weights [k1, k2, k3] of (10), (13), (20).
             pub const K_BARRIER: [#ty; 3] = #kk;
-            /// Gains [c1, c2, c3] of (11), (15), (21), in 1/s, checked against (18), (19), (25), (26).
+            #gains_doc
             pub const GAINS: [#ty; 3] = #gains;
             #radius_doc
             pub const SERIES_RADIUS: #ty = #radius_lit;

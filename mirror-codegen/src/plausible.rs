@@ -29,13 +29,14 @@ const STATIC_U_TOLERANCE: f64 = 1e-3;
 
 /// Evaluates the control law (u, z, α2) over the operating range at the static states
 /// (ω = 0, V_ap holding θ at the bias, y_d = θ), at the states with z_i = ±κ_i/2 around them,
-/// and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
+/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
 /// finite. Angles where no static V_ap exists are reported by the static check instead.
 pub(crate) fn law_non_finite(
     controller: &Program,
     static_vap2: &Program,
     p: &Params,
     c: [f64; 3],
+    barrier_domain: bool,
 ) -> Option<LawSample> {
     let mut ctl = Evaluator::new(controller);
     let mut st = Evaluator::new(static_vap2);
@@ -72,18 +73,24 @@ pub(crate) fn law_non_finite(
     }
     let n = 32;
     let half = p.kappa.map(|k| 0.5 * k);
-    let offsets = [0.0, -1.0, 1.0];
+    // A law that keeps the errors inside the barriers must be finite there; another law is
+    // probed at the static states only.
+    let offsets: &[f64] = if barrier_domain {
+        &[0.0, -1.0, 1.0]
+    } else {
+        &[0.0]
+    };
     for i in 0..=n {
         let th = p.theta_min + (p.theta_max - p.theta_min) * i as f64 / n as f64;
         let v2 = st.eval_vec(&[th])[0];
         if !(v2.is_finite() && v2 > 0.0) {
             continue;
         }
-        for s1 in offsets {
+        for &s1 in offsets {
             // z1 = θ − y_d; α1 = −c1 z1 + ẏ_d with ẏ_d = 0; z2 = ω − α1.
             let z1 = s1 * half[0];
             let yd = th - z1;
-            for s2 in offsets {
+            for &s2 in offsets {
                 let om = -c[0] * z1 + s2 * half[1];
                 // α2 does not depend on V_ap: read it at the static V_ap, then place z3.
                 let x = [th, om, v2.sqrt(), yd, 0.0, 0.0, 0.0];
@@ -96,7 +103,7 @@ pub(crate) fn law_non_finite(
                     }
                 }
                 let alpha2 = out[4];
-                for s3 in offsets {
+                for &s3 in offsets {
                     let vap2 = alpha2 + s3 * half[2];
                     if vap2 > 0.0 {
                         let x = [th, om, vap2.sqrt(), yd, 0.0, 0.0, 0.0];

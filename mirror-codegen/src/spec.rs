@@ -222,6 +222,8 @@ pub struct Controller {
     pub c: Option<[f64; 3]>,
     /// The control law by name (`barrier_backstepping`, the paper's, when absent).
     pub law: &'static str,
+    /// Closed-loop bandwidth of `flatness_feedback` (Hz), if given.
+    pub bandwidth_hz: Option<f64>,
 }
 
 /// A parsed and validated device specification, in SI units.
@@ -935,7 +937,7 @@ const OPERATION_KEYS: &[&str] = &[
     "theta_min_deg",
     "theta_max_deg",
 ];
-const CONTROLLER_KEYS: &[&str] = &["law", "kappa", "k", "sigma", "c"];
+const CONTROLLER_KEYS: &[&str] = &["law", "kappa", "k", "sigma", "c", "bandwidth_hz"];
 
 fn node_span(k: &Key, n: &Node) -> Range<usize> {
     n.span.clone().or_else(|| k.span.clone()).unwrap_or(0..0)
@@ -1709,7 +1711,14 @@ impl<'a> Cx<'a> {
         let sigma = self.array::<2>(t, "sigma", Bound::Open01, None);
         let c = self.array::<3>(t, "c", Bound::Positive, None);
         let law = self.law_name(t);
-        if t.get("sigma").is_none() && t.get("c").is_none() {
+        let bandwidth_hz = match t.get("bandwidth_hz") {
+            None => Some(None),
+            Some((k, n)) => self
+                .as_number(&t.key_path("bandwidth_hz"), k, n, Bound::Positive)
+                .map(Some),
+        };
+        let backstepping = law == Some("barrier_backstepping");
+        if backstepping && t.get("sigma").is_none() && t.get("c").is_none() {
             self.err(
                 &t.key_path("sigma"),
                 t.span.clone(),
@@ -1726,6 +1735,7 @@ impl<'a> Cx<'a> {
             sigma: sigma?,
             c: c?,
             law: law?,
+            bandwidth_hz: bandwidth_hz?,
         })
     }
 

@@ -34,7 +34,7 @@ fn report(d: &Design) -> String {
          infeasible_static_angles {}\n\
          C0 {:.9e} F, J {:.9e} kg m2, b {:.9e}\n\
          gains c = [{:.6e}, {:.6e}, {:.6e}], sigma = [{}, {}], {:?}\n\
-         (18) {}\n(19) {}\n(25) {}\n(26) {}\n\
+         {conds}\n\
          series branch: {}\n\
          controller closed form: {} arithmetic ops, {} transcendental calls {:?}\n\
          controller variants {}\n",
@@ -59,10 +59,6 @@ fn report(d: &Design) -> String {
         d.gains.sigma[0],
         d.gains.sigma[1],
         d.gains.source,
-        cond(d.conditions.get("(18)").expect("(18)")),
-        cond(d.conditions.get("(19)").expect("(19)")),
-        cond(d.conditions.get("(25)").expect("(25)")),
-        cond(d.conditions.get("(26)").expect("(26)")),
         match b {
             Some(b) => format!(
                 "|θ| < {:.6e} rad, {} terms, agreement {:?}",
@@ -80,6 +76,12 @@ fn report(d: &Design) -> String {
         ops.calls,
         d.controller.variants.len(),
         name = d.spec.name,
+        conds = d
+            .conditions
+            .iter()
+            .map(|c| format!("{} {}", c.label, cond(c)))
+            .collect::<Vec<_>>()
+            .join("\n"),
     )
 }
 
@@ -144,4 +146,28 @@ fn normalize_divides_gamma_by_its_flat_value() {
         );
     }
     assert!(norm.branch_at_zero().is_some());
+}
+
+/// The second law on the paper's device: its module and report are snapshotted like the
+/// paper's law, its gains place the three error poles at −2π·bandwidth_hz, and it shares
+/// the plant (and so the plant program) with the paper's law.
+#[test]
+fn flatness_feedback_module_and_report() {
+    let src = builtin_devices()[0].1.replace(
+        "sigma = [0.5, 0.5]",
+        "law = \"flatness_feedback\"\nbandwidth_hz = 5000.0",
+    );
+    let d = derive(&parse_spec(&src).expect("spec")).expect("design");
+    assert_eq!(d.law, "flatness_feedback");
+    assert!(d.failures().is_empty(), "{:?}", d.failures());
+    let wb = 2.0 * std::f64::consts::PI * 5000.0;
+    let want = [wb * wb * wb, 3.0 * wb * wb, 3.0 * wb];
+    for (g, w) in d.gains.c.iter().zip(want) {
+        assert!((g - w).abs() <= 1e-12 * w, "{:?}", d.gains.c);
+    }
+    let paper = &designs()[0].1;
+    assert_eq!(paper.plant, d.plant, "the plant does not depend on the law");
+    let code = emit_module(&d, &ModuleOptions::default()).expect("emits");
+    insta::assert_snapshot!("module_rectangular_flatness", code);
+    insta::assert_snapshot!("report_rectangular_flatness", report(&d));
 }

@@ -54,7 +54,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
             "error: --bias-steps must be between 1 and 100000",
         ));
     }
-    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let dev = load(&args.device)?;
     let sweep = BiasSweep {
         from: args.bias_from,
         to: args.bias_to,

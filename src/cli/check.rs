@@ -22,7 +22,7 @@ pub struct CheckArgs {
 
 /// Runs `mirror check`.
 pub fn run(args: &CheckArgs) -> Result<i32, CliError> {
-    let dev = load_unchecked(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let dev = load_unchecked(&args.device)?;
     if args.json {
         print_json(&report_json(&dev));
     } else {
@@ -271,22 +271,37 @@ pub fn report_text(dev: &Loaded) -> String {
         );
     }
     let _ = writeln!(s, "\ncontroller");
+    let _ = writeln!(s, "  {:<30}{}", "law", d.law);
+    let split = |l: &'static str| l.split_once(' ').unwrap_or((l, ""));
+    let one_unit = g.labels.iter().all(|l| split(l).1 == split(g.labels[0]).1);
+    let mut gains = (0..3)
+        .map(|i| {
+            let (name, unit) = split(g.labels[i]);
+            match one_unit {
+                true => format!("{name} = {:.6e}", g.c[i]),
+                false => format!("{name} = {:.6e} {unit}", g.c[i]),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    if one_unit {
+        gains = format!("{gains}  {}", split(g.labels[0]).1);
+    }
     let _ = writeln!(
         s,
-        "  {:<30}c1 = {:.6e}, c2 = {:.6e}, c3 = {:.6e}  (1/s)",
+        "  {:<30}{gains}",
         match g.source {
             GainSource::Synthesised => "gains (synthesised)",
             GainSource::Given => "gains (given)",
         },
-        g.c[0],
-        g.c[1],
-        g.c[2]
     );
-    let _ = writeln!(
-        s,
-        "  σ_z1, σ_z2                    {:.6}, {:.6}",
-        g.sigma[0], g.sigma[1]
-    );
+    if g.sigma.iter().all(|x| x.is_finite()) {
+        let _ = writeln!(
+            s,
+            "  σ_z1, σ_z2                    {:.6}, {:.6}",
+            g.sigma[0], g.sigma[1]
+        );
+    }
     let _ = writeln!(
         s,
         "  κ                             [{} rad, {} rad/s, {} V²]",

@@ -9,7 +9,7 @@ use mirror::codegen::{
 };
 use mirror::runtime::{ControlOutput, Controller, Plant};
 
-use super::CliError;
+use super::{CliError, DeviceArgs};
 
 /// How the device's plant, controller and γ family are evaluated.
 pub enum Backend {
@@ -135,8 +135,35 @@ pub struct SourceSpec {
     pub builtin: Option<&'static str>,
 }
 
-/// Parses `file` if given, else the built-in device `name` (default: the first, rectangular).
-pub fn load_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpec, CliError> {
+/// Parses the device file if given, else the built-in device (default: the first,
+/// rectangular), with the control law `--law` if given.
+pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
+    let mut src = load_spec_source(args.file.as_deref(), args.device.as_deref())?;
+    if let Some(name) = &args.law {
+        let law = mirror::codegen::law(name).ok_or_else(|| {
+            let names: Vec<&str> = mirror::codegen::laws().iter().map(|l| l.name()).collect();
+            CliError::input(format!(
+                "error: unknown control law `{name}` for --law (laws: {}; `mirror laws` describes them)",
+                names.join(", ")
+            ))
+        })?;
+        let c = &mut src.spec.controller;
+        if law.name() == "barrier_backstepping" && c.sigma.is_none() && c.c.is_none() {
+            return Err(CliError::input(format!(
+                "{}: error: --law barrier_backstepping needs `sigma = [σ1, σ2]` or `c = [c1, c2, c3]` in [controller]",
+                src.label
+            )));
+        }
+        if c.law != law.name() {
+            // The compiled built-in carries its spec's law; another law is interpreted.
+            c.law = law.name();
+            src.builtin = None;
+        }
+    }
+    Ok(src)
+}
+
+fn load_spec_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpec, CliError> {
     let (label, spec, builtin) = match file {
         Some(path) => {
             let label = path.display().to_string();
@@ -178,8 +205,8 @@ pub fn load_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpec
 /// their compiled code, files the interpreter.
 /// Like [`load_unchecked`], but a design whose checks fail is bad input (exit 2), reported
 /// one line per failed check at the spec key it concerns.
-pub fn load(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError> {
-    let dev = load_unchecked(file, name)?;
+pub fn load(args: &DeviceArgs) -> Result<Loaded, CliError> {
+    let dev = load_unchecked(args)?;
     let fails = dev.design.failure_errors();
     if fails.is_empty() {
         print_warnings(&dev.label, &dev.design);
@@ -192,12 +219,12 @@ pub fn load(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError>
 }
 
 /// Parses and derives a device (a file, or a built-in), without requiring its checks to pass.
-pub fn load_unchecked(file: Option<&Path>, name: Option<&str>) -> Result<Loaded, CliError> {
+pub fn load_unchecked(args: &DeviceArgs) -> Result<Loaded, CliError> {
     let SourceSpec {
         label,
         spec,
         builtin,
-    } = load_source(file, name)?;
+    } = load_source(args)?;
     let design = derive(&spec)
         .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&label)).collect()))?;
     let backend = builtin

@@ -27,7 +27,7 @@ pub fn run(args: &EvalArgs) -> Result<i32, CliError> {
             "error: --theta must be finite, got {t}"
         )));
     }
-    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let dev = load(&args.device)?;
     let rows: Vec<(f64, [f64; 4])> = args
         .theta
         .iter()

@@ -27,7 +27,7 @@ pub struct GenerateArgs {
 
 /// Runs `mirror generate`.
 pub fn run(args: &GenerateArgs) -> Result<i32, CliError> {
-    let src = load_source(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let src = load_source(&args.device)?;
     let opts = ModuleOptions {
         float: if args.f32 { FloatTy::F32 } else { FloatTy::F64 },
         no_std: args.no_std,

@@ -108,6 +108,9 @@ pub struct DeviceArgs {
     /// Built-in device name (rectangular, parallel_plate, partial_electrode).
     #[arg(long, value_name = "NAME", conflicts_with = "file")]
     pub device: Option<String>,
+    /// Control law, overriding the spec's `[controller] law` (`mirror laws` lists them).
+    #[arg(long, value_name = "LAW")]
+    pub law: Option<String>,
 }
 
 impl DeviceArgs {
@@ -150,6 +153,9 @@ enum Command {
     /// Performance medians: control law, γ family, scan, code generation and its scaling.
     #[command(after_help = EXIT_CODES)]
     Bench(bench_cmd::BenchArgs),
+    /// The control laws, one line each, with the `[controller]` keys they read.
+    #[command(after_help = EXIT_CODES)]
+    Laws,
 }
 
 /// Whether `arg` is a negative number or a comma-separated list of numbers starting with
@@ -212,6 +218,10 @@ pub fn run() -> i32 {
         Some(Command::Generate(a)) => generate::run(&a),
         Some(Command::Robust(a)) => robust_cmd::run(&a),
         Some(Command::Bench(a)) => bench_cmd::run(&a),
+        Some(Command::Laws) => {
+            laws();
+            Ok(0)
+        }
     };
     match result {
         Ok(code) => code,
@@ -227,6 +237,14 @@ pub fn run() -> i32 {
     }
 }
 
+/// `mirror laws`: every control law, one line each, with the `[controller]` keys it reads.
+fn laws() {
+    for law in mirror::codegen::laws() {
+        outln!("{:<22}{}", law.name(), law.summary());
+        outln!("{:<22}keys: {}", "", law.keys().join(", "));
+    }
+}
+
 impl Command {
     /// Whether the command was asked for JSON output.
     fn json(&self) -> bool {
@@ -237,7 +255,7 @@ impl Command {
             Command::Analyze(a) => a.json,
             Command::Robust(a) => a.json,
             Command::Bench(a) => a.json,
-            Command::Paper(_) | Command::Generate(_) => false,
+            Command::Paper(_) | Command::Generate(_) | Command::Laws => false,
         }
     }
 }

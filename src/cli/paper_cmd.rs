@@ -24,6 +24,7 @@ impl Default for PaperArgs {
             device: DeviceArgs {
                 file: None,
                 device: None,
+                law: None,
             },
             out: PathBuf::from("out"),
         }
@@ -32,7 +33,7 @@ impl Default for PaperArgs {
 
 /// Runs `mirror paper`.
 pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
-    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let dev = load(&args.device)?;
     outln!(
         "device {} ({}, {} backend); pre-charged start, continuous control",
         dev.design.spec.name,

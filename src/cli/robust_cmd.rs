@@ -173,7 +173,7 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             a.require_ok
         )));
     }
-    let src = load_source(a.device.file.as_deref(), a.device.device.as_deref())?;
+    let src = load_source(&a.device)?;
     let design = derive(&src.spec)
         .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&src.label)).collect()))?;
     // Like every other command, refuse a design whose checks fail: its controller is not

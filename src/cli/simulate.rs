@@ -116,7 +116,7 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         return Err(CliError::input("error: --output-us must be finite and ≥ 0"));
     }
     opts.output_interval = args.output_us * 1e-6;
-    let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
+    let dev = load(&args.device)?;
     opts.theta_range = dev.theta_range();
     let sc = args
         .reference

@@ -31,6 +31,22 @@ impl ControlLaw for BarrierBackstepping {
         &["kappa", "k", "sigma", "c"]
     }
 
+    fn barrier_domain(&self) -> bool {
+        true
+    }
+
+    fn controller_doc(&self) -> &'static str {
+        "Backstepping–barrier controller: [u (21), z1 = θ − y_d, z2 = ω − α1 (11), z3 = V_ap² − α2 (15), α2] from the state and y_d…y_d‴; α̇1, α̇2 are total time derivatives along (8) (paper-corrections §5–7)."
+    }
+
+    fn lyapunov_doc(&self) -> &'static str {
+        "Barrier Lyapunov function V of (20), for monitoring (infinite or NaN outside the domain (27))."
+    }
+
+    fn gains_doc(&self) -> &'static str {
+        "Gains [c1, c2, c3] of (11), (15), (21), in 1/s, checked against (18), (19), (25), (26)."
+    }
+
     fn derive(&self, g: &mut Graph, input: &LawInput<'_>) -> Result<LawDesign, Vec<DesignError>> {
         let form = input.form;
         let p = &input.actuator.params;
@@ -140,8 +156,10 @@ fn gains_and_conditions(
     (
         Gains {
             c,
+            labels: ["c1 (1/s)", "c2 (1/s)", "c3 (1/s)"],
             sigma: [s1, s2],
             source,
+            loop_rate: c.iter().copied().fold(0.0, f64::max),
         },
         conditions,
     )

@@ -11,8 +11,10 @@ use crate::spec::DeviceSpec;
 use crate::strict_feedback::StrictFeedback;
 
 mod barrier_backstepping;
+mod flatness_feedback;
 
 pub use barrier_backstepping::BarrierBackstepping;
+pub use flatness_feedback::{FlatnessFeedback, DEFAULT_BANDWIDTH_HZ};
 
 /// What a law derives from.
 pub struct LawInput<'a> {
@@ -47,13 +49,21 @@ pub trait ControlLaw {
     fn summary(&self) -> &'static str;
     /// The `[controller]` keys the law reads.
     fn keys(&self) -> &'static [&'static str];
+    /// Whether the law keeps |z_i| < κ_i (a barrier domain its checks probe inside).
+    fn barrier_domain(&self) -> bool;
+    /// The generated `controller` function's doc: what its five outputs are.
+    fn controller_doc(&self) -> &'static str;
+    /// The generated `lyapunov` function's doc.
+    fn lyapunov_doc(&self) -> &'static str;
+    /// The generated `GAINS` const's doc.
+    fn gains_doc(&self) -> &'static str;
     /// Derives the law on `g`.
     fn derive(&self, g: &mut Graph, input: &LawInput<'_>) -> Result<LawDesign, Vec<DesignError>>;
 }
 
 /// Every law, the default (the paper's) first.
 pub fn laws() -> Vec<Box<dyn ControlLaw>> {
-    vec![Box::new(BarrierBackstepping)]
+    vec![Box::new(BarrierBackstepping), Box::new(FlatnessFeedback)]
 }
 
 /// The law called `name`.

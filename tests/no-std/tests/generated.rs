@@ -24,8 +24,8 @@ fn both_precisions_use_libm_through_the_runtime() {
         ] {
             assert!(!src.contains(m), "std float method {m} in no_std code");
         }
-        // The three built-ins and `hostile.toml`.
-        assert_eq!(src.matches("pub mod ").count(), 4);
+        // The three built-ins, `hostile.toml` and `rectangular_flatness.toml`.
+        assert_eq!(src.matches("pub mod ").count(), 5);
     }
     assert!(F64_SRC.contains("::mirror_runtime::libm::log1p("));
 }
@@ -36,10 +36,23 @@ fn f32_series_branches_are_documented_as_designed_for_f32() {
         F32_SRC
             .matches("designed for f32 (unit roundoff 5.96")
             .count(),
-        4
+        5
     );
     assert_eq!(
         F64_SRC.matches("designed for unit roundoff 1.11").count(),
-        4
+        5
     );
+}
+
+/// The flatness-based law, generated for `no_std` in both precisions: at rest (θ = 0, ω = 0,
+/// V_ap = V_B, y_d ≡ 0) it commands nothing (u = 0) and every error is zero.
+#[test]
+fn flatness_law_rests_at_rest() {
+    use mirror_no_std::{f32dev, f64dev};
+    let r = f64dev::rectangular_flatness::controller(0.0, 0.0, 200.0, 0.0, 0.0, 0.0, 0.0);
+    assert!(r[0].abs() < 1e-9, "{r:?}");
+    assert!((r[4] - 200.0 * 200.0).abs() < 1e-6, "{r:?}");
+    let r = f32dev::rectangular_flatness::controller(0.0, 0.0, 200.0, 0.0, 0.0, 0.0, 0.0);
+    assert!(r[0].abs() < 1e-2, "{r:?}");
+    assert!(r.iter().all(|v| v.is_finite()), "{r:?}");
 }
