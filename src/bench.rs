@@ -885,7 +885,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
     let paper_interpreted_ms = paper_all(&idev, opts.run_repeats.min(3))?;
 
     let mut codegens = Vec::new();
-    for name in crate::builtin::NAMES {
+    for name in crate::builtin::names() {
         say(&format!("codegen {name}"));
         let s = crate::builtin::source(name).ok_or("missing built-in")?;
         codegens.push(codegen(s, opts.run_repeats)?);

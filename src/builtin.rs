@@ -1,10 +1,59 @@
 //! The built-in devices, generated at build time by `mirror_codegen::Builder` from
-//! `geometries/*.toml` (see `build.rs`) and compiled into the crate.
+//! `geometries/*.toml` (see `build.rs`) and compiled into the crate, with their registry:
+//! [`DEVICES`] is generated from `mirror_codegen::builtin_devices()`, the one list of
+//! built-ins that the CLI, the tests and `build.rs` all use.
+
+use mirror_runtime::{ControlOutput, Controller, Plant};
 
 include!(concat!(env!("OUT_DIR"), "/builtin_devices.rs"));
 
+/// A compiled device: its plant and controller in one object.
+pub trait CompiledDevice: Plant + Controller + Sync {}
+
+impl<T: Plant + Controller + Sync> CompiledDevice for T {}
+
+/// One built-in device: its name, its compiled plant and controller, and its γ family.
+#[derive(Clone, Copy)]
+pub struct Builtin {
+    /// The device's name (`device.name`, also its module's name).
+    pub name: &'static str,
+    /// The compiled plant and controller (the module's `Device`).
+    pub device: &'static dyn CompiledDevice,
+    /// γ, γ′, γ″, γ‴ through the compiled code.
+    pub gamma_family: fn(f64) -> [f64; 4],
+}
+
+impl Plant for Builtin {
+    fn rhs(&self, x: &[f64; 3], v_sp: f64) -> [f64; 3] {
+        self.device.rhs(x, v_sp)
+    }
+
+    fn bias(&self) -> f64 {
+        self.device.bias()
+    }
+}
+
+impl Controller for Builtin {
+    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        self.device.control(x, yd)
+    }
+
+    fn kappa(&self) -> [f64; 3] {
+        self.device.kappa()
+    }
+}
+
+include!(concat!(env!("OUT_DIR"), "/builtin_registry.rs"));
+
 /// Names of the built-in devices, the paper's rectangular mirror first.
-pub const NAMES: [&str; 3] = ["rectangular", "parallel_plate", "partial_electrode"];
+pub fn names() -> impl Iterator<Item = &'static str> {
+    DEVICES.iter().map(|b| b.name)
+}
+
+/// The built-in device `name`.
+pub fn get(name: &str) -> Option<Builtin> {
+    DEVICES.iter().copied().find(|b| b.name == name)
+}
 
 /// The TOML source of a built-in device.
 pub fn source(name: &str) -> Option<&'static str> {
@@ -16,10 +65,5 @@ pub fn source(name: &str) -> Option<&'static str> {
 
 /// γ, γ′, γ″, γ‴ of a built-in device, through its compiled code.
 pub fn gamma_family(name: &str) -> Option<fn(f64) -> [f64; 4]> {
-    match name {
-        "rectangular" => Some(rectangular::gamma_family),
-        "parallel_plate" => Some(parallel_plate::gamma_family),
-        "partial_electrode" => Some(partial_electrode::gamma_family),
-        _ => None,
-    }
+    get(name).map(|b| b.gamma_family)
 }

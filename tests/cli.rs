@@ -675,7 +675,7 @@ fn plausibility_errors_and_warnings() {
     let v = json(&["check", &unused, "--json"], 0);
     assert_eq!(v["warnings"].as_array().unwrap().len(), 1);
     // The built-in devices use every name.
-    for dev in ["rectangular", "parallel_plate", "partial_electrode"] {
+    for dev in mirror::builtin::names() {
         let o = mirror(&["check", "--device", dev]);
         assert_eq!(o.status.code(), Some(0));
         assert!(stderr(&o).is_empty(), "{dev}: {}", stderr(&o));

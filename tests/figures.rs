@@ -119,20 +119,11 @@ fn scenario_figures<D: Plant + Controller>(t: &mut Table, name: &str, dev: &D, d
 
 fn figures() -> BTreeMap<String, f64> {
     let mut t = Table::default();
-    for name in builtin::NAMES {
-        let d = design(name);
-        design_figures(&mut t, name, &d);
-        static_figures(&mut t, name, &d);
-        match name {
-            "rectangular" => scenario_figures(&mut t, name, &builtin::rectangular::Device, &d),
-            "parallel_plate" => {
-                scenario_figures(&mut t, name, &builtin::parallel_plate::Device, &d)
-            }
-            "partial_electrode" => {
-                scenario_figures(&mut t, name, &builtin::partial_electrode::Device, &d)
-            }
-            other => panic!("unknown built-in {other}"),
-        }
+    for b in builtin::DEVICES {
+        let d = design(b.name);
+        design_figures(&mut t, b.name, &d);
+        static_figures(&mut t, b.name, &d);
+        scenario_figures(&mut t, b.name, b, &d);
     }
     t.0
 }

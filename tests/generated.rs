@@ -110,9 +110,9 @@ fn compare<D: Controller + Plant>(name: &str, dev: &D) {
 
 #[test]
 fn compiled_and_interpreted_agree_at_1000_admissible_points() {
-    compare("rectangular", &builtin::rectangular::Device);
-    compare("parallel_plate", &builtin::parallel_plate::Device);
-    compare("partial_electrode", &builtin::partial_electrode::Device);
+    for b in builtin::DEVICES {
+        compare(b.name, b);
+    }
 }
 
 #[test]

@@ -18,29 +18,18 @@ pub enum Backend {
     /// The built-in device's code, generated at build time and compiled into the binary.
     Compiled {
         /// The device (`mirror::builtin::<name>::Device`).
-        device: Box<dyn CompiledDevice>,
+        device: Box<mirror::builtin::Builtin>,
         /// Its γ family.
         family: fn(f64) -> [f64; 4],
     },
 }
 
-/// A plant and controller in one object (the compiled built-in devices).
-pub trait CompiledDevice: Plant + Controller {}
-
-impl<T: Plant + Controller> CompiledDevice for T {}
-
 /// The compiled built-in device `name`, if there is one.
 fn compiled(name: &str) -> Option<Backend> {
-    use mirror::builtin;
-    let device: Box<dyn CompiledDevice> = match name {
-        "rectangular" => Box::new(builtin::rectangular::Device),
-        "parallel_plate" => Box::new(builtin::parallel_plate::Device),
-        "partial_electrode" => Box::new(builtin::partial_electrode::Device),
-        _ => return None,
-    };
+    let b = mirror::builtin::get(name)?;
     Some(Backend::Compiled {
-        device,
-        family: builtin::gamma_family(name)?,
+        device: Box::new(b),
+        family: b.gamma_family,
     })
 }
 
@@ -122,7 +111,7 @@ impl Controller for Loaded {
 
 /// The names of the built-in devices.
 pub fn builtin_names() -> Vec<&'static str> {
-    builtin_devices().iter().map(|(n, _)| *n).collect()
+    mirror::builtin::names().collect()
 }
 
 /// A parsed spec: its label for messages, the spec, and the built-in name if it is one.
