@@ -317,6 +317,40 @@ fn build_expressions(
     Ok((gamma, c0, scope))
 }
 
+/// The error for a derivation that passed the graph's budget ([`Graph::node_budget`],
+/// [`Graph::operand_budget`]): γ's derivatives grow faster than any usable design needs.
+fn budget_error(g: &Graph, key: &str, what: &str) -> Vec<DesignError> {
+    vec![DesignError::at(
+        key,
+        format!(
+            "deriving {what} passes the symbolic budget of {} graph nodes or {} operands: γ's \
+             derivatives grow too fast (simplify γ: fewer factors, less nesting)",
+            g.node_budget(),
+            g.operand_budget()
+        ),
+    )]
+}
+
+/// The budget error if a stage exhausted the graph, else the stage's own result.
+fn staged<T, E>(
+    g: &Graph,
+    key: &str,
+    what: &str,
+    r: Result<T, E>,
+    err: impl FnOnce(E) -> Vec<DesignError>,
+) -> Result<T, Vec<DesignError>> {
+    if g.exhausted() {
+        Err(budget_error(g, key, what))
+    } else {
+        r.map_err(err)
+    }
+}
+
+/// The budget error if the graph is exhausted.
+fn ensure_budget(g: &Graph, key: &str, what: &str) -> Result<(), Vec<DesignError>> {
+    staged(g, key, what, Ok(()), |()| Vec::new())
+}
+
 /// Derives and checks the design of a device.
 pub fn derive(spec: &DeviceSpec) -> Result<Design, Vec<DesignError>> {
     derive_with(spec, f64::EPSILON / 2.0)
@@ -363,7 +397,8 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let span = o.theta_max.max(-o.theta_min);
     let (lo, hi) = (-span, span);
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
-    let mut kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps).map_err(|e| {
+    let r = design_kernel(&mut g, gamma, lo, hi, 3, eps);
+    let mut kernel = staged(&g, &gkey, "γ's breakdown points and series", r, |e| {
         vec![DesignError::at(
             &gkey,
             format!("γ cannot be expanded at a singular point: {e}"),
@@ -393,8 +428,10 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         )]);
     }
     if spec.capacitance.normalize {
-        let fam = family_program(&mut g, &kernel, "theta", 0, &LowerOptions::default())
-            .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+        let r = family_program(&mut g, &kernel, "theta", 0, &LowerOptions::default());
+        let fam = staged(&g, &gkey, "γ", r, |e| {
+            vec![DesignError::at(&gkey, e.to_string())]
+        })?;
         let g0 = mirror_symbolic::Evaluator::new(&fam).eval_vec(&[0.0])[0];
         if !(g0.is_finite() && g0 > 0.0) {
             return Err(vec![DesignError::at(
@@ -405,13 +442,17 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         // The normalised γ has the same singular points; its branches are redesigned.
         let scaled = g.scale(1.0 / g0, gamma_body);
         gamma = g.define_function("gamma", theta_s, scaled);
-        kernel = design_kernel(&mut g, gamma, lo, hi, 3, eps)
-            .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+        let r = design_kernel(&mut g, gamma, lo, hi, 3, eps);
+        kernel = staged(&g, &gkey, "the normalised γ's series", r, |e| {
+            vec![DesignError::at(&gkey, e.to_string())]
+        })?;
     }
     let lower_opts = LowerOptions::default();
     let branches = [kernel.lowering_branches()];
-    let family = family_program(&mut g, &kernel, "theta", 3, &lower_opts)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let r = family_program(&mut g, &kernel, "theta", 3, &lower_opts);
+    let family = staged(&g, &gkey, "γ′, γ″, γ‴", r, |e| {
+        vec![DesignError::at(&gkey, e.to_string())]
+    })?;
 
     // ----- the plant (7) -----
     let s = |g: &mut Graph, n: &str| g.symbol(n);
@@ -467,8 +508,10 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         ("vap".into(), v_s),
         ("vsp".into(), vsp_s),
     ];
-    let plant = lower(&mut g, &plant_in, &plant_out, &branches, &lower_opts)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    let r = lower(&mut g, &plant_in, &plant_out, &branches, &lower_opts);
+    let plant = staged(&g, &gkey, "the plant (7)", r, |e| {
+        vec![DesignError::at(&gkey, e.to_string())]
+    })?;
 
     // ----- strict-feedback form (8): v_ap = V_ap², ω̇ affine in v_ap, v̇_ap affine in V_sp -----
     let vap2_s = g.symbol("v_ap");
@@ -520,7 +563,10 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
             terms.push(g.mul(dy, y[i + 1]));
         }
         let dy3 = g.derivative(e, y_s[3]);
-        debug_assert_eq!(g.as_const(dy3), Some(0.0), "nothing depends on y_d⁗");
+        debug_assert!(
+            g.exhausted() || g.as_const(dy3) == Some(0.0),
+            "nothing depends on y_d⁗"
+        );
         g.sum(&terms)
     };
     let z1 = g.sub(th, y[0]);
@@ -572,16 +618,21 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         .map(|s| s.to_string())
         .zip([u, z1, z2, z3, alpha2])
         .collect();
-    let controller = lower(&mut g, &ctrl_in, &ctrl_out, &branches, &lower_opts)
-        .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
-    let lyapunov = lower(
+    ensure_budget(&g, &gkey, "the controller's α̇1, α̇2 and u")?;
+    let r = lower(&mut g, &ctrl_in, &ctrl_out, &branches, &lower_opts);
+    let controller = staged(&g, &gkey, "the controller", r, |e| {
+        vec![DesignError::at(&gkey, e.to_string())]
+    })?;
+    let r = lower(
         &mut g,
         &ctrl_in,
         &[("lyapunov".to_string(), lyap)],
         &branches,
         &lower_opts,
-    )
-    .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    );
+    let lyapunov = staged(&g, &gkey, "the Lyapunov function (20)", r, |e| {
+        vec![DesignError::at(&gkey, e.to_string())]
+    })?;
 
     // Static v_ap*(θ): ω = 0, ω̇ = 0 solved for v_ap (ERRATA 13).
     let mut at_rest = BTreeMap::new();
@@ -590,14 +641,16 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let slope_rest = g.substitute(domega_dv, &at_rest);
     let nf = g.neg(free_rest);
     let vstar = g.div(nf, slope_rest);
-    let static_vap2 = lower(
+    let r = lower(
         &mut g,
         &[("theta".into(), theta_s)],
         &[("vap2".into(), vstar)],
         &branches,
         &lower_opts,
-    )
-    .map_err(|e| vec![DesignError::at(&gkey, e.to_string())])?;
+    );
+    let static_vap2 = staged(&g, &gkey, "the static curve", r, |e| {
+        vec![DesignError::at(&gkey, e.to_string())]
+    })?;
 
     // ----- checks -----
     let gz = fam_eval.eval_vec(&[0.0]);
@@ -611,6 +664,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         .map(|b| b.x)
         .next();
     let neg = mirror_symbolic::breakdown_points(&mut g, def.body, def.var, -far, 0.0);
+    ensure_budget(&g, &gkey, "the touch angles")?;
     let touch_angle_negative = neg
         .iter()
         .rev()

@@ -37,6 +37,9 @@ impl Graph {
         let order = self.topo_order(&[root]);
         let mut map: HashMap<NodeId, NodeId> = HashMap::with_capacity(order.len());
         for id in order {
+            if self.exhausted() {
+                return self.poison();
+            }
             let kids: Vec<NodeId> = self.children(id).iter().map(|c| map[c]).collect();
             let same = kids == self.children(id);
             let rebuilt = if same { id } else { self.rebuild(id, &kids) };
@@ -75,6 +78,9 @@ impl Graph {
     pub fn derivative_n(&mut self, id: NodeId, s: SymbolId, n: usize) -> NodeId {
         let mut d = id;
         for _ in 0..n {
+            if self.exhausted() {
+                return self.poison();
+            }
             d = self.derivative(d, s);
         }
         d
@@ -87,6 +93,9 @@ impl Graph {
         }
         let order = self.topo_order(&[root]);
         for id in order {
+            if self.exhausted() {
+                return self.poison();
+            }
             if self.diff_memo.contains_key(&(id, s)) {
                 continue;
             }

@@ -16,6 +16,14 @@
 //!
 //! Determinism: node ids are assigned in construction order, operands are ordered by id,
 //! and no `HashMap` iteration order is ever observed (maps are used for lookup only).
+//!
+//! Bounded work: a graph holds at most [`Graph::node_budget`] nodes with at most
+//! [`Graph::operand_budget`] operands and coefficients in total (defaults
+//! [`DEFAULT_NODE_BUDGET`], [`DEFAULT_OPERAND_BUDGET`]). A constructor that would pass the
+//! budget returns a NaN constant instead and marks the graph [exhausted](Graph::exhausted);
+//! derivatives and rewrites of an exhausted graph stop at once. An exhausted graph's results
+//! are meaningless: whoever builds on a graph checks [`Graph::exhausted`] after each stage and
+//! reports an error.
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -68,8 +76,21 @@ pub struct FnDef {
     pub body: NodeId,
 }
 
+/// Default [`Graph::node_budget`]: 250 000 nodes. A built-in design interns about 700
+/// (γ, its derivatives, the plant, the controller, its series variants and the checks), the
+/// `mirror bench` synthetic γ of 256 strips 28 000, and a γ at the parser's size limit
+/// ([`crate::parse::MAX_NODES`]) of that kind about 90 000.
+pub const DEFAULT_NODE_BUDGET: usize = 250_000;
+
+/// Default [`Graph::operand_budget`]: 2 000 000 operand references and polynomial
+/// coefficients summed over all nodes (built-in designs ≈ 1 600, the 256-strip synthetic γ
+/// ≈ 85 000). Products of many factors pass it first: each derivative of an n-factor product
+/// is n products of n factors. A derivation that reaches it has used about 25 MB and 2–3 s
+/// (debug build).
+pub const DEFAULT_OPERAND_BUDGET: usize = 2_000_000;
+
 /// The interning arena of nodes and symbols, with memo tables for derivatives.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Graph {
     nodes: Vec<Node>,
     index: HashMap<Node, NodeId>,
@@ -77,6 +98,38 @@ pub struct Graph {
     symbol_index: HashMap<String, SymbolId>,
     functions: Vec<FnDef>,
     pub(crate) diff_memo: HashMap<(NodeId, SymbolId), NodeId>,
+    operands: usize,
+    node_budget: usize,
+    operand_budget: usize,
+    exhausted: bool,
+}
+
+impl Default for Graph {
+    fn default() -> Self {
+        Graph {
+            nodes: Vec::new(),
+            index: HashMap::new(),
+            symbols: Vec::new(),
+            symbol_index: HashMap::new(),
+            functions: Vec::new(),
+            diff_memo: HashMap::new(),
+            operands: 0,
+            node_budget: DEFAULT_NODE_BUDGET,
+            operand_budget: DEFAULT_OPERAND_BUDGET,
+            exhausted: false,
+        }
+    }
+}
+
+/// Operand references and coefficients a node stores.
+fn operand_count(node: &Node) -> usize {
+    match node {
+        Node::Const(_) | Node::Sym(_) => 0,
+        Node::Add(xs) | Node::Mul(xs) => xs.len(),
+        Node::Pow(..) | Node::Call(..) | Node::Apply(..) => 1,
+        Node::Powf(..) => 2,
+        Node::Poly(_, c) => 1 + c.len(),
+    }
 }
 
 fn canon_bits(x: f64) -> u64 {
@@ -110,14 +163,62 @@ impl Graph {
         &self.nodes[id.0 as usize]
     }
 
+    /// Total operand references and coefficients of the interned nodes.
+    pub fn operand_total(&self) -> usize {
+        self.operands
+    }
+
+    /// The most nodes this graph interns before it is exhausted.
+    pub fn node_budget(&self) -> usize {
+        self.node_budget
+    }
+
+    /// The most operand references and coefficients (summed over nodes) before it is
+    /// exhausted.
+    pub fn operand_budget(&self) -> usize {
+        self.operand_budget
+    }
+
+    /// Sets both budgets (for tests and callers that need less or more room).
+    pub fn set_budget(&mut self, nodes: usize, operands: usize) {
+        self.node_budget = nodes;
+        self.operand_budget = operands;
+    }
+
+    /// Whether a constructor hit a budget: every result built since is meaningless.
+    pub fn exhausted(&self) -> bool {
+        self.exhausted
+    }
+
+    /// The NaN constant an exhausted graph hands out (interned even past the budget).
+    pub(crate) fn poison(&mut self) -> NodeId {
+        let nan = Node::Const(canon_bits(f64::NAN));
+        if let Some(&id) = self.index.get(&nan) {
+            return id;
+        }
+        self.push(nan)
+    }
+
+    fn push(&mut self, node: Node) -> NodeId {
+        let id = NodeId(self.nodes.len() as u32);
+        self.operands += operand_count(&node);
+        self.nodes.push(node.clone());
+        self.index.insert(node, id);
+        id
+    }
+
     fn intern(&mut self, node: Node) -> NodeId {
         if let Some(&id) = self.index.get(&node) {
             return id;
         }
-        let id = NodeId(self.nodes.len() as u32);
-        self.nodes.push(node.clone());
-        self.index.insert(node, id);
-        id
+        if self.exhausted
+            || self.nodes.len() >= self.node_budget
+            || self.operands + operand_count(&node) > self.operand_budget
+        {
+            self.exhausted = true;
+            return self.poison();
+        }
+        self.push(node)
     }
 
     /// Interns a symbol name.
@@ -530,6 +631,23 @@ impl Graph {
     /// Number of distinct nodes reachable from `roots` (a size measure).
     pub fn dag_size(&self, roots: &[NodeId]) -> usize {
         self.topo_order(roots).len()
+    }
+
+    /// The number of distinct nodes reachable from `root` and the depth of the deepest path
+    /// from it to a leaf (a leaf alone has depth 1).
+    pub fn size_and_depth(&self, root: NodeId) -> (usize, usize) {
+        let order = self.topo_order(&[root]);
+        let mut depth: HashMap<NodeId, usize> = HashMap::with_capacity(order.len());
+        for &id in &order {
+            let d = 1 + self
+                .children(id)
+                .iter()
+                .map(|c| depth.get(c).copied().unwrap_or(0))
+                .max()
+                .unwrap_or(0);
+            depth.insert(id, d);
+        }
+        (order.len(), depth.get(&root).copied().unwrap_or(0))
     }
 
     /// Evaluates `ids` at f64 with `env` giving each symbol's value (kernels expanded on the

@@ -21,6 +21,16 @@ use crate::program::Func;
 pub const MAX_DEPTH: usize = 200;
 /// Sources longer than this (in bytes) are rejected.
 pub const MAX_SOURCE_LEN: usize = 1 << 20;
+/// An expression may have at most this many distinct graph nodes, counted after helpers are
+/// substituted (a helper used twice counts once). The built-in γ's have 20–30; the
+/// `mirror bench` synthetic γ of 256 strips has about 3 300.
+pub const MAX_NODES: usize = 10_000;
+/// An expression's graph may be at most this deep after helpers are substituted (brackets
+/// nest at most [`MAX_DEPTH`] deep in one source, and `a − (b − …)` takes two graph levels
+/// per bracket). Keeps the recursive lowering's stack bounded.
+pub const MAX_GRAPH_DEPTH: usize = 2 * MAX_DEPTH;
+/// Runs of `+ −` or `* /` longer than this are combined at once (see the parser).
+const PAIRWISE_RUN: usize = 32;
 
 /// An error in an expression, located at the offending construct.
 #[derive(Clone, Debug)]
@@ -138,8 +148,18 @@ pub fn parse_expr(graph: &mut Graph, expr: &Expr, scope: &Scope) -> Result<NodeI
         errors: Vec::new(),
     };
     let r = p.expr(expr, 0);
+    if p.graph.exhausted() {
+        // Results built past the graph's budget are NaN placeholders: report the size only.
+        return Err(vec![ExprError::new(
+            start_span(expr),
+            format!(
+                "expression is too large: it needs more than the graph's budget of {} nodes",
+                p.graph.node_budget()
+            ),
+        )]);
+    }
     match (r, p.errors.is_empty()) {
-        (Some(id), true) => Ok(id),
+        (Some(id), true) => check_size(p.graph, id, expr).map(|()| id),
         _ => {
             let mut errs = p.errors;
             if errs.is_empty() {
@@ -147,6 +167,49 @@ pub fn parse_expr(graph: &mut Graph, expr: &Expr, scope: &Scope) -> Result<NodeI
             }
             Err(errs)
         }
+    }
+}
+
+/// The limits on an expression's graph, helpers substituted: [`MAX_NODES`] and
+/// [`MAX_GRAPH_DEPTH`].
+fn check_size(graph: &Graph, id: NodeId, expr: &Expr) -> Result<(), Vec<ExprError>> {
+    let (size, depth) = graph.size_and_depth(id);
+    let span = start_span(expr);
+    if size > MAX_NODES {
+        return Err(vec![ExprError::new(
+            span,
+            format!(
+                "expression has {size} distinct nodes after substituting helpers; the limit is {MAX_NODES}"
+            ),
+        )
+        .hint("simplify it, or fit fewer terms")]);
+    }
+    if depth > MAX_GRAPH_DEPTH {
+        return Err(vec![ExprError::new(
+            span,
+            format!(
+                "expression is {depth} levels deep after substituting helpers; the limit is {MAX_GRAPH_DEPTH}"
+            ),
+        )
+        .hint("helpers that nest each other are substituted: flatten the nesting")]);
+    }
+    Ok(())
+}
+
+/// The span of an expression's first token, found without recursion (`Expr::span` walks the
+/// whole tree, which overflows the stack for a left-nested chain of 10⁴ terms).
+fn start_span(mut e: &Expr) -> Span {
+    loop {
+        e = match e {
+            Expr::Binary(b) => &b.left,
+            Expr::MethodCall(m) => &m.receiver,
+            Expr::Call(c) => &c.func,
+            Expr::Paren(p) => return p.paren_token.span.open(),
+            Expr::Unary(u) => return u.op.span(),
+            Expr::Lit(l) => return l.lit.span(),
+            Expr::Path(p) => return p.span(),
+            _ => return Span::call_site(),
+        };
     }
 }
 
@@ -413,7 +476,10 @@ impl Parser<'_, '_> {
     }
 
     /// Left-associative chains (`a + b + c + …`) are walked iteratively, so a sum of 10⁴
-    /// terms does not recurse 10⁴ deep.
+    /// terms does not recurse 10⁴ deep. The first [`PAIRWISE_RUN`] operands of a run of `+ −`
+    /// (or of `* /`) are combined one at a time, as written; the rest of a longer run are
+    /// collected and combined once at its end, so that a run of n operands costs n log n, not
+    /// n² (each partial sum would be a new interned node).
     fn binary_chain(&mut self, e: &Expr, depth: usize) -> Option<NodeId> {
         let mut rights: Vec<(&BinOp, &Expr)> = Vec::new();
         let mut cur = e;
@@ -423,7 +489,23 @@ impl Parser<'_, '_> {
         }
         let mut acc = self.expr(cur, depth + 1);
         let mut acc_span = cur.span();
+        // The current run: its kind (`Some(true)` for `+ −`, `Some(false)` for `* /`), how
+        // many operands it has and the collected operands past the first PAIRWISE_RUN.
+        let mut run: Option<bool> = None;
+        let mut run_len = 1usize;
+        let mut tail: Vec<NodeId> = Vec::new();
         for (op, right) in rights.into_iter().rev() {
+            let kind = match op {
+                BinOp::Add(_) | BinOp::Sub(_) => Some(true),
+                BinOp::Mul(_) | BinOp::Div(_) => Some(false),
+                _ => None,
+            };
+            if kind != run || kind.is_none() {
+                acc = self.flush_run(acc, &mut tail, run, acc_span);
+                run = kind;
+                run_len = 1;
+            }
+            run_len += 1;
             let r = self.expr(right, depth + 1);
             let (a, b) = match (acc, r) {
                 (Some(a), Some(b)) => (a, b),
@@ -432,16 +514,15 @@ impl Parser<'_, '_> {
                     continue;
                 }
             };
-            let v = match op {
-                BinOp::Add(_) => self.graph.add(a, b),
-                BinOp::Sub(_) => self.graph.sub(a, b),
-                BinOp::Mul(_) => self.graph.mul(a, b),
+            let operand = match op {
+                BinOp::Add(_) | BinOp::Mul(_) => b,
+                BinOp::Sub(_) => self.graph.neg(b),
                 BinOp::Div(_) => {
                     if self.graph.as_const(b) == Some(0.0) {
                         acc = self.err(ExprError::new(right.span(), "division by zero"));
                         continue;
                     }
-                    self.graph.div(a, b)
+                    self.graph.powi(b, -1)
                 }
                 BinOp::BitXor(_) => {
                     acc = self.err(
@@ -460,9 +541,43 @@ impl Parser<'_, '_> {
                 }
             };
             acc_span = acc_span.join(right.span()).unwrap_or(acc_span);
+            if run_len > PAIRWISE_RUN {
+                tail.push(operand);
+                acc = Some(a);
+                continue;
+            }
+            let v = if kind == Some(true) {
+                self.graph.sum(&[a, operand])
+            } else {
+                self.graph.product(&[a, operand])
+            };
             acc = self.check_finite(v, acc_span);
         }
-        acc
+        self.flush_run(acc, &mut tail, run, acc_span)
+    }
+
+    /// Combines `acc` with the collected operands of a long run (see [`Self::binary_chain`]).
+    fn flush_run(
+        &mut self,
+        acc: Option<NodeId>,
+        tail: &mut Vec<NodeId>,
+        run: Option<bool>,
+        span: Span,
+    ) -> Option<NodeId> {
+        if tail.is_empty() {
+            return acc;
+        }
+        let rest = std::mem::take(tail);
+        let a = acc?;
+        let mut all = Vec::with_capacity(rest.len() + 1);
+        all.push(a);
+        all.extend(rest);
+        let v = if run == Some(true) {
+            self.graph.sum(&all)
+        } else {
+            self.graph.product(&all)
+        };
+        self.check_finite(v, span)
     }
 
     fn literal(&mut self, lit: &Lit) -> Option<NodeId> {
