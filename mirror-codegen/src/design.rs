@@ -221,6 +221,34 @@ pub const PLANT_INPUTS: [&str; 4] = ["theta", "omega", "vap", "vsp"];
 /// Names of the plant program's outputs.
 pub const PLANT_OUTPUTS: [&str; 3] = ["dtheta", "domega", "dvap"];
 
+/// The identifiers of an expression's text, in order (numbers such as `1e-5` are skipped):
+/// the names it may refer to.
+fn identifiers(text: &str) -> impl Iterator<Item = &str> {
+    let b = text.as_bytes();
+    let mut i = 0;
+    std::iter::from_fn(move || {
+        while i < b.len() {
+            let start = i;
+            let c = b[i];
+            if c.is_ascii_alphabetic() || c == b'_' || c.is_ascii_digit() {
+                while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.')
+                {
+                    if b[i] == b'.' && !c.is_ascii_digit() {
+                        break;
+                    }
+                    i += 1;
+                }
+                if !c.is_ascii_digit() {
+                    return text.get(start..i);
+                }
+            } else {
+                i += 1;
+            }
+        }
+        None
+    })
+}
+
 /// Parses the spec's expressions into a graph: geometry values, helpers (any order, no
 /// cycles), γ and C0.
 fn build_expressions(
@@ -234,46 +262,82 @@ fn build_expressions(
     }
     let theta = g.var("theta");
     scope.insert("theta".into(), theta);
-    // Helpers may refer to each other in any order: resolve by repeated passes.
-    let mut pending: Vec<&crate::spec::Named<ExprSource>> = spec.helpers.iter().collect();
+    // Helpers may refer to each other in any order: each is parsed once, after the helpers
+    // its text names (file order among those ready). A helper whose dependency failed is
+    // skipped (that failure is reported); what never becomes ready is a definition cycle.
+    let helpers = &spec.helpers;
+    let index: BTreeMap<&str, usize> = helpers
+        .iter()
+        .enumerate()
+        .map(|(i, h)| (h.name.as_str(), i))
+        .collect();
+    let deps: Vec<Vec<usize>> = helpers
+        .iter()
+        .map(|h| {
+            let mut d: Vec<usize> = identifiers(&h.value.text)
+                .filter_map(|n| index.get(n).copied())
+                .collect();
+            d.sort_unstable();
+            d.dedup();
+            d
+        })
+        .collect();
+    let mut dependents: Vec<Vec<usize>> = vec![Vec::new(); helpers.len()];
+    for (i, d) in deps.iter().enumerate() {
+        for &j in d {
+            dependents[j].push(i);
+        }
+    }
+    let mut waiting: Vec<usize> = deps.iter().map(Vec::len).collect();
+    let mut ready: std::collections::BTreeSet<usize> =
+        (0..helpers.len()).filter(|&i| waiting[i] == 0).collect();
+    // None: not reached yet; Some(true): in scope; Some(false): failed or skipped.
+    let mut done: Vec<Option<bool>> = vec![None; helpers.len()];
     let mut errors = Vec::new();
-    while !pending.is_empty() {
-        let mut progressed = false;
-        let mut still = Vec::new();
-        for h in pending {
-            match parse_str(g, &h.value.text, &scope) {
+    while let Some(i) = ready.pop_first() {
+        let h = &helpers[i];
+        let ok = deps[i].iter().all(|&j| done[j] == Some(true))
+            && match parse_str(g, &h.value.text, &scope) {
                 Ok(id) => {
                     scope.insert(h.name.clone(), id);
-                    progressed = true;
+                    true
                 }
                 Err(es) => {
-                    let waits = es.iter().any(|e| {
-                        spec.helpers.iter().any(|o| {
-                            !scope.contains_key(&o.name)
-                                && e.message == format!("unknown name `{}`", o.name)
-                        })
-                    });
-                    if waits {
-                        still.push(h);
-                    } else {
-                        errors.extend(es.iter().map(|e| DesignError::from_expr(&h.value, e)));
-                    }
+                    errors.extend(es.iter().map(|e| DesignError::from_expr(&h.value, e)));
+                    false
                 }
+            };
+        done[i] = Some(ok);
+        for &k in &dependents[i] {
+            waiting[k] -= 1;
+            if waiting[k] == 0 {
+                ready.insert(k);
             }
         }
-        if !progressed {
-            for h in still {
-                errors.push(DesignError {
-                    key: h.value.key.clone(),
-                    message: format!("helper `{}` is part of a definition cycle", h.name),
-                    location: Some((h.loc.line, h.loc.column)),
-                });
-            }
+    }
+    // Unreached helpers: a cycle, or a dependent of one. Peel off those no unreached helper
+    // depends on (the dependents); the rest are reported as the cycle.
+    let mut in_cycle: Vec<bool> = done.iter().map(Option::is_none).collect();
+    loop {
+        let peel: Vec<usize> = (0..helpers.len())
+            .filter(|&i| in_cycle[i] && !dependents[i].iter().any(|&k| in_cycle[k]))
+            .collect();
+        if peel.is_empty() {
             break;
         }
-        pending = still;
+        for i in peel {
+            in_cycle[i] = false;
+        }
+    }
+    for (h, _) in helpers.iter().zip(&in_cycle).filter(|(_, c)| **c) {
+        errors.push(DesignError {
+            key: h.value.key.clone(),
+            message: format!("helper `{}` is part of a definition cycle", h.name),
+            location: Some((h.loc.line, h.loc.column)),
+        });
     }
     if !errors.is_empty() {
+        errors.sort_by_key(|e| e.location);
         return Err(errors);
     }
     let gamma = parse_str(g, &spec.capacitance.gamma.text, &scope).map_err(|es| {

@@ -12,5 +12,6 @@ pub use design::{derive, derive_with, Design, DesignError};
 pub use interp::InterpretedDevice;
 pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};
 pub use spec::{
-    builtin_devices, load_spec, parse_spec, DeviceSpec, ExprSource, SpecError, SpecLoadError,
+    builtin_devices, load_spec, parse_spec, read_spec_file, DeviceSpec, ExprSource, SpecError,
+    SpecLoadError, MAX_SPEC_BYTES,
 };

@@ -353,6 +353,9 @@ pub const RESERVED_NAMES: &[&str] = &[
     "ln", "log10", "sqrt", "abs", "powi", "powf",
 ];
 
+/// Most entries of `[geometry]`, and of `[helpers]` (a real device has a handful).
+pub const MAX_NAMES: usize = 1000;
+
 /// Largest magnitude accepted for any number; anything beyond is flagged as absurd.
 pub const MAX_MAGNITUDE: f64 = 1e30;
 
@@ -375,12 +378,103 @@ pub fn builtin_devices() -> &'static [(&'static str, &'static str)] {
     BUILTINS
 }
 
-/// Reads and parses the spec at `path`.
-pub fn load_spec(path: &Path) -> Result<DeviceSpec, SpecLoadError> {
-    let source = std::fs::read_to_string(path).map_err(|source| SpecLoadError::Io {
+/// Largest device spec file read, in bytes: 1 MiB (the built-ins are about 2 kB).
+pub const MAX_SPEC_BYTES: u64 = 1 << 20;
+
+/// What a path that is not a regular file is, for messages.
+fn file_kind(ft: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_fifo() {
+            return "a FIFO";
+        }
+        if ft.is_char_device() {
+            return "a character device";
+        }
+        if ft.is_block_device() {
+            return "a block device";
+        }
+        if ft.is_socket() {
+            return "a socket";
+        }
+    }
+    if ft.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Reads the spec file at `path` as text, with bounded work: only a regular file (a FIFO, a
+/// device such as `/dev/zero` or a directory is refused from its metadata, before it is
+/// opened), of at most [`MAX_SPEC_BYTES`] (checked before reading, and at most one byte more
+/// is read), in UTF-8 (an invalid byte is an error at its line and column).
+pub fn read_spec_file(path: &Path) -> Result<String, SpecLoadError> {
+    use std::io::Read as _;
+    let io = |source: std::io::Error| SpecLoadError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let refuse = |msg: String| io(std::io::Error::new(std::io::ErrorKind::InvalidInput, msg));
+    let too_large = |n: u64| {
+        refuse(format!(
+            "the file is {n} bytes; the limit is {MAX_SPEC_BYTES} bytes (1 MiB)"
+        ))
+    };
+    let kind = |md: &std::fs::Metadata| -> Result<(), SpecLoadError> {
+        if md.is_file() {
+            Ok(())
+        } else {
+            let what = file_kind(&md.file_type());
+            Err(refuse(format!(
+                "{what}, not a regular file (a device spec must be a regular TOML file)"
+            )))
+        }
+    };
+    let md = std::fs::metadata(path).map_err(io)?;
+    kind(&md)?;
+    if md.len() > MAX_SPEC_BYTES {
+        return Err(too_large(md.len()));
+    }
+    let file = std::fs::File::open(path).map_err(io)?;
+    // The path may have been replaced between the two calls.
+    kind(&file.metadata().map_err(io)?)?;
+    let mut bytes = Vec::new();
+    file.take(MAX_SPEC_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_SPEC_BYTES {
+        return Err(too_large(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let before = std::str::from_utf8(&bytes[..at]).unwrap_or_default();
+        let line = before.matches('\n').count() + 1;
+        let column = before[before.rfind('\n').map_or(0, |i| i + 1)..]
+            .chars()
+            .count()
+            + 1;
+        SpecLoadError::Invalid {
+            path: path.to_path_buf(),
+            errors: vec![SpecError {
+                key: String::new(),
+                message: format!(
+                    "invalid UTF-8: byte 0x{:02x} is not text (a device spec is UTF-8 TOML)",
+                    bytes.get(at).copied().unwrap_or(0)
+                ),
+                line,
+                column,
+                span: at..at + 1,
+            }],
+        }
+    })
+}
+
+/// Reads ([`read_spec_file`]) and parses the spec at `path`.
+pub fn load_spec(path: &Path) -> Result<DeviceSpec, SpecLoadError> {
+    let source = read_spec_file(path)?;
     parse_spec(&source).map_err(|errors| SpecLoadError::Invalid {
         path: path.to_path_buf(),
         errors,
@@ -972,6 +1066,20 @@ impl<'a> Cx<'a> {
         let key = duplicate_key_path(&msg).unwrap_or_default();
         let message = if msg.starts_with("duplicate key") {
             format!("{msg} (each key may appear only once)")
+        } else if msg.is_empty() {
+            // The TOML parser gives no words for some inputs (e.g. a lone carriage return).
+            let at = self.src.get(span.start..).unwrap_or_default();
+            if at.starts_with('\r') && !at.starts_with("\r\n") {
+                "TOML syntax error: carriage return (\\r) not followed by a newline; TOML lines \
+                 end in \\n or \\r\\n"
+                    .to_string()
+            } else {
+                let c = at
+                    .chars()
+                    .next()
+                    .map_or("the end of the file".to_string(), |c| format!("{c:?}"));
+                format!("TOML syntax error: unexpected {c}")
+            }
         } else {
             format!("TOML syntax error: {msg}")
         };
@@ -1424,7 +1532,27 @@ impl<'a> Cx<'a> {
         }
     }
 
+    /// Whether table `t` has at most [`MAX_NAMES`] entries (else an error at its header).
+    fn within_name_limit(&mut self, t: &Tbl<'_>) -> bool {
+        if t.entries.len() <= MAX_NAMES {
+            return true;
+        }
+        self.err(
+            &t.path,
+            t.span.clone(),
+            format!(
+                "[{}] has {} entries; the limit is {MAX_NAMES}",
+                t.path,
+                t.entries.len()
+            ),
+        );
+        false
+    }
+
     fn geometry(&mut self, t: &Tbl<'_>) -> Option<Vec<Named<f64>>> {
+        if !self.within_name_limit(t) {
+            return None;
+        }
         let mut out = Vec::new();
         let mut ok = true;
         for (k, n) in t.entries {
@@ -1457,6 +1585,9 @@ impl<'a> Cx<'a> {
     }
 
     fn helpers(&mut self, t: &Tbl<'_>, geometry: &[Named<f64>]) -> Option<Vec<Named<ExprSource>>> {
+        if !self.within_name_limit(t) {
+            return None;
+        }
         let mut out = Vec::new();
         let mut ok = true;
         for (k, n) in t.entries {

@@ -479,11 +479,18 @@ fn expand_file(args: &FileArgs) -> syn::Result<TokenStream2> {
     let rel = lit.value();
     let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
     let path = std::path::Path::new(&root).join(&rel);
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        syn::Error::new(
+    let text = mirror_codegen::read_spec_file(&path).map_err(|e| match e {
+        mirror_codegen::SpecLoadError::Io { source, .. } => syn::Error::new(
             lit.span(),
-            format!("{rel}: error: cannot read device spec: {e}"),
+            format!("{rel}: error: cannot read device spec: {source}"),
+        ),
+        mirror_codegen::SpecLoadError::Invalid { errors, .. } => combine(
+            errors
+                .iter()
+                .map(|e| syn::Error::new(lit.span(), e.render(&rel)))
+                .collect(),
         )
+        .unwrap_or_else(|| syn::Error::new(lit.span(), "invalid spec")),
     })?;
     let spec = parse_spec(&text).map_err(|es| {
         combine(
