@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 
 use mirror_symbolic::{
-    design_kernel, family_program, lower, parse_str, ExprError, FnId, Graph, KernelDesign,
-    LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
+    design_kernel, family_program, lower, parse_str, BreakdownKind, ExprError, FnId, Graph,
+    KernelDesign, LowerOptions, NodeId, Program, Scope, SeriesBranch, SymbolId,
 };
 
 use crate::spec::{C0Spec, DeviceSpec, ExprSource};
@@ -180,6 +180,12 @@ pub struct Checks {
     pub vap_static_range: [f64; 2],
     /// Angles of the range where no real static V_ap exists at the bias.
     pub infeasible_static_angles: usize,
+    /// [value, θ]: the smallest of γ(θ) and γ(−θ) over θ ∈ [θ_min, θ_max] (both electrodes'
+    /// capacitances C0·γ(±θ) must be positive), and the angle where γ takes it.
+    pub gamma_min: [f64; 2],
+    /// Why γ or γ′ is not a finite number somewhere on [θ_min, θ_max], and which of the two
+    /// (`"γ"` or `"γ′"`); looked for only when γ′ is not finite everywhere.
+    pub domain: Option<(&'static str, DomainProblem)>,
 }
 
 /// A complete, derived and checked design.
@@ -381,6 +387,161 @@ fn build_expressions(
     Ok((gamma, c0, scope))
 }
 
+/// Where and why γ's closed form (or a derivative) stops being a finite real number on the
+/// range: the first operation, nearest the flat position, that turns finite operands into a
+/// non-finite value, other than the zero denominators and zero log arguments that
+/// [`mirror_symbolic::breakdown_points`] locates and classifies.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DomainProblem {
+    /// The angle, rad.
+    pub theta: f64,
+    /// What fails there, e.g. "square root of a negative number, sqrt(-1e-2)".
+    pub what: String,
+    /// Whether it is an overflow (a value beyond the f64 range) rather than an operation
+    /// outside its domain.
+    pub overflow: bool,
+}
+
+impl DomainProblem {
+    /// One sentence: "γ is undefined at θ = … rad (…°): …" or "γ overflows at θ = …: …".
+    pub fn message(&self, of: &str) -> String {
+        format!(
+            "{of} {} at θ = {:.6e} rad ({:.4}°): {}",
+            if self.overflow {
+                "overflows"
+            } else {
+                "is undefined"
+            },
+            self.theta,
+            self.theta.to_degrees(),
+            self.what
+        )
+    }
+}
+
+/// What goes wrong when a node with finite operands `args` gives the non-finite `v`; `None`
+/// for a zero denominator or a zero log argument (located by the breakdown points instead).
+fn domain_origin(node: &mirror_symbolic::Node, args: &[f64], v: f64) -> Option<(String, bool)> {
+    use mirror_symbolic::{Func, Node};
+    let a = args.first().copied().unwrap_or(f64::NAN);
+    let overflow = |what: String| Some((what, true));
+    let domain = |what: String| Some((what, false));
+    match node {
+        Node::Pow(_, n) if *n < 0 && a == 0.0 => None,
+        Node::Powf(..) if a == 0.0 => None,
+        Node::Powf(..) if a < 0.0 => domain(format!(
+            "powf of a negative base, powf({a:.6e}, {:.6e}) (a real power needs a base ≥ 0)",
+            args[1]
+        )),
+        Node::Call(Func::Ln | Func::Log10, _) if a == 0.0 => None,
+        Node::Call(Func::Ln1p, _) if a == -1.0 => None,
+        Node::Call(f @ (Func::Ln | Func::Log10), _) if a < 0.0 => domain(format!(
+            "logarithm of a negative number, {}({a:.6e})",
+            f.name()
+        )),
+        Node::Call(Func::Ln1p, _) if a < -1.0 => {
+            domain(format!("ln_1p of a number below −1, ln_1p({a:.6e})"))
+        }
+        Node::Call(Func::Sqrt, _) if a < 0.0 => {
+            domain(format!("square root of a negative number, sqrt({a:.6e})"))
+        }
+        Node::Call(f @ (Func::Asin | Func::Acos), _) => domain(format!(
+            "{}({a:.6e}) is outside [−1, 1]",
+            f.name()
+        )),
+        Node::Call(f @ (Func::Exp | Func::ExpM1 | Func::Sinh | Func::Cosh), _) => overflow(
+            format!(
+                "{}({a:.6e}) is beyond the f64 range (its argument must stay below ≈ 709.78)",
+                f.name()
+            ),
+        ),
+        Node::Pow(..) | Node::Powf(..) | Node::Mul(_) | Node::Add(_) | Node::Poly(..)
+            if v.is_infinite() =>
+        {
+            overflow("a product, power or sum is beyond the f64 range (≈ 1.8e308)".into())
+        }
+        _ => domain("a value is not a finite real number".into()),
+    }
+}
+
+/// The first [`DomainProblem`] of `roots` (functions of `var`, kernels expanded) on
+/// `[lo, hi]`, scanning a grid outward from θ = 0. Only run when a check has failed.
+fn domain_problem(
+    g: &mut Graph,
+    roots: &[NodeId],
+    var: SymbolId,
+    lo: f64,
+    hi: f64,
+) -> Option<DomainProblem> {
+    use mirror_symbolic::Node;
+    let roots: Vec<NodeId> = roots.iter().map(|&r| g.expand_kernels(r)).collect();
+    if g.exhausted() {
+        return None;
+    }
+    let order = g.topo_order(&roots);
+    let slot: std::collections::HashMap<NodeId, usize> =
+        order.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+    let kids: Vec<Vec<usize>> = order
+        .iter()
+        .map(|&id| g.children(id).iter().map(|c| slot[c]).collect())
+        .collect();
+    const GRID: usize = 1024;
+    let mut xs: Vec<f64> = (0..=GRID)
+        .map(|i| lo + (hi - lo) * i as f64 / GRID as f64)
+        .collect();
+    if lo < 0.0 && hi > 0.0 {
+        xs.push(0.0);
+    }
+    xs.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
+    let mut val = vec![0.0f64; order.len()];
+    let mut args: Vec<f64> = Vec::new();
+    for &x in &xs {
+        for (i, &id) in order.iter().enumerate() {
+            args.clear();
+            args.extend(kids[i].iter().map(|&k| val[k]));
+            let node = g.node(id);
+            let v = match node {
+                Node::Const(b) => f64::from_bits(*b),
+                Node::Sym(s) if *s == var => x,
+                Node::Sym(_) => f64::NAN,
+                Node::Add(_) => args.iter().sum(),
+                Node::Mul(_) => args.iter().product(),
+                Node::Pow(_, n) => args[0].powi(*n),
+                Node::Powf(..) => args[0].powf(args[1]),
+                Node::Call(f, _) => f.apply(args[0]),
+                Node::Apply(..) => f64::NAN,
+                Node::Poly(_, c) => c
+                    .iter()
+                    .rev()
+                    .fold(0.0, |acc, &k| acc * args[0] + f64::from_bits(k)),
+            };
+            val[i] = v;
+            if !v.is_finite() && args.iter().all(|a| a.is_finite()) {
+                // A zero denominator or log argument is not reported here (a removable 0/0
+                // is fine); what depends on it has non-finite operands and is not either.
+                if let Some((what, overflow)) = domain_origin(node, &args, v) {
+                    return Some(DomainProblem {
+                        theta: x,
+                        what,
+                        overflow,
+                    });
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Words for a breakdown kind, after "where".
+fn breakdown_words(kind: BreakdownKind) -> &'static str {
+    match kind {
+        BreakdownKind::ZeroDenominator => "a denominator of γ reaches zero and the limit is infinite",
+        BreakdownKind::LogArgumentZero => "the argument of a logarithm in γ reaches zero",
+        BreakdownKind::SqrtArgumentZero => "the argument of a square root in γ reaches zero",
+        BreakdownKind::NonFinite => "γ is not finite",
+    }
+}
+
 /// The error for a derivation that passed the graph's budget ([`Graph::node_budget`],
 /// [`Graph::operand_budget`]): γ's derivatives grow faster than any usable design needs.
 fn budget_error(g: &Graph, key: &str, what: &str) -> Vec<DesignError> {
@@ -462,13 +623,36 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let (lo, hi) = (-span, span);
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
     let r = design_kernel(&mut g, gamma, lo, hi, 3, eps);
-    let mut kernel = staged(&g, &gkey, "γ's breakdown points and series", r, |e| {
+    let r = staged(&g, &gkey, "γ's breakdown points and series", r, |e| {
         vec![DesignError::at(
             &gkey,
             format!("γ cannot be expanded at a singular point: {e}"),
         )]
-    })?;
-    if let Some(bad) = kernel.genuine_singularities().first() {
+    });
+    let domain_err = |g: &mut Graph, within: f64| -> Option<Vec<DesignError>> {
+        let p = domain_problem(g, &[gamma_body], theta_s, lo, hi)?;
+        (p.theta.abs() <= within).then(|| {
+            vec![DesignError::at(
+                &gkey,
+                format!(
+                    "{}, inside the range ±max(|θ_min|, θ_max) = ±{:.4}° where γ(θ) and γ(−θ) are needed",
+                    p.message("γ"),
+                    span.to_degrees()
+                ),
+            )]
+        })
+    };
+    let mut kernel = match r {
+        Ok(k) => k,
+        // A series that fails is often an overflow or a domain error nearby (exp(800)).
+        Err(e) => return Err(domain_err(&mut g, span).unwrap_or(e)),
+    };
+    if let Some(bad) = kernel.genuine_singularities().first().map(|b| (*b).clone()) {
+        // An operation outside its domain at or before the breakdown is the better culprit
+        // (sqrt of a negative number, not the 0/0 next to it).
+        if let Some(e) = domain_err(&mut g, bad.x.abs()) {
+            return Err(e);
+        }
         // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
         // (a gap or log argument reaches 0, typically the touch angle) inside it.
         // Near the edge of the range it is the range that is too wide (a touch angle);
@@ -483,10 +667,10 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         return Err(vec![DesignError::at(
             key,
             format!(
-                "the model breaks down at θ = {:.6e} rad ({:.4}°, {:?} in γ), inside the range ±max(|θ_min|, θ_max) = ±{:.4}° that γ(θ) and γ(−θ) need (structural assumption)",
+                "the model breaks down at θ = {:.6e} rad ({:.4}°, where {}), inside the range ±max(|θ_min|, θ_max) = ±{:.4}° that γ(θ) and γ(−θ) need (structural assumption)",
                 bad.x,
                 bad.x.to_degrees(),
-                bad.kind,
+                breakdown_words(bad.kind),
                 span.to_degrees()
             ),
         )]);
@@ -598,8 +782,16 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let mut dmax = f64::NEG_INFINITY;
     let mut absmax: f64 = 0.0;
     let mut dgamma_finite = true;
+    let mut gamma_min = [f64::INFINITY, 0.0];
     for i in 0..=grid {
         let t = o.theta_min + (o.theta_max - o.theta_min) * i as f64 / grid as f64;
+        for x in [t, -t] {
+            let v = fam_eval.eval_vec(&[x])[0];
+            // Non-finite values are diagnosed by the γ′ check (`domain`).
+            if v.is_finite() && v < gamma_min[0] {
+                gamma_min = [v, x];
+            }
+        }
         let d1 = fam_eval.eval_vec(&[t])[1];
         if !d1.is_finite() {
             dgamma_finite = false;
@@ -755,6 +947,16 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
             infeasible += 1;
         }
     }
+    let domain = if dgamma_finite {
+        None
+    } else {
+        let d1 = g.derivative(def.body, def.var);
+        domain_problem(&mut g, &[def.body], def.var, o.theta_min, o.theta_max)
+            .map(|p| ("γ", p))
+            .or_else(|| {
+                domain_problem(&mut g, &[d1], def.var, o.theta_min, o.theta_max).map(|p| ("γ′", p))
+            })
+    };
     let checks = Checks {
         gamma_at_zero,
         gamma0_is_one: (gamma_at_zero[0] - 1.0).abs() <= 1e-12,
@@ -765,6 +967,8 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         dgamma_ok: dgamma_finite && (dmin > 0.0 || dmax < 0.0),
         vap_static_range: [vmin, vmax],
         infeasible_static_angles: infeasible,
+        gamma_min,
+        domain,
     };
     Ok(Design {
         spec: spec.clone(),
@@ -896,13 +1100,31 @@ impl Design {
                 ),
             );
         }
-        if !ch.dgamma_ok {
+        let gkey = &self.spec.capacitance.gamma.key;
+        let gamma_positive = ch.gamma_min[0] > 0.0;
+        if !gamma_positive {
             push(
-                &self.spec.capacitance.gamma.key,
+                gkey,
                 format!(
-                    "γ′ must be finite and nonzero of one sign on [θ_min, θ_max]; its range is [{:e}, {:e}]",
+                    "γ = {:.6e} ≤ 0 at θ = {:.6e} rad ({:.4}°): γ must be positive wherever γ(θ) or γ(−θ) is used, θ ∈ [θ_min, θ_max] (the capacitances C0·γ(±θ) are positive)",
+                    ch.gamma_min[0],
+                    ch.gamma_min[1],
+                    ch.gamma_min[1].to_degrees()
+                ),
+            );
+        }
+        if !ch.dgamma_ok {
+            let why = match &ch.domain {
+                Some((of, p)) => format!(", but {}", p.message(of)),
+                None if ch.dgamma_range.iter().all(|x| x.is_finite()) => format!(
+                    "; its range is [{:e}, {:e}]",
                     ch.dgamma_range[0], ch.dgamma_range[1]
                 ),
+                None => "; it is not a finite number at some angles".to_string(),
+            };
+            push(
+                gkey,
+                format!("γ′ must be finite and nonzero of one sign on [θ_min, θ_max]{why}"),
             );
         }
         let gains_key = match self.gains.source {
@@ -924,7 +1146,8 @@ impl Design {
                 ),
             );
         }
-        if ch.infeasible_static_angles > 0 {
+        // A γ that is not positive or not finite is the culprit, not the bias.
+        if ch.infeasible_static_angles > 0 && gamma_positive && ch.domain.is_none() {
             push(
                 "operation.v_bias",
                 format!(

@@ -33,6 +33,53 @@ pub fn run(args: &EvalArgs) -> Result<i32, CliError> {
         .iter()
         .map(|&t| (t, dev.gamma_family(t)))
         .collect();
+    // Past a touch angle the model does not exist; never print a NaN (or a JSON null).
+    let ch = &dev.design.checks;
+    let [lo, hi] = dev.theta_range();
+    let range = format!(
+        "the operating range is [θ_min, θ_max] = [{lo:.6e}, {hi:.6e}] rad ([{:.4}°, {:.4}°])",
+        lo.to_degrees(),
+        hi.to_degrees()
+    );
+    let deg = |x: f64| format!("{x:.6e} rad ({:.4}°)", x.to_degrees());
+    let fail = |t: f64, why: String| {
+        CliError::input(format!(
+            "{}: error: --theta {t:e}: {why}; {range}",
+            dev.label
+        ))
+    };
+    for (t, g) in &rows {
+        if t.abs() >= std::f64::consts::FRAC_PI_2 {
+            return Err(fail(
+                *t,
+                "a tilt must lie strictly between −π/2 and π/2 rad (±90°)".into(),
+            ));
+        }
+        let touch = match (ch.touch_angle, ch.touch_angle_negative) {
+            (Some(a), _) if *t >= a => Some(a),
+            (_, Some(a)) if *t <= -a => Some(-a),
+            _ => None,
+        };
+        if let Some(a) = touch {
+            return Err(fail(
+                *t,
+                format!(
+                    "θ = {} is at or past the touch angle {}, where γ breaks down",
+                    deg(*t),
+                    deg(a)
+                ),
+            ));
+        }
+        if g.iter().any(|v| !v.is_finite()) {
+            return Err(fail(
+                *t,
+                format!(
+                    "γ, γ′, γ″, γ‴ are not all finite at θ = {}, outside the angles where γ is defined",
+                    deg(*t)
+                ),
+            ));
+        }
+    }
     if args.json {
         let points: Vec<_> = rows
             .iter()

@@ -124,6 +124,7 @@ pub struct RobustArgs {
 
 fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
     let mut s = [1.0; NPARAMS];
+    let mut given: [Option<&str>; NPARAMS] = [None; NPARAMS];
     for item in list {
         let bad = || {
             CliError::input(format!(
@@ -140,6 +141,13 @@ fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
         if !(v.is_finite() && v > 0.0) {
             return Err(bad());
         }
+        if let Some(first) = given[i] {
+            return Err(CliError::input(format!(
+                "error: --scale: duplicate key `{}` (`{first}` and `{item}`); give each factor once",
+                PARAMS[i]
+            )));
+        }
+        given[i] = Some(item);
         s[i] = v;
     }
     Ok(s)
