@@ -2,6 +2,7 @@
 pub mod analyze;
 pub mod bench;
 pub mod builtin;
+pub mod limits;
 pub mod paper;
 pub mod robust;
 

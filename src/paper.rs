@@ -154,6 +154,7 @@ impl RunOptions {
         o.start = self.start;
         o.theta_range = self.theta_range;
         o.output_interval = self.output_interval;
+        o.max_steps = crate::limits::MAX_STEPS;
         o.dp45 = Dp45Options {
             h_max: 1e-5,
             ..Dp45Options::default()

@@ -327,7 +327,15 @@ impl Settings {
         if self.threads == 0 {
             return Err("--threads must be ≥ 1".into());
         }
-        Ok(())
+        use crate::limits::{check_count, check_run, MAX_MC_SAMPLES, MAX_THREADS};
+        check_count("--samples", self.samples, MAX_MC_SAMPLES)?;
+        check_count("--threads", self.threads, MAX_THREADS)?;
+        check_run(
+            self.scenario.duration,
+            "the reference (--period-ms, or --setpoints-deg with --move-ms and --hold-ms)",
+            None,
+            self.effective_rate_hz(),
+        )
     }
 
     /// Whether any measurement noise is on.

@@ -445,16 +445,15 @@ fn domain_origin(node: &mirror_symbolic::Node, args: &[f64], v: f64) -> Option<(
         Node::Call(Func::Sqrt, _) if a < 0.0 => {
             domain(format!("square root of a negative number, sqrt({a:.6e})"))
         }
-        Node::Call(f @ (Func::Asin | Func::Acos), _) => domain(format!(
-            "{}({a:.6e}) is outside [−1, 1]",
-            f.name()
-        )),
-        Node::Call(f @ (Func::Exp | Func::ExpM1 | Func::Sinh | Func::Cosh), _) => overflow(
-            format!(
+        Node::Call(f @ (Func::Asin | Func::Acos), _) => {
+            domain(format!("{}({a:.6e}) is outside [−1, 1]", f.name()))
+        }
+        Node::Call(f @ (Func::Exp | Func::ExpM1 | Func::Sinh | Func::Cosh), _) => {
+            overflow(format!(
                 "{}({a:.6e}) is beyond the f64 range (its argument must stay below ≈ 709.78)",
                 f.name()
-            ),
-        ),
+            ))
+        }
         Node::Pow(..) | Node::Powf(..) | Node::Mul(_) | Node::Add(_) | Node::Poly(..)
             if v.is_infinite() =>
         {
@@ -535,7 +534,9 @@ fn domain_problem(
 /// Words for a breakdown kind, after "where".
 fn breakdown_words(kind: BreakdownKind) -> &'static str {
     match kind {
-        BreakdownKind::ZeroDenominator => "a denominator of γ reaches zero and the limit is infinite",
+        BreakdownKind::ZeroDenominator => {
+            "a denominator of γ reaches zero and the limit is infinite"
+        }
         BreakdownKind::LogArgumentZero => "the argument of a logarithm in γ reaches zero",
         BreakdownKind::SqrtArgumentZero => "the argument of a square root in γ reaches zero",
         BreakdownKind::NonFinite => "γ is not finite",

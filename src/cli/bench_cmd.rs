@@ -35,6 +35,11 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
             "error: --repeats and --run-repeats must be at least 1",
         ));
     }
+    use mirror::limits::{check_count, MAX_BENCH_REPEATS, MAX_BENCH_RUN_REPEATS, MAX_BENCH_TERMS};
+    check_count("--repeats", args.repeats, MAX_BENCH_REPEATS)
+        .and_then(|()| check_count("--run-repeats", args.run_repeats, MAX_BENCH_RUN_REPEATS))
+        .and_then(|()| check_count("--max-terms", args.max_terms, MAX_BENCH_TERMS))
+        .map_err(|e| CliError::input(format!("error: {e}")))?;
     let mut terms = Vec::new();
     let mut n = 1;
     while n <= args.max_terms {

@@ -83,6 +83,12 @@ impl ReferenceArgs {
                         "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
                     ));
                 }
+                mirror::limits::check_count(
+                    "--setpoints-deg: the number of set-points",
+                    args.setpoints_deg.len(),
+                    mirror::limits::MAX_SETPOINTS,
+                )
+                .map_err(|e| CliError::input(format!("error: {e}")))?;
                 let move_time = positive("--move-ms", args.move_ms)? * 1e-3;
                 if !(args.hold_ms.is_finite() && args.hold_ms >= 0.0) {
                     return Err(CliError::input(format!(

@@ -117,6 +117,18 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         return Err(CliError::input("error: --output-us must be finite and ≥ 0"));
     }
     opts.output_interval = args.output_us * 1e-6;
+    let from = if args.duration_ms.is_some() {
+        "--duration-ms"
+    } else {
+        "the reference (--period-ms, or --setpoints-deg with --move-ms and --hold-ms)"
+    };
+    mirror::limits::check_run(
+        opts.duration.unwrap_or(sc.duration),
+        from,
+        Some(opts.output_interval),
+        opts.sample_rate_hz,
+    )
+    .map_err(|e| CliError::input(format!("error: {e}")))?;
     let dev = load(args.device.file.as_deref(), args.device.device.as_deref())?;
     opts.theta_range = dev.theta_range();
 
