@@ -1,30 +1,76 @@
 //! The hostile-input corpus (`tests/bad-inputs/`): every file, through every command, gives
 //! a one-line error per problem that names the file and its location, exit code 2, no panic,
-//! and `generate` leaves no output file behind.
+//! no NaN, and `generate` leaves no output file behind. Every run is held to a wall-clock
+//! limit and an address-space limit, so a hang, a runaway allocation or an abort (SIGABRT on
+//! allocation failure, a stack overflow) fails the test instead of stalling or crashing it.
+
+mod limited;
 
 use std::path::Path;
 use std::process::Command;
 
+use limited::{prints_nan, run_limited, TIME_LIMIT};
+
 struct Case {
     name: String,
+    /// The path passed to the commands (relative to the manifest directory, or absolute),
+    /// which the error messages name.
+    file: String,
     location: String,
     message: String,
 }
 
-fn cases() -> Vec<Case> {
+fn corpus() -> Vec<Case> {
     let text = include_str!("bad-inputs/EXPECTED");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad-inputs");
     text.lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(|l| {
             let mut parts = l.splitn(3, " | ");
             let (n, loc, msg) = (parts.next(), parts.next(), parts.next());
+            let name = n.expect("name").to_string();
+            let path = dir.join(format!("{name}.toml"));
+            assert!(path.exists(), "missing corpus file {}", path.display());
             Case {
-                name: n.expect("name").to_string(),
+                file: format!("tests/bad-inputs/{name}.toml"),
+                name,
                 location: loc.expect("location").to_string(),
                 message: msg.expect("message").to_string(),
             }
         })
         .collect()
+}
+
+/// Paths that are not regular files: each must be refused from its metadata, before it is
+/// opened (a FIFO would block the reader forever, `/dev/zero` never ends).
+fn special_files(tmp: &Path) -> Vec<Case> {
+    let case = |name: &str, file: &Path, message: &str| Case {
+        name: name.to_string(),
+        file: file.display().to_string(),
+        location: "-".to_string(),
+        message: format!("cannot read device spec: {message}, not a regular file"),
+    };
+    let mut v = vec![case(
+        "directory",
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad-inputs"),
+        "a directory",
+    )];
+    if cfg!(unix) {
+        v.push(case(
+            "dev_zero",
+            Path::new("/dev/zero"),
+            "a character device",
+        ));
+        let fifo = tmp.join("fifo.toml");
+        let _ = std::fs::remove_file(&fifo);
+        let made = Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .expect("mkfifo runs");
+        assert!(made.success(), "mkfifo {}", fifo.display());
+        v.push(case("fifo", &fifo, "a FIFO"));
+    }
+    v
 }
 
 fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
@@ -50,60 +96,75 @@ fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
     .collect()
 }
 
+fn check_case(c: &Case, tmp: &Path) -> Vec<String> {
+    let mut bad = Vec::new();
+    let out = tmp.join(format!("{}.rs", c.name));
+    let _ = std::fs::remove_file(&out);
+    for args in commands(&c.file, &out) {
+        let r = run_limited(&args);
+        let first = r.stderr.lines().next().unwrap_or("");
+        let want = if c.location == "-" {
+            format!("{}: error: {}", c.file, c.message)
+        } else {
+            format!("{}:{}: error: {}", c.file, c.location, c.message)
+        };
+        let what = format!("{} `mirror {}`", c.name, args.join(" "));
+        if r.timed_out {
+            bad.push(format!(
+                "{what}: killed after the {TIME_LIMIT:?} limit (hang)"
+            ));
+        }
+        if r.code != Some(2) {
+            bad.push(format!(
+                "{what}: exit {:?} (None: killed by a signal, e.g. an abort or the memory limit)\n{}",
+                r.code, r.stderr
+            ));
+        }
+        if !first.starts_with(&want) {
+            bad.push(format!(
+                "{what}: first line\n  {first}\nexpected to start with\n  {want}"
+            ));
+        }
+        if r.stderr.contains("panicked") {
+            bad.push(format!("{what}: panicked\n{}", r.stderr));
+        }
+        if r.stderr.lines().any(|l| !l.starts_with(&c.file)) {
+            bad.push(format!(
+                "{what}: a stderr line does not name the file:\n{}",
+                r.stderr
+            ));
+        }
+        // The input may say `nan` (and its error quote it); the reports never do.
+        if prints_nan(&r.stdout) {
+            bad.push(format!("{what}: stdout shows a NaN:\n{}", r.stdout));
+        }
+    }
+    if out.exists() {
+        bad.push(format!("{}: generate left {}", c.name, out.display()));
+    }
+    bad
+}
+
 #[test]
-fn every_bad_input_is_rejected_by_every_command() {
-    let cases = cases();
-    assert!(cases.len() >= 40, "the corpus has {} entries", cases.len());
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad-inputs");
+fn every_bad_input_is_rejected_by_every_command_within_limits() {
     let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("bad-inputs");
     std::fs::create_dir_all(&tmp).expect("tmp dir");
-    // Two workers: the corpus × commands is a few hundred process runs.
-    let chunks: Vec<&[Case]> = cases.chunks(cases.len().div_ceil(2)).collect();
+    let mut cases = corpus();
+    assert!(cases.len() >= 60, "the corpus has {} entries", cases.len());
+    cases.extend(special_files(&tmp));
+    // Two workers (the machine has two cores); cases alternate between them, so the slow
+    // ones (the derivation-budget cases, adjacent by name) run in parallel.
     let failures: Vec<String> = std::thread::scope(|s| {
-        let handles: Vec<_> = chunks
-            .iter()
-            .map(|chunk| {
-                let (dir, tmp) = (&dir, &tmp);
+        let handles: Vec<_> = (0..2)
+            .map(|w| {
+                let (cases, tmp) = (&cases, &tmp);
                 s.spawn(move || {
-                    let mut bad = Vec::new();
-                    for c in chunk.iter() {
-                        let file = dir.join(format!("{}.toml", c.name));
-                        assert!(file.exists(), "missing corpus file {}", file.display());
-                        let shown = format!("tests/bad-inputs/{}.toml", c.name);
-                        let out = tmp.join(format!("{}.rs", c.name));
-                        let _ = std::fs::remove_file(&out);
-                        for args in commands(&shown, &out) {
-                            let r = Command::new(env!("CARGO_BIN_EXE_mirror"))
-                                .args(&args)
-                                .current_dir(env!("CARGO_MANIFEST_DIR"))
-                                .output()
-                                .expect("runs");
-                            let stderr = String::from_utf8_lossy(&r.stderr);
-                            let first = stderr.lines().next().unwrap_or("");
-                            let want = if c.location == "-" {
-                                format!("{shown}: error: {}", c.message)
-                            } else {
-                                format!("{shown}:{}: error: {}", c.location, c.message)
-                            };
-                            let what = format!("{} `mirror {}`", c.name, args.join(" "));
-                            if r.status.code() != Some(2) {
-                                bad.push(format!("{what}: exit {:?}\n{stderr}", r.status.code()));
-                            }
-                            if !first.starts_with(&want) {
-                                bad.push(format!("{what}: first line\n  {first}\nexpected to start with\n  {want}"));
-                            }
-                            if stderr.contains("panicked") {
-                                bad.push(format!("{what}: panicked\n{stderr}"));
-                            }
-                            if stderr.lines().any(|l| !l.starts_with(&shown)) {
-                                bad.push(format!("{what}: a stderr line does not name the file:\n{stderr}"));
-                            }
-                        }
-                        if out.exists() {
-                            bad.push(format!("{}: generate left {}", c.name, out.display()));
-                        }
-                    }
-                    bad
+                    cases
+                        .iter()
+                        .skip(w)
+                        .step_by(2)
+                        .flat_map(|c| check_case(c, tmp))
+                        .collect::<Vec<_>>()
                 })
             })
             .collect();

@@ -59,8 +59,24 @@ cases = {
  "unicode_key": base.replace("[geometry]\n", "[geometry]\nγ = 1.0\n"),
  "helper_cycle": sub("[capacitance]", '[helpers]\na = "b + theta"\nb = "a * 2.0"\n\n[capacitance]'),
  "empty_file": "",
+ # Bounded work (issue 13, class 4): each must stop at a documented limit, quickly.
+ "gamma_300_factors": sub(G, 'gamma = "' + " * ".join(f"(1.0 + {i}.0e-4 * sin(theta + {i}.0e-3))" for i in range(1, 301)) + '"'),
+ "gamma_190_nested_sin": sub(G, 'gamma = "1.0 + ' + "sin(" * 190 + "theta" + ")" * 190 + '"'),
+ "gamma_sum_10k_terms": sub(G, 'gamma = "1.0 + ' + " + ".join(f"{i}.0e-6 * sin({i}.0 * theta)" for i in range(1, 10001)) + '"'),
+ "helpers_nested_1000_deep": sub("[capacitance]", "[helpers]\n" + "\n".join(f'g{i} = "ln(1.0 + g{i-1})"' for i in range(1, 1000)) + '\ng0 = "theta"\n\n[capacitance]').replace(G, 'gamma = "1.0 + g999"'),
+ "helpers_3000_in_reverse_order": sub("[capacitance]", "[helpers]\n" + "\n".join(f'h{i} = "h{i+1} + 1.0e-9 * theta"' for i in range(3000)) + '\nh3000 = "theta"\n\n[capacitance]').replace(G, 'gamma = "1.0 + h0"'),
+ # Right culprit and words (issue 13, class 6).
+ "gamma_sqrt_of_negative": sub(G, 'gamma = "sin(theta) / theta * sqrt(theta - 1.0)"'),
+ "gamma_powf_of_negative": sub(G, 'gamma = "sin(theta) / theta + powf(theta - 1.0, 1.5)"'),
+ "gamma_exp_overflow": sub(G, 'gamma = "sin(theta) / theta * exp(800.0 + theta)"'),
+ "gamma_negative_in_range": sub(G, 'gamma = "1.0 - 30.0 * theta"'),
+ "cr_only": "\r",
 }
 for name, text in cases.items():
     open(f"tests/bad-inputs/{name}.toml", "w").write(text)
+# A Latin-1 byte in a comment: an invalid UTF-8 byte, located at its line and column.
+open("tests/bad-inputs/bad_utf8_in_comment.toml", "wb").write(base.encode().replace(b"[mechanics]\n", b"[mechanics]  # caf\xe9 au lait\n", 1))
+# One byte over the 1 MiB file limit (a comment), refused before it is read.
+open("tests/bad-inputs/file_over_1_mib.toml", "w").write(base + "#" * (2**20 - len(base.encode()) - 1) + "\n" + "#")
 open("tests/bad-inputs/binary_file.toml", "wb").write(bytes([0x00, 0xff, 0xfe, 0x7f, 0x80, 0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a]) * 8)
-print(len(cases) + 1)
+print(len(cases) + 3)
