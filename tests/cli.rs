@@ -1,6 +1,8 @@
 //! End-to-end tests of the `mirror` binary: the JSON contracts, the paper scenarios, the
 //! compiled vs interpreted backends, and the handling of bad input.
 
+mod limited;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -382,4 +384,107 @@ fn generate_and_analyze() {
     assert_eq!(v["bias_sweep"]["bias_v"].as_array().unwrap().len(), 6);
     assert!(f(&v["pull_in"]["voltage_v"]) > 0.0);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn argument_limits_and_culprits() {
+    // Each runs under the wall-clock and memory limits: before the limits these aborted on
+    // allocation failure, ran for minutes, or printed NaN/null with exit 0.
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            &["eval", "--theta", "0.06", "--json"],
+            &["touch angle", "2.9907°", "operating range"],
+        ),
+        (&["eval", "--theta", "1e308"], &["±90°", "operating range"]),
+        (&["eval", "--theta=-1e308"], &["±90°"]),
+        (
+            &["robust", "--samples", "1", "--scale", "k=2,k=3"],
+            &["duplicate key `k`", "k=2", "k=3"],
+        ),
+        (
+            &["simulate", "--output-us", "1e-300"],
+            &["--output-us", "trace samples", "1e6"],
+        ),
+        (
+            &["simulate", "--duration-ms", "1e9"],
+            &["--duration-ms", "1000 ms"],
+        ),
+        (
+            &["simulate", "--period-ms", "1e9"],
+            &["--period-ms", "1000 ms"],
+        ),
+        (
+            &["simulate", "--sample-rate-hz", "1e300"],
+            &["--sample-rate-hz", "2e6"],
+        ),
+        (
+            &["robust", "--samples", "1000000000"],
+            &["--samples", "10000"],
+        ),
+        (
+            &["robust", "--samples", "1", "--sample-rate-hz", "1e300"],
+            &["--sample-rate-hz", "2e6"],
+        ),
+        (&["robust", "--threads", "100000"], &["--threads", "256"]),
+        (
+            &["bench", "--max-terms", "1000000000"],
+            &["--max-terms", "512"],
+        ),
+        (
+            &["bench", "--repeats", "1000000000"],
+            &["--repeats", "10000"],
+        ),
+        (
+            &["bench", "--run-repeats", "1000000000"],
+            &["--run-repeats", "100"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        let r = limited::run_limited(&args);
+        let what = format!("mirror {}", args.join(" "));
+        assert!(!r.timed_out, "{what}: hung");
+        assert_eq!(r.code, Some(2), "{what}: {}", r.stderr);
+        assert_eq!(
+            r.stderr.trim_end().lines().count(),
+            1,
+            "{what}: {}",
+            r.stderr
+        );
+        assert!(!r.stderr.contains("panicked"), "{what}: {}", r.stderr);
+        for n in *needles {
+            assert!(
+                r.stderr.contains(n),
+                "{what}: stderr lacks {n:?}: {}",
+                r.stderr
+            );
+        }
+        assert!(r.stdout.is_empty(), "{what}: printed {}", r.stdout);
+    }
+    let many: Vec<String> = (0..1001).map(|i| format!("{}", i % 3)).collect();
+    let r = limited::run_limited(&[
+        "simulate".into(),
+        "--scenario".into(),
+        "setpoint".into(),
+        format!("--setpoints-deg={}", many.join(",")),
+    ]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("--setpoints-deg") && r.stderr.contains("1000"),
+        "{}",
+        r.stderr
+    );
+    // Inside the range eval prints numbers only: no NaN, no null.
+    let r = limited::run_limited(&[
+        "eval".into(),
+        "--theta".into(),
+        "0,0.01,0.047".into(),
+        "--json".into(),
+    ]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        !limited::prints_nan(&r.stdout) && !r.stdout.contains("null"),
+        "{}",
+        r.stdout
+    );
 }

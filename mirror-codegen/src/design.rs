@@ -535,7 +535,7 @@ fn domain_problem(
 fn breakdown_words(kind: BreakdownKind) -> &'static str {
     match kind {
         BreakdownKind::ZeroDenominator => {
-            "a denominator of γ reaches zero and the limit is infinite"
+            "a denominator of γ reaches zero and γ has no finite limit"
         }
         BreakdownKind::LogArgumentZero => "the argument of a logarithm in γ reaches zero",
         BreakdownKind::SqrtArgumentZero => "the argument of a square root in γ reaches zero",
