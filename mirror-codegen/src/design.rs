@@ -582,7 +582,7 @@ pub fn derive(spec: &DeviceSpec) -> Result<Design, Vec<DesignError>> {
     derive_with(spec, f64::EPSILON / 2.0)
 }
 
-/// As [`derive`], with series branches designed for unit roundoff `eps` (f32: 2⁻²⁴).
+/// As [`derive()`], with series branches designed for unit roundoff `eps` (f32: 2⁻²⁴).
 pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     derive_inner(spec, eps).map_err(|es| {
         es.into_iter()

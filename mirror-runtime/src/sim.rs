@@ -295,7 +295,7 @@ pub struct SimResult {
     pub x0: [f64; 3],
     /// Final state.
     pub x_final: [f64; 3],
-    /// Initial errors z(0) = [z1, z2, z3](0).
+    /// Initial errors z(0) = (z1(0), z2(0), z3(0)).
     pub z0: [f64; 3],
     /// Whether |z_i(0)| < κ_i for all i (the barrier domain (27)).
     pub z0_inside: bool,

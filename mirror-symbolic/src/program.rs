@@ -163,7 +163,7 @@ pub enum Op {
     Powf(Operand, Operand),
     /// f(a)
     Call(Func, Operand),
-    /// Σ coeffs[k]·a^k, evaluated by Horner's rule (coeffs.len() ≥ 1).
+    /// Σ coeffs\[k\]·a^k, evaluated by Horner's rule (coeffs.len() ≥ 1).
     Poly(Operand, Vec<f64>),
 }
 
