@@ -64,6 +64,7 @@ cases = {
  "gamma_190_nested_sin": sub(G, 'gamma = "1.0 + ' + "sin(" * 190 + "theta" + ")" * 190 + '"'),
  "gamma_sum_10k_terms": sub(G, 'gamma = "1.0 + ' + " + ".join(f"{i}.0e-6 * sin({i}.0 * theta)" for i in range(1, 10001)) + '"'),
  "helpers_nested_1000_deep": sub("[capacitance]", "[helpers]\n" + "\n".join(f'g{i} = "ln(1.0 + g{i-1})"' for i in range(1, 1000)) + '\ng0 = "theta"\n\n[capacitance]').replace(G, 'gamma = "1.0 + g999"'),
+ "helpers_1000_in_reverse_order": sub("[capacitance]", "[helpers]\n" + "\n".join(f'h{i} = "h{i+1} + 1.0e-9 * theta"' for i in range(999)) + '\nh999 = "theta"\n\n[capacitance]').replace(G, 'gamma = "1.0 + h0"'),
  "helpers_3000_in_reverse_order": sub("[capacitance]", "[helpers]\n" + "\n".join(f'h{i} = "h{i+1} + 1.0e-9 * theta"' for i in range(3000)) + '\nh3000 = "theta"\n\n[capacitance]').replace(G, 'gamma = "1.0 + h0"'),
  # Right culprit and words (issue 13, class 6).
  "gamma_sqrt_of_negative": sub(G, 'gamma = "sin(theta) / theta * sqrt(theta - 1.0)"'),
