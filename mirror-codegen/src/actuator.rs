@@ -11,7 +11,7 @@ use mirror_symbolic::{
     LowerOptions, NodeId, Program, SeriesError, SymbolId,
 };
 
-use crate::design::{DesignError, Params};
+use crate::design::{breakdown_words, domain_problem, staged, DesignError, Params};
 use crate::spec::DeviceSpec;
 
 /// The plant of one device, symbolic and lowered.
@@ -92,8 +92,32 @@ fn gamma_kernel(
         )]
     };
     let mut gamma = g.define_function("gamma", theta_s, gamma_body);
-    let mut kernel = design_kernel(g, gamma, -span, span, 3, eps).map_err(series_error)?;
-    if let Some(bad) = kernel.genuine_singularities().first() {
+    let r = design_kernel(g, gamma, -span, span, 3, eps);
+    let r = staged(g, gkey, "γ's breakdown points and series", r, series_error);
+    let domain_err = |g: &mut Graph, within: f64| -> Option<Vec<DesignError>> {
+        let p = domain_problem(g, &[gamma_body], theta_s, -span, span)?;
+        (p.theta.abs() <= within).then(|| {
+            vec![DesignError::at(
+                gkey,
+                format!(
+                    "{}, inside the range ±max(|θ_min|, θ_max) = ±{:.4}° where γ(θ) and γ(−θ) are needed",
+                    p.message("γ"),
+                    span.to_degrees()
+                ),
+            )]
+        })
+    };
+    let mut kernel = match r {
+        Ok(k) => k,
+        // A series that fails is often an overflow or a domain error nearby (exp(800)).
+        Err(e) => return Err(domain_err(g, span).unwrap_or(e)),
+    };
+    if let Some(bad) = kernel.genuine_singularities().first().map(|b| (*b).clone()) {
+        // An operation outside its domain at or before the breakdown is the better culprit
+        // (sqrt of a negative number, not the 0/0 next to it).
+        if let Some(e) = domain_err(g, bad.x.abs()) {
+            return Err(e);
+        }
         // γ(θ) and γ(−θ) must both exist on the operating range: the model breaks down
         // (a gap or log argument reaches 0, typically the touch angle) inside it.
         // Near the edge of the range it is the range that is too wide (a touch angle);
@@ -108,17 +132,18 @@ fn gamma_kernel(
         return Err(vec![DesignError::at(
             key,
             format!(
-                "the model breaks down at θ = {:.6e} rad ({:.4}°, {:?} in γ), inside the range ±max(|θ_min|, θ_max) = ±{:.4}° that γ(θ) and γ(−θ) need (structural assumption)",
+                "the model breaks down at θ = {:.6e} rad ({:.4}°, where {}), inside the range ±max(|θ_min|, θ_max) = ±{:.4}° that γ(θ) and γ(−θ) need (structural assumption)",
                 bad.x,
                 bad.x.to_degrees(),
-                bad.kind,
+                breakdown_words(bad.kind),
                 span.to_degrees()
             ),
         )]);
     }
+    let lower_err = |e: mirror_symbolic::LowerError| vec![DesignError::at(gkey, e.to_string())];
     if spec.capacitance.normalize {
-        let fam = family_program(g, &kernel, "theta", 0, &LowerOptions::default())
-            .map_err(|e| vec![DesignError::at(gkey, e.to_string())])?;
+        let r = family_program(g, &kernel, "theta", 0, &LowerOptions::default());
+        let fam = staged(g, gkey, "γ", r, lower_err)?;
         let g0 = Evaluator::new(&fam).eval_vec(&[0.0])[0];
         if !(g0.is_finite() && g0 > 0.0) {
             return Err(vec![DesignError::at(
@@ -129,10 +154,11 @@ fn gamma_kernel(
         // The normalised γ has the same singular points; its branches are redesigned.
         let scaled = g.scale(1.0 / g0, gamma_body);
         gamma = g.define_function("gamma", theta_s, scaled);
-        kernel = design_kernel(g, gamma, -span, span, 3, eps).map_err(series_error)?;
+        let r = design_kernel(g, gamma, -span, span, 3, eps);
+        kernel = staged(g, gkey, "the normalised γ's series", r, series_error)?;
     }
-    let family = family_program(g, &kernel, "theta", 3, &LowerOptions::default())
-        .map_err(|e| vec![DesignError::at(gkey, e.to_string())])?;
+    let r = family_program(g, &kernel, "theta", 3, &LowerOptions::default());
+    let family = staged(g, gkey, "γ′, γ″, γ‴", r, lower_err)?;
     check_switch_overs(&family, eps, span).map_err(|m| vec![DesignError::at(gkey, m)])?;
     Ok((gamma, kernel, family))
 }
@@ -200,14 +226,16 @@ pub(crate) fn build(
         .map(|n| n.to_string())
         .zip([theta_s, om_s, v_s, vsp_s])
         .collect();
-    let plant = lower(
+    let r = lower(
         g,
         &plant_in,
         &plant_out,
         &branches,
         &LowerOptions::default(),
-    )
-    .map_err(|e| vec![DesignError::at(gkey, e.to_string())])?;
+    );
+    let plant = staged(g, gkey, "the plant (7)", r, |e| {
+        vec![DesignError::at(gkey, e.to_string())]
+    })?;
     Ok(Actuator {
         params,
         gamma,

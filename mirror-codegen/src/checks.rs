@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use mirror_symbolic::{breakdown_points, lower, Evaluator, Graph, LowerOptions, Program};
 
 use crate::actuator::{range_grid, Actuator};
-use crate::design::{Checks, DesignError};
+use crate::design::{domain_problem, ensure_budget, Checks, DesignError};
 use crate::strict_feedback::StrictFeedback;
 
 /// Grid of the range checks (plus branch centres and switch-overs).
@@ -40,12 +40,24 @@ pub(crate) fn static_vap2(
 
 /// Runs the checks of `act` (static V_ap from `static_vap2`); the law's own check,
 /// `law_non_finite`, is filled in once the controller is lowered.
-pub(crate) fn run(g: &mut Graph, act: &Actuator, static_vap2: &Program) -> Checks {
+pub(crate) fn run(
+    g: &mut Graph,
+    act: &Actuator,
+    static_vap2: &Program,
+) -> Result<Checks, Vec<DesignError>> {
     let p = &act.params;
     let mut fam = Evaluator::new(&act.family);
     let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
     let mut dgamma_finite = true;
+    let mut gamma_min = [f64::INFINITY, 0.0];
     for t in range_grid(&act.family, p.theta_min, p.theta_max, GRID) {
+        for x in [t, -t] {
+            let v = fam.eval_vec(&[x])[0];
+            // Non-finite values are diagnosed by the γ′ check (`domain`).
+            if v.is_finite() && v < gamma_min[0] {
+                gamma_min = [v, x];
+            }
+        }
         let d1 = fam.eval_vec(&[t])[1];
         if !d1.is_finite() {
             dgamma_finite = false;
@@ -65,6 +77,7 @@ pub(crate) fn run(g: &mut Graph, act: &Actuator, static_vap2: &Program) -> Check
         .map(|b| b.x)
         .next();
     let neg = breakdown_points(g, def.body, def.var, -far, 0.0);
+    ensure_budget(g, "capacitance.gamma", "the touch angles")?;
     let touch_angle_negative = neg
         .iter()
         .rev()
@@ -89,7 +102,17 @@ pub(crate) fn run(g: &mut Graph, act: &Actuator, static_vap2: &Program) -> Check
             infeasible += 1;
         }
     }
-    Checks {
+    let domain = if dgamma_finite {
+        None
+    } else {
+        let d1 = g.derivative(def.body, def.var);
+        domain_problem(g, &[def.body], def.var, p.theta_min, p.theta_max)
+            .map(|p| ("γ", p))
+            .or_else(|| {
+                domain_problem(g, &[d1], def.var, p.theta_min, p.theta_max).map(|p| ("γ′", p))
+            })
+    };
+    Ok(Checks {
         gamma_at_zero,
         gamma0_is_one: (gamma_at_zero[0] - 1.0).abs() <= 1e-12,
         touch_angle,
@@ -100,5 +123,7 @@ pub(crate) fn run(g: &mut Graph, act: &Actuator, static_vap2: &Program) -> Check
         vap_static_range: [vmin, vmax],
         infeasible_static_angles: infeasible,
         law_non_finite: None,
-    }
+        gamma_min,
+        domain,
+    })
 }

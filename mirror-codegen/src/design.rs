@@ -12,9 +12,11 @@
 //! affine strict-feedback form for the backstepping targets, and every time derivative is a
 //! total derivative along the plant and the reference.
 
+use std::collections::BTreeMap;
+
 use mirror_symbolic::{
-    lower, parse_str, ExprError, FnId, Graph, KernelDesign, LowerOptions, NodeId, Program, Scope,
-    SeriesBranch, SymbolId,
+    lower, parse_str, BreakdownKind, ExprError, FnId, Graph, KernelDesign, LowerOptions, NodeId,
+    Program, Scope, SeriesBranch, SymbolId,
 };
 
 use crate::law::LawInput;
@@ -192,6 +194,12 @@ pub struct Checks {
     pub infeasible_static_angles: usize,
     /// A state of the barrier domain where the control law is not finite, if any.
     pub law_non_finite: Option<crate::plausible::LawSample>,
+    /// [value, θ]: the smallest of γ(θ) and γ(−θ) over θ ∈ [θ_min, θ_max] (both electrodes'
+    /// capacitances C0·γ(±θ) must be positive), and the angle where γ takes it.
+    pub gamma_min: [f64; 2],
+    /// Why γ or γ′ is not a finite number somewhere on [θ_min, θ_max], and which of the two
+    /// (`"γ"` or `"γ′"`); looked for only when γ′ is not finite everywhere.
+    pub domain: Option<(&'static str, DomainProblem)>,
 }
 
 /// A complete, derived and checked design.
@@ -234,6 +242,34 @@ pub const CONTROLLER_INPUTS: [&str; 7] = ["theta", "omega", "vap", "yd", "yd1", 
 pub const CONTROLLER_OUTPUTS: [&str; 5] = ["u", "z1", "z2", "z3", "alpha2"];
 pub use crate::actuator::{PLANT_INPUTS, PLANT_OUTPUTS};
 
+/// The identifiers of an expression's text, in order (numbers such as `1e-5` are skipped):
+/// the names it may refer to.
+fn identifiers(text: &str) -> impl Iterator<Item = &str> {
+    let b = text.as_bytes();
+    let mut i = 0;
+    std::iter::from_fn(move || {
+        while i < b.len() {
+            let start = i;
+            let c = b[i];
+            if c.is_ascii_alphabetic() || c == b'_' || c.is_ascii_digit() {
+                while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.')
+                {
+                    if b[i] == b'.' && !c.is_ascii_digit() {
+                        break;
+                    }
+                    i += 1;
+                }
+                if !c.is_ascii_digit() {
+                    return text.get(start..i);
+                }
+            } else {
+                i += 1;
+            }
+        }
+        None
+    })
+}
+
 /// Parses the spec's expressions into a graph: geometry values, helpers (any order, no
 /// cycles), γ and C0.
 fn build_expressions(
@@ -247,46 +283,82 @@ fn build_expressions(
     }
     let theta = g.var("theta");
     scope.insert("theta".into(), theta);
-    // Helpers may refer to each other in any order: resolve by repeated passes.
-    let mut pending: Vec<&crate::spec::Named<ExprSource>> = spec.helpers.iter().collect();
+    // Helpers may refer to each other in any order: each is parsed once, after the helpers
+    // its text names (file order among those ready). A helper whose dependency failed is
+    // skipped (that failure is reported); what never becomes ready is a definition cycle.
+    let helpers = &spec.helpers;
+    let index: BTreeMap<&str, usize> = helpers
+        .iter()
+        .enumerate()
+        .map(|(i, h)| (h.name.as_str(), i))
+        .collect();
+    let deps: Vec<Vec<usize>> = helpers
+        .iter()
+        .map(|h| {
+            let mut d: Vec<usize> = identifiers(&h.value.text)
+                .filter_map(|n| index.get(n).copied())
+                .collect();
+            d.sort_unstable();
+            d.dedup();
+            d
+        })
+        .collect();
+    let mut dependents: Vec<Vec<usize>> = vec![Vec::new(); helpers.len()];
+    for (i, d) in deps.iter().enumerate() {
+        for &j in d {
+            dependents[j].push(i);
+        }
+    }
+    let mut waiting: Vec<usize> = deps.iter().map(Vec::len).collect();
+    let mut ready: std::collections::BTreeSet<usize> =
+        (0..helpers.len()).filter(|&i| waiting[i] == 0).collect();
+    // None: not reached yet; Some(true): in scope; Some(false): failed or skipped.
+    let mut done: Vec<Option<bool>> = vec![None; helpers.len()];
     let mut errors = Vec::new();
-    while !pending.is_empty() {
-        let mut progressed = false;
-        let mut still = Vec::new();
-        for h in pending {
-            match parse_str(g, &h.value.text, &scope) {
+    while let Some(i) = ready.pop_first() {
+        let h = &helpers[i];
+        let ok = deps[i].iter().all(|&j| done[j] == Some(true))
+            && match parse_str(g, &h.value.text, &scope) {
                 Ok(id) => {
                     scope.insert(h.name.clone(), id);
-                    progressed = true;
+                    true
                 }
                 Err(es) => {
-                    let waits = es.iter().any(|e| {
-                        spec.helpers.iter().any(|o| {
-                            !scope.contains_key(&o.name)
-                                && e.message == format!("unknown name `{}`", o.name)
-                        })
-                    });
-                    if waits {
-                        still.push(h);
-                    } else {
-                        errors.extend(es.iter().map(|e| DesignError::from_expr(&h.value, e)));
-                    }
+                    errors.extend(es.iter().map(|e| DesignError::from_expr(&h.value, e)));
+                    false
                 }
+            };
+        done[i] = Some(ok);
+        for &k in &dependents[i] {
+            waiting[k] -= 1;
+            if waiting[k] == 0 {
+                ready.insert(k);
             }
         }
-        if !progressed {
-            for h in still {
-                errors.push(DesignError {
-                    key: h.value.key.clone(),
-                    message: format!("helper `{}` is part of a definition cycle", h.name),
-                    location: Some((h.loc.line, h.loc.column)),
-                });
-            }
+    }
+    // Unreached helpers: a cycle, or a dependent of one. Peel off those no unreached helper
+    // depends on (the dependents); the rest are reported as the cycle.
+    let mut in_cycle: Vec<bool> = done.iter().map(Option::is_none).collect();
+    loop {
+        let peel: Vec<usize> = (0..helpers.len())
+            .filter(|&i| in_cycle[i] && !dependents[i].iter().any(|&k| in_cycle[k]))
+            .collect();
+        if peel.is_empty() {
             break;
         }
-        pending = still;
+        for i in peel {
+            in_cycle[i] = false;
+        }
+    }
+    for (h, _) in helpers.iter().zip(&in_cycle).filter(|(_, c)| **c) {
+        errors.push(DesignError {
+            key: h.value.key.clone(),
+            message: format!("helper `{}` is part of a definition cycle", h.name),
+            location: Some((h.loc.line, h.loc.column)),
+        });
     }
     if !errors.is_empty() {
+        errors.sort_by_key(|e| e.location);
         return Err(errors);
     }
     let gamma = parse_str(g, &spec.capacitance.gamma.text, &scope).map_err(|es| {
@@ -328,6 +400,196 @@ fn build_expressions(
         )]);
     }
     Ok((gamma, c0, scope))
+}
+
+/// Where and why γ's closed form (or a derivative) stops being a finite real number on the
+/// range: the first operation, nearest the flat position, that turns finite operands into a
+/// non-finite value, other than the zero denominators and zero log arguments that
+/// [`mirror_symbolic::breakdown_points`] locates and classifies.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DomainProblem {
+    /// The angle, rad.
+    pub theta: f64,
+    /// What fails there, e.g. "square root of a negative number, sqrt(-1e-2)".
+    pub what: String,
+    /// Whether it is an overflow (a value beyond the f64 range) rather than an operation
+    /// outside its domain.
+    pub overflow: bool,
+}
+
+impl DomainProblem {
+    /// One sentence: "γ is undefined at θ = … rad (…°): …" or "γ overflows at θ = …: …".
+    pub fn message(&self, of: &str) -> String {
+        format!(
+            "{of} {} at θ = {:.6e} rad ({:.4}°): {}",
+            if self.overflow {
+                "overflows"
+            } else {
+                "is undefined"
+            },
+            self.theta,
+            self.theta.to_degrees(),
+            self.what
+        )
+    }
+}
+
+/// What goes wrong when a node with finite operands `args` gives the non-finite `v`; `None`
+/// for a zero denominator or a zero log argument (located by the breakdown points instead).
+fn domain_origin(node: &mirror_symbolic::Node, args: &[f64], v: f64) -> Option<(String, bool)> {
+    use mirror_symbolic::{Func, Node};
+    let a = args.first().copied().unwrap_or(f64::NAN);
+    let overflow = |what: String| Some((what, true));
+    let domain = |what: String| Some((what, false));
+    match node {
+        Node::Pow(_, n) if *n < 0 && a == 0.0 => None,
+        Node::Powf(..) if a == 0.0 => None,
+        Node::Powf(..) if a < 0.0 => domain(format!(
+            "powf of a negative base, powf({a:.6e}, {:.6e}) (a real power needs a base ≥ 0)",
+            args[1]
+        )),
+        Node::Call(Func::Ln | Func::Log10, _) if a == 0.0 => None,
+        Node::Call(Func::Ln1p, _) if a == -1.0 => None,
+        Node::Call(f @ (Func::Ln | Func::Log10), _) if a < 0.0 => domain(format!(
+            "logarithm of a negative number, {}({a:.6e})",
+            f.name()
+        )),
+        Node::Call(Func::Ln1p, _) if a < -1.0 => {
+            domain(format!("ln_1p of a number below −1, ln_1p({a:.6e})"))
+        }
+        Node::Call(Func::Sqrt, _) if a < 0.0 => {
+            domain(format!("square root of a negative number, sqrt({a:.6e})"))
+        }
+        Node::Call(f @ (Func::Asin | Func::Acos), _) => {
+            domain(format!("{}({a:.6e}) is outside [−1, 1]", f.name()))
+        }
+        Node::Call(f @ (Func::Exp | Func::ExpM1 | Func::Sinh | Func::Cosh), _) => {
+            overflow(format!(
+                "{}({a:.6e}) is beyond the f64 range (its argument must stay below ≈ 709.78)",
+                f.name()
+            ))
+        }
+        Node::Pow(..) | Node::Powf(..) | Node::Mul(_) | Node::Add(_) | Node::Poly(..)
+            if v.is_infinite() =>
+        {
+            overflow("a product, power or sum is beyond the f64 range (≈ 1.8e308)".into())
+        }
+        _ => domain("a value is not a finite real number".into()),
+    }
+}
+
+/// The first [`DomainProblem`] of `roots` (functions of `var`, kernels expanded) on
+/// `[lo, hi]`, scanning a grid outward from θ = 0. Only run when a check has failed.
+pub(crate) fn domain_problem(
+    g: &mut Graph,
+    roots: &[NodeId],
+    var: SymbolId,
+    lo: f64,
+    hi: f64,
+) -> Option<DomainProblem> {
+    use mirror_symbolic::Node;
+    let roots: Vec<NodeId> = roots.iter().map(|&r| g.expand_kernels(r)).collect();
+    if g.exhausted() {
+        return None;
+    }
+    let order = g.topo_order(&roots);
+    let slot: std::collections::HashMap<NodeId, usize> =
+        order.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+    let kids: Vec<Vec<usize>> = order
+        .iter()
+        .map(|&id| g.children(id).iter().map(|c| slot[c]).collect())
+        .collect();
+    const GRID: usize = 1024;
+    let mut xs: Vec<f64> = (0..=GRID)
+        .map(|i| lo + (hi - lo) * i as f64 / GRID as f64)
+        .collect();
+    if lo < 0.0 && hi > 0.0 {
+        xs.push(0.0);
+    }
+    xs.sort_by(|a, b| a.abs().total_cmp(&b.abs()).then(a.total_cmp(b)));
+    let mut val = vec![0.0f64; order.len()];
+    let mut args: Vec<f64> = Vec::new();
+    for &x in &xs {
+        for (i, &id) in order.iter().enumerate() {
+            args.clear();
+            args.extend(kids[i].iter().map(|&k| val[k]));
+            let node = g.node(id);
+            let v = match node {
+                Node::Const(b) => f64::from_bits(*b),
+                Node::Sym(s) if *s == var => x,
+                Node::Sym(_) => f64::NAN,
+                Node::Add(_) => args.iter().sum(),
+                Node::Mul(_) => args.iter().product(),
+                Node::Pow(_, n) => args[0].powi(*n),
+                Node::Powf(..) => args[0].powf(args[1]),
+                Node::Call(f, _) => f.apply(args[0]),
+                Node::Apply(..) => f64::NAN,
+                Node::Poly(_, c) => c
+                    .iter()
+                    .rev()
+                    .fold(0.0, |acc, &k| acc * args[0] + f64::from_bits(k)),
+            };
+            val[i] = v;
+            if !v.is_finite() && args.iter().all(|a| a.is_finite()) {
+                // A zero denominator or log argument is not reported here (a removable 0/0
+                // is fine); what depends on it has non-finite operands and is not either.
+                if let Some((what, overflow)) = domain_origin(node, &args, v) {
+                    return Some(DomainProblem {
+                        theta: x,
+                        what,
+                        overflow,
+                    });
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Words for a breakdown kind, after "where".
+pub(crate) fn breakdown_words(kind: BreakdownKind) -> &'static str {
+    match kind {
+        BreakdownKind::ZeroDenominator => {
+            "a denominator of γ reaches zero and γ has no finite limit"
+        }
+        BreakdownKind::LogArgumentZero => "the argument of a logarithm in γ reaches zero",
+        BreakdownKind::SqrtArgumentZero => "the argument of a square root in γ reaches zero",
+        BreakdownKind::NonFinite => "γ is not finite",
+    }
+}
+
+/// The error for a derivation that passed the graph's budget ([`Graph::node_budget`],
+/// [`Graph::operand_budget`]): γ's derivatives grow faster than any usable design needs.
+fn budget_error(g: &Graph, key: &str, what: &str) -> Vec<DesignError> {
+    vec![DesignError::at(
+        key,
+        format!(
+            "deriving {what} passes the symbolic budget of {} graph nodes or {} operands: γ's \
+             derivatives grow too fast (simplify γ: fewer factors, less nesting)",
+            g.node_budget(),
+            g.operand_budget()
+        ),
+    )]
+}
+
+/// The budget error if a stage exhausted the graph, else the stage's own result.
+pub(crate) fn staged<T, E>(
+    g: &Graph,
+    key: &str,
+    what: &str,
+    r: Result<T, E>,
+    err: impl FnOnce(E) -> Vec<DesignError>,
+) -> Result<T, Vec<DesignError>> {
+    if g.exhausted() {
+        Err(budget_error(g, key, what))
+    } else {
+        r.map_err(err)
+    }
+}
+
+/// The budget error if the graph is exhausted.
+pub(crate) fn ensure_budget(g: &Graph, key: &str, what: &str) -> Result<(), Vec<DesignError>> {
+    staged(g, key, what, Ok(()), |()| Vec::new())
 }
 
 /// Derives and checks the design of a device.
@@ -380,18 +642,19 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         ctrl_in.push((n.to_string(), *s));
     }
     let lower_opts = LowerOptions::default();
-    let controller =
-        lower(&mut g, &ctrl_in, &out.outputs, &act.branches, &lower_opts).map_err(lower_err)?;
-    let lyapunov = lower(
+    ensure_budget(&g, &gkey, "the controller's time derivatives and u")?;
+    let r = lower(&mut g, &ctrl_in, &out.outputs, &act.branches, &lower_opts);
+    let controller = staged(&g, &gkey, "the controller", r, lower_err)?;
+    let r = lower(
         &mut g,
         &ctrl_in,
         &[("lyapunov".to_string(), out.lyapunov)],
         &act.branches,
         &lower_opts,
-    )
-    .map_err(lower_err)?;
+    );
+    let lyapunov = staged(&g, &gkey, "the Lyapunov function", r, lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
-    let mut checks = crate::checks::run(&mut g, &act, &static_vap2);
+    let mut checks = crate::checks::run(&mut g, &act, &static_vap2)?;
     checks.law_non_finite = crate::plausible::law_non_finite(
         &controller,
         &static_vap2,
@@ -462,11 +725,24 @@ impl Design {
                 ),
             );
         }
-        if !ch.dgamma_ok {
+        let gkey = &self.spec.capacitance.gamma.key;
+        let gamma_positive = ch.gamma_min[0] > 0.0;
+        if !gamma_positive {
             push(
-                &self.spec.capacitance.gamma.key,
+                gkey,
                 format!(
-                    "γ′ must be finite and nonzero of one sign on [θ_min, θ_max]; its range is [{:e}, {:e}]{}",
+                    "γ = {:.6e} ≤ 0 at θ = {:.6e} rad ({:.4}°): γ must be positive wherever γ(θ) or γ(−θ) is used, θ ∈ [θ_min, θ_max] (the capacitances C0·γ(±θ) are positive)",
+                    ch.gamma_min[0],
+                    ch.gamma_min[1],
+                    ch.gamma_min[1].to_degrees()
+                ),
+            );
+        }
+        if !ch.dgamma_ok {
+            let why = match &ch.domain {
+                Some((of, p)) => format!(", but {}", p.message(of)),
+                None if ch.dgamma_range.iter().all(|x| x.is_finite()) => format!(
+                    "; its range is [{:e}, {:e}]{}",
                     ch.dgamma_range[0],
                     ch.dgamma_range[1],
                     match self.gain_signs[0].first_failure {
@@ -477,6 +753,11 @@ impl Design {
                         None => String::new(),
                     }
                 ),
+                None => "; it is not a finite number at some angles".to_string(),
+            };
+            push(
+                gkey,
+                format!("γ′ must be finite and nonzero of one sign on [θ_min, θ_max]{why}"),
             );
         }
         let gains_key = match self.gains.source {
@@ -505,7 +786,8 @@ impl Design {
                 ),
             );
         }
-        if ch.infeasible_static_angles > 0 {
+        // A γ that is not positive or not finite is the culprit, not the bias.
+        if ch.infeasible_static_angles > 0 && gamma_positive && ch.domain.is_none() {
             push(
                 "operation.v_bias",
                 format!(

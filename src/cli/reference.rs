@@ -117,6 +117,12 @@ impl ReferenceArgs {
                         "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
                     ));
                 }
+                mirror::limits::check_count(
+                    "--setpoints-deg: the number of set-points",
+                    setpoints.len(),
+                    mirror::limits::MAX_SETPOINTS,
+                )
+                .map_err(|e| CliError::input(format!("error: {e}")))?;
                 // Quintic moves between set-points do not overshoot them.
                 for &d in &setpoints {
                     inside("--setpoints-deg", d)?;

@@ -121,6 +121,18 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     let sc = args
         .reference
         .scenario(args.scenario, dev.theta_range(), &dev.label)?;
+    let from = if args.duration_ms.is_some() {
+        "--duration-ms"
+    } else {
+        "the reference (--period-ms, or --setpoints-deg with --move-ms and --hold-ms)"
+    };
+    mirror::limits::check_run(
+        opts.duration.unwrap_or(sc.duration),
+        from,
+        Some(opts.output_interval),
+        opts.sample_rate_hz,
+    )
+    .map_err(|e| CliError::input(format!("error: {e}")))?;
 
     if let Some(v) = paper::check_initial(&dev, &sc, opts.start).map_err(sim_error)? {
         for l in v.explain() {

@@ -90,6 +90,9 @@ pub(crate) fn total_dt(g: &mut Graph, input: &LawInput<'_>, e: NodeId) -> NodeId
         terms.push(g.mul(dy, next));
     }
     let dy3 = g.derivative(e, y_s[3]);
-    debug_assert_eq!(g.as_const(dy3), Some(0.0), "nothing depends on y_d⁗");
+    debug_assert!(
+        g.exhausted() || g.as_const(dy3) == Some(0.0),
+        "nothing depends on y_d⁗"
+    );
     g.sum(&terms)
 }
