@@ -849,7 +849,11 @@ fn argument_limits_and_culprits() {
                 r.stderr
             );
         }
-        assert!(r.stdout.is_empty(), "{what}: printed {}", r.stdout);
+        assert!(
+            limited::is_empty_or_error_json(&r.stdout),
+            "{what}: printed {}",
+            r.stdout
+        );
     }
     let many: Vec<String> = (0..1001).map(|i| format!("{}", i % 3)).collect();
     let r = limited::run_limited(&[

@@ -159,6 +159,27 @@ fn gamma_kernel(
     }
     let r = family_program(g, &kernel, "theta", 3, &LowerOptions::default());
     let family = staged(g, gkey, "γ′, γ″, γ‴", r, lower_err)?;
+    // γ and γ′ must be finite numbers wherever γ(θ) or γ(−θ) is used: where they are not,
+    // the operation that fails (sqrt or powf of a negative, an overflow) is the culprit.
+    let mut ev = Evaluator::new(&family);
+    let not_finite = range_grid(&family, -span, span, 1024)
+        .into_iter()
+        .any(|t| ev.eval_vec(&[t])[..2].iter().any(|v| !v.is_finite()));
+    if not_finite {
+        let d1 = g.derivative(gamma_body, theta_s);
+        let found = domain_problem(g, &[gamma_body], theta_s, -span, span)
+            .map(|p| p.message("γ"))
+            .or_else(|| domain_problem(g, &[d1], theta_s, -span, span).map(|p| p.message("γ′")));
+        if let Some(m) = found {
+            return Err(vec![DesignError::at(
+                gkey,
+                format!(
+                    "{m}, inside the range ±max(|θ_min|, θ_max) = ±{:.4}° where γ(θ) and γ(−θ) are needed",
+                    span.to_degrees()
+                ),
+            )]);
+        }
+    }
     check_switch_overs(&family, eps, span).map_err(|m| vec![DesignError::at(gkey, m)])?;
     Ok((gamma, kernel, family))
 }

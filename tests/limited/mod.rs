@@ -75,6 +75,30 @@ pub fn run_limited(args: &[String]) -> Run {
 
 /// Whether `s` shows a NaN: the word `NaN` or `nan` (any case), not part of a longer word.
 pub fn prints_nan(s: &str) -> bool {
-    s.split(|c: char| !c.is_alphanumeric())
+    // An error document (`{"errors": [...]}` under `--json`) quotes the input, which may
+    // say `nan`, and names the file, whose name may: only its numbers are checked.
+    let text = match serde_json::from_str::<serde_json::Value>(s) {
+        Ok(doc) if doc.get("errors").is_some() => doc
+            .get("errors")
+            .and_then(|e| e.as_array())
+            .map(|es| {
+                es.iter()
+                    .flat_map(|e| e.as_object().into_iter().flatten())
+                    .filter(|(k, _)| !matches!(k.as_str(), "message" | "notes" | "file"))
+                    .map(|(_, v)| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .unwrap_or_default(),
+        _ => s.to_string(),
+    };
+    text.split(|c: char| !c.is_alphanumeric())
         .any(|w| w.eq_ignore_ascii_case("nan"))
+}
+
+/// Whether `s` is empty or only the JSON error document `--json` prints on failure.
+pub fn is_empty_or_error_json(s: &str) -> bool {
+    s.trim().is_empty()
+        || serde_json::from_str::<serde_json::Value>(s)
+            .is_ok_and(|d| d.get("errors").is_some_and(|e| e.is_array()))
 }
