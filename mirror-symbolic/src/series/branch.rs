@@ -1,0 +1,452 @@
+//! Where closed forms break down on an interval, and the series branches that replace them
+//! near removable points: [`breakdown_points`], [`design_branch`].
+
+// Coefficient arrays are indexed at related offsets; index loops read like the formulas.
+#![allow(clippy::needless_range_loop)]
+
+use std::collections::HashMap;
+
+use super::{taylor, SeriesError};
+use crate::graph::{Graph, Node, NodeId, SymbolId};
+use crate::program::Func;
+
+/// Evaluates a fixed set of nodes at many values of one variable (other symbols → NaN).
+pub struct PointEval {
+    order: Vec<NodeId>,
+    roots: Vec<usize>,
+    var: SymbolId,
+    vals: Vec<f64>,
+    ops: Vec<EvalOp>,
+}
+
+enum EvalOp {
+    Const(f64),
+    Var,
+    Nan,
+    Add(Vec<usize>),
+    Mul(Vec<usize>),
+    Pow(usize, i32),
+    Powf(usize, usize),
+    Call(Func, usize),
+    Poly(usize, Vec<f64>),
+}
+
+impl PointEval {
+    /// Prepares evaluation of `roots` (kernels must be expanded) as functions of `var`.
+    pub fn new(graph: &Graph, roots: &[NodeId], var: SymbolId) -> Self {
+        let order = graph.topo_order(roots);
+        let pos: HashMap<NodeId, usize> = order.iter().enumerate().map(|(i, &n)| (n, i)).collect();
+        let ops = order
+            .iter()
+            .map(|&id| match graph.node(id) {
+                Node::Const(b) => EvalOp::Const(f64::from_bits(*b)),
+                Node::Sym(s) if *s == var => EvalOp::Var,
+                Node::Sym(_) | Node::Apply(..) => EvalOp::Nan,
+                Node::Add(ts) => EvalOp::Add(ts.iter().map(|t| pos[t]).collect()),
+                Node::Mul(fs) => EvalOp::Mul(fs.iter().map(|t| pos[t]).collect()),
+                Node::Pow(b, n) => EvalOp::Pow(pos[b], *n),
+                Node::Powf(a, b) => EvalOp::Powf(pos[a], pos[b]),
+                Node::Call(f, a) => EvalOp::Call(*f, pos[a]),
+                Node::Poly(x, c) => {
+                    EvalOp::Poly(pos[x], c.iter().map(|b| f64::from_bits(*b)).collect())
+                }
+            })
+            .collect();
+        let roots = roots.iter().map(|r| pos[r]).collect();
+        let n = order.len();
+        PointEval {
+            order,
+            roots,
+            var,
+            vals: vec![0.0; n],
+            ops,
+        }
+    }
+
+    /// The values of the roots at `x`.
+    pub fn eval(&mut self, x: f64) -> Vec<f64> {
+        for i in 0..self.ops.len() {
+            let v = match &self.ops[i] {
+                EvalOp::Const(c) => *c,
+                EvalOp::Var => x,
+                EvalOp::Nan => f64::NAN,
+                EvalOp::Add(ts) => ts.iter().map(|&t| self.vals[t]).sum(),
+                EvalOp::Mul(fs) => fs.iter().map(|&t| self.vals[t]).product(),
+                EvalOp::Pow(b, n) => self.vals[*b].powi(*n),
+                EvalOp::Powf(a, b) => self.vals[*a].powf(self.vals[*b]),
+                EvalOp::Call(f, a) => f.apply(self.vals[*a]),
+                EvalOp::Poly(x, c) => {
+                    let x = self.vals[*x];
+                    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
+                }
+            };
+            self.vals[i] = v;
+        }
+        self.roots.iter().map(|&r| self.vals[r]).collect()
+    }
+
+    /// The variable this evaluator is a function of.
+    pub fn var(&self) -> SymbolId {
+        self.var
+    }
+
+    /// Number of nodes evaluated per point.
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Whether there is nothing to evaluate.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+}
+
+/// What goes wrong at a point where a closed form breaks down.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum BreakdownKind {
+    /// A denominator is zero.
+    ZeroDenominator,
+    /// The argument of a logarithm reaches zero.
+    LogArgumentZero,
+    /// The argument of a square root reaches zero.
+    SqrtArgumentZero,
+    /// A value becomes non-finite for another reason.
+    NonFinite,
+}
+
+/// A point where some subexpression of a closed form breaks down.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Breakdown {
+    /// Where.
+    pub x: f64,
+    /// What breaks.
+    pub kind: BreakdownKind,
+    /// Whether the whole expression has a finite limit there (a removable singularity).
+    pub removable: bool,
+}
+
+/// Finds the points of `[lo, hi]` where a denominator, a log argument or a square-root
+/// argument of `root` (kernels expanded) reaches zero, and classifies each as removable
+/// (finite limit, proven by a Taylor expansion) or not. Sorted by position.
+pub fn breakdown_points(
+    graph: &mut Graph,
+    root: NodeId,
+    var: SymbolId,
+    lo: f64,
+    hi: f64,
+) -> Vec<Breakdown> {
+    let root = graph.expand_kernels(root);
+    let mut cands: Vec<(NodeId, BreakdownKind)> = Vec::new();
+    for id in graph.topo_order(&[root]) {
+        match graph.node(id) {
+            Node::Pow(b, n) if *n < 0 => cands.push((*b, BreakdownKind::ZeroDenominator)),
+            Node::Call(Func::Ln | Func::Log10, a) => {
+                cands.push((*a, BreakdownKind::LogArgumentZero))
+            }
+            Node::Call(Func::Sqrt, a) => cands.push((*a, BreakdownKind::SqrtArgumentZero)),
+            Node::Call(Func::Tan, a) => {
+                // tan has poles where cos(a) = 0.
+                let c = graph.call(Func::Cos, *a);
+                cands.push((c, BreakdownKind::ZeroDenominator));
+            }
+            _ => {}
+        }
+    }
+    cands.retain(|(c, _)| graph.depends_on(*c, var));
+    cands.sort();
+    cands.dedup();
+    if cands.is_empty() || lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
+        return vec![];
+    }
+    let nodes: Vec<NodeId> = cands.iter().map(|c| c.0).collect();
+    let mut pe = PointEval::new(graph, &nodes, var);
+    const GRID: usize = 4096;
+    let mut xs: Vec<f64> = (0..=GRID)
+        .map(|i| lo + (hi - lo) * i as f64 / GRID as f64)
+        .collect();
+    if lo < 0.0 && hi > 0.0 {
+        xs.push(0.0);
+    }
+    xs.sort_by(f64::total_cmp);
+    let vals: Vec<Vec<f64>> = xs.iter().map(|&x| pe.eval(x)).collect();
+    let mut found: Vec<(f64, BreakdownKind)> = Vec::new();
+    for (ci, &(_, kind)) in cands.iter().enumerate() {
+        for i in 0..xs.len() {
+            let v = vals[i][ci];
+            if v == 0.0 {
+                found.push((xs[i], kind));
+                continue;
+            }
+            if i + 1 < xs.len() {
+                let w = vals[i + 1][ci];
+                if v.is_finite() && w.is_finite() && w != 0.0 && (v < 0.0) != (w < 0.0) {
+                    // Bisect to adjacent floats.
+                    let (mut a, mut b, mut fa) = (xs[i], xs[i + 1], v);
+                    for _ in 0..200 {
+                        let m = 0.5 * (a + b);
+                        if m <= a || m >= b {
+                            break;
+                        }
+                        let fm = pe.eval(m)[ci];
+                        if fm == 0.0 {
+                            a = m;
+                            b = m;
+                            break;
+                        }
+                        if (fm < 0.0) == (fa < 0.0) {
+                            a = m;
+                            fa = fm;
+                        } else {
+                            b = m;
+                        }
+                    }
+                    let x = if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() {
+                        a
+                    } else {
+                        b
+                    };
+                    found.push((x, kind));
+                }
+            }
+        }
+    }
+    found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    found.dedup_by(|a, b| (a.0 - b.0).abs() <= 1e-12 * (1.0 + a.0.abs()) && a.1 == b.1);
+    let scale = (hi - lo).abs().max(f64::MIN_POSITIVE);
+    found
+        .into_iter()
+        .map(|(x, kind)| {
+            let removable = kind == BreakdownKind::ZeroDenominator
+                && taylor(graph, root, var, x, 24, scale * 0.01).is_ok_and(|s| s.valid > 4);
+            Breakdown { x, kind, removable }
+        })
+        .collect()
+}
+
+/// A series branch for a function and its derivatives up to `max_order` about `center`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeriesBranch {
+    /// The expansion point.
+    pub center: f64,
+    /// The branch is taken for `|x − center| < radius`.
+    pub radius: f64,
+    /// Taylor coefficients of the function about `center` (`terms` of them).
+    pub coeffs: Vec<f64>,
+    /// Highest derivative order the radius was chosen for.
+    pub max_order: usize,
+    /// Estimated truncation error at the radius, relative, per derivative order.
+    pub truncation: Vec<f64>,
+    /// Measured relative difference between the f64 closed form and the series at the
+    /// switch-over points `center ± radius` inside the interval (0 where the branch covers
+    /// it), per derivative order.
+    pub agreement: Vec<f64>,
+    /// The unit roundoff the branch was designed for.
+    pub eps: f64,
+    /// The truncation bound the radius was chosen for (≤ `eps`; tighter for f32, where
+    /// more terms push the switch-over out of the closed form's cancellation region).
+    pub truncation_target: f64,
+}
+
+impl SeriesBranch {
+    /// Taylor coefficients of the `m`-th derivative about the centre.
+    pub fn derivative_coeffs(&self, m: usize) -> Vec<f64> {
+        let n = self.coeffs.len();
+        (0..n.saturating_sub(m))
+            .map(|k| {
+                let mut f = 1.0;
+                for j in 1..=m {
+                    f *= (k + j) as f64;
+                }
+                self.coeffs[k + m] * f
+            })
+            .collect()
+    }
+}
+
+fn poly_eval(c: &[f64], h: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, &k| acc * h + k)
+}
+
+/// What a series branch is designed for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BranchTarget {
+    /// Highest derivative order the branch must serve.
+    pub max_order: usize,
+    /// Unit roundoff of the target precision (f64: 2⁻⁵³; f32: 2⁻²⁴).
+    pub eps: f64,
+    /// The interval the function is used on: the radius is at most its width, and only
+    /// switch-over points inside it must agree with the closed form.
+    pub interval: (f64, f64),
+    /// The largest radius allowed (half the distance to the next singular point).
+    pub max_radius: f64,
+}
+
+/// Designs the series branch of `body` (a function of `var`) at a removable point `center`
+/// for `target`: derivatives up to `max_order`, unit roundoff `eps`, radius ≤ `max_radius`.
+///
+/// For each candidate number of terms and truncation target (`eps` itself; for f32 also
+/// tighter ones) it takes the largest radius at which the estimated truncation error of every
+/// derivative stays below the target, measures how well the f64 closed form agrees with the
+/// series there, scales that cancellation error to `eps`, and keeps the candidate whose
+/// predicted error at the switch-over is smallest. Coefficients must be finite in the target
+/// precision (f32 coefficients of γ‴ overflow for long series).
+pub fn design_branch(
+    graph: &mut Graph,
+    body: NodeId,
+    var: SymbolId,
+    center: f64,
+    target: &BranchTarget,
+) -> Result<SeriesBranch, SeriesError> {
+    let BranchTarget {
+        max_order,
+        eps,
+        interval: (lo, hi),
+        max_radius,
+    } = *target;
+    let scale = (hi - lo).abs().max(1e-300);
+    let body = graph.expand_kernels(body);
+    let work = 64;
+    let full = taylor(graph, body, var, center, work, scale)?;
+    let derivs: Vec<NodeId> = (0..=max_order)
+        .map(|m| graph.derivative_n(body, var, m))
+        .collect();
+    let mut pe = PointEval::new(graph, &derivs, var);
+    let eps64 = f64::EPSILON / 2.0;
+    let single = eps > 1e-10;
+    let targets: &[f64] = if single {
+        &[eps, 1e-9, 1e-11, 1e-13]
+    } else {
+        &[eps]
+    };
+    let mut best: Option<(f64, SeriesBranch)> = None;
+    let candidates = targets
+        .iter()
+        .flat_map(|&t| [12usize, 16, 20, 24, 28, 32, 40, 48].map(|n| (n, t)));
+    for (terms, target) in candidates {
+        let terms = terms.min(full.valid);
+        if terms <= max_order + 2 {
+            continue;
+        }
+        let coeffs: Vec<f64> = full.c[..terms].to_vec();
+        let proto = SeriesBranch {
+            center,
+            radius: 0.0,
+            coeffs,
+            max_order,
+            truncation: vec![],
+            agreement: vec![],
+            eps,
+            truncation_target: target,
+        };
+        let dcs: Vec<Vec<f64>> = (0..=max_order)
+            .map(|m| proto.derivative_coeffs(m))
+            .collect();
+        let trunc = |h: f64| -> Vec<f64> {
+            dcs.iter()
+                .map(|d| {
+                    let k = d.len() - 1;
+                    let tail =
+                        d[k].abs() * h.powi(k as i32) + d[k - 1].abs() * h.powi(k as i32 - 1);
+                    let mag = poly_eval(d, h).abs().min(poly_eval(d, -h).abs());
+                    if tail == 0.0 {
+                        0.0
+                    } else {
+                        tail / mag.max(f64::MIN_POSITIVE)
+                    }
+                })
+                .collect()
+        };
+        if single && dcs.iter().flatten().any(|c| !(*c as f32).is_finite()) {
+            continue;
+        }
+        let ok = |h: f64| trunc(h).iter().all(|t| *t <= target);
+        // Radius of convergence estimate from the growth of the highest coefficient that is
+        // not mostly rounding noise (noise from cancellation says nothing about convergence).
+        let rho = (1..terms)
+            .rev()
+            .find(|&k| full.c[k] != 0.0 && full.e[k] <= 0.1 * full.c[k].abs())
+            .map(|k| full.c[k].abs().powf(-1.0 / k as f64))
+            .unwrap_or(scale)
+            .min(scale)
+            .min(max_radius);
+        let (mut a, mut b) = (rho * 1e-9, rho);
+        if !ok(a) {
+            continue;
+        }
+        if ok(b) {
+            a = b;
+        } else {
+            for _ in 0..100 {
+                let m = (a * b).sqrt();
+                if ok(m) {
+                    a = m;
+                } else {
+                    b = m;
+                }
+                if b / a < 1.0 + 1e-6 {
+                    break;
+                }
+            }
+        }
+        let r = a;
+        let mut agreement = vec![0.0f64; max_order + 1];
+        // Only switch-over points inside the interval hand over to the closed form.
+        for h in [r, -r]
+            .into_iter()
+            .filter(|h| (lo..=hi).contains(&(center + h)))
+        {
+            let closed = pe.eval(center + h);
+            for m in 0..=max_order {
+                let s = poly_eval(&dcs[m], h);
+                // Relative to the magnitude of the terms, so that a derivative crossing zero
+                // at the switch-over is not mistaken for a disagreement.
+                let mag = dcs[m]
+                    .iter()
+                    .rev()
+                    .fold(0.0, |acc: f64, &k| acc * h.abs() + k.abs());
+                let rel = ((closed[m] - s) / mag.max(f64::MIN_POSITIVE)).abs();
+                let rel = if rel.is_nan() { f64::INFINITY } else { rel };
+                agreement[m] = agreement[m].max(rel);
+            }
+        }
+        let branch = SeriesBranch {
+            radius: r,
+            truncation: trunc(r),
+            agreement: agreement.clone(),
+            ..proto
+        };
+        let worst = agreement.iter().fold(0.0f64, |a, &b| a.max(b)) * (eps / eps64);
+        let score = worst
+            .max(eps)
+            .max(branch.truncation.iter().fold(0.0, |a: f64, &b| a.max(b)));
+        if best.as_ref().is_none_or(|(s, _)| score < *s * 0.5) {
+            best = Some((score, branch));
+        }
+    }
+    let Some((_, branch)) = best else {
+        return Err(SeriesError::NoBranch {
+            center,
+            reason: "no truncation of the series is accurate at any radius".into(),
+        });
+    };
+    // The branch must agree with the closed form where it hands over: never silently not.
+    let tol = eps.sqrt();
+    let worst = branch.agreement.iter().fold(0.0f64, |a, &b| a.max(b));
+    if !worst.partial_cmp(&tol).is_some_and(|o| o.is_le()) {
+        return Err(SeriesError::NoBranch {
+            center,
+            reason: format!(
+                "at the best radius {:.3e} the series and the closed form still disagree by \
+                 {worst:.1e} (relative, worst of γ…γ⁽{max_order}⁾; at most {tol:.1e} is \
+                 accepted){}",
+                branch.radius,
+                if branch.radius >= max_radius * 0.999 {
+                    " — the radius is capped at half the distance to the next singular point"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
+    Ok(branch)
+}
