@@ -11,7 +11,8 @@ use mirror_symbolic::{
     LowerOptions, NodeId, Program, SeriesError, SymbolId,
 };
 
-use crate::design::{breakdown_words, domain_problem, staged, DesignError, Params};
+use crate::design::{staged, DesignError, Params};
+use crate::diagnose::{breakdown_words, domain_problem};
 use crate::spec::DeviceSpec;
 
 /// The plant of one device, symbolic and lowered.

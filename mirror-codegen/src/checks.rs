@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 use mirror_symbolic::{breakdown_points, lower, Evaluator, Graph, LowerOptions, Program};
 
 use crate::actuator::{range_grid, Actuator};
-use crate::design::{domain_problem, ensure_budget, Checks, DesignError};
+use crate::design::{ensure_budget, Checks, DesignError};
+use crate::diagnose::domain_problem;
 use crate::strict_feedback::StrictFeedback;
 
 /// Grid of the range checks (plus branch centres and switch-overs).

@@ -5,6 +5,7 @@ pub mod actuator;
 pub mod builder;
 pub mod checks;
 pub mod design;
+pub mod diagnose;
 pub mod interp;
 pub mod law;
 pub mod module;
