@@ -267,6 +267,61 @@ fn poly_eval(c: &[f64], h: f64) -> f64 {
     c.iter().rev().fold(0.0, |acc, &k| acc * h + k)
 }
 
+/// The largest h in [ρ·1e-9, ρ] with `ok(h)` (bisection on a log scale, to 1e-6 relative),
+/// or `None` when even ρ·1e-9 fails.
+fn largest_radius(ok: impl Fn(f64) -> bool, rho: f64) -> Option<f64> {
+    let (mut a, mut b) = (rho * 1e-9, rho);
+    if !ok(a) {
+        return None;
+    }
+    if ok(b) {
+        return Some(b);
+    }
+    for _ in 0..100 {
+        let m = (a * b).sqrt();
+        if ok(m) {
+            a = m;
+        } else {
+            b = m;
+        }
+        if b / a < 1.0 + 1e-6 {
+            break;
+        }
+    }
+    Some(a)
+}
+
+/// The relative difference, per derivative order, between the closed form (`pe`) and the
+/// polynomials `dcs` at the switch-over points `center ± r` that lie inside `interval`
+/// (0 where the branch covers it), relative to the magnitude of the polynomial's terms, so
+/// that a derivative crossing zero at the switch-over is not mistaken for a disagreement.
+fn switch_over_agreement(
+    pe: &mut PointEval,
+    dcs: &[Vec<f64>],
+    center: f64,
+    r: f64,
+    (lo, hi): (f64, f64),
+) -> Vec<f64> {
+    let mut agreement = vec![0.0f64; dcs.len()];
+    for h in [r, -r]
+        .into_iter()
+        .filter(|h| (lo..=hi).contains(&(center + h)))
+    {
+        let closed = pe.eval(center + h);
+        for (m, d) in dcs.iter().enumerate() {
+            let s = poly_eval(d, h);
+            let mag = d
+                .iter()
+                .rev()
+                .fold(0.0, |acc: f64, &k| acc * h.abs() + k.abs());
+            let rel = ((closed[m] - s) / mag.max(f64::MIN_POSITIVE)).abs();
+            let rel = if rel.is_nan() { f64::INFINITY } else { rel };
+            agreement[m] = agreement[m].max(rel);
+        }
+    }
+    agreement
+}
+
 /// What a series branch is designed for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BranchTarget {
@@ -369,46 +424,10 @@ pub fn design_branch(
             .unwrap_or(scale)
             .min(scale)
             .min(max_radius);
-        let (mut a, mut b) = (rho * 1e-9, rho);
-        if !ok(a) {
+        let Some(r) = largest_radius(ok, rho) else {
             continue;
-        }
-        if ok(b) {
-            a = b;
-        } else {
-            for _ in 0..100 {
-                let m = (a * b).sqrt();
-                if ok(m) {
-                    a = m;
-                } else {
-                    b = m;
-                }
-                if b / a < 1.0 + 1e-6 {
-                    break;
-                }
-            }
-        }
-        let r = a;
-        let mut agreement = vec![0.0f64; max_order + 1];
-        // Only switch-over points inside the interval hand over to the closed form.
-        for h in [r, -r]
-            .into_iter()
-            .filter(|h| (lo..=hi).contains(&(center + h)))
-        {
-            let closed = pe.eval(center + h);
-            for m in 0..=max_order {
-                let s = poly_eval(&dcs[m], h);
-                // Relative to the magnitude of the terms, so that a derivative crossing zero
-                // at the switch-over is not mistaken for a disagreement.
-                let mag = dcs[m]
-                    .iter()
-                    .rev()
-                    .fold(0.0, |acc: f64, &k| acc * h.abs() + k.abs());
-                let rel = ((closed[m] - s) / mag.max(f64::MIN_POSITIVE)).abs();
-                let rel = if rel.is_nan() { f64::INFINITY } else { rel };
-                agreement[m] = agreement[m].max(rel);
-            }
-        }
+        };
+        let agreement = switch_over_agreement(&mut pe, &dcs, center, r, (lo, hi));
         let branch = SeriesBranch {
             radius: r,
             truncation: trunc(r),
