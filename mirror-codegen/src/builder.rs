@@ -14,20 +14,42 @@ use std::path::{Path, PathBuf};
 
 use mirror_symbolic::FloatTy;
 
+use crate::diagnostic::Diagnostic;
 use crate::module::{derive_for, module_tokens, ModuleOptions};
 use crate::spec::{load_spec, SpecLoadError};
 use crate::write::{write_atomic, WriteError};
 
-/// Why a build failed; `Display` renders every error as `file:line:col: error: …`.
-#[derive(Debug)]
+/// Why a build failed: one [`Diagnostic`] per problem. `Display` and `Debug` both render
+/// them as `file:line:col: error: …` lines, so a build script that returns the error with `?`
+/// prints them as the CLI does.
 pub struct BuildError {
-    /// One rendered message per problem.
-    pub messages: Vec<String>,
+    /// The problems, located where possible.
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+impl BuildError {
+    fn one(message: impl Into<String>) -> Self {
+        BuildError {
+            diagnostics: vec![Diagnostic::new(message)],
+        }
+    }
 }
 
 impl fmt::Display for BuildError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.messages.join("\n"))
+        for (i, d) in self.diagnostics.iter().enumerate() {
+            if i > 0 {
+                f.write_str("\n")?;
+            }
+            write!(f, "{d}")?;
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Debug for BuildError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(self, f)
     }
 }
 
@@ -105,7 +127,7 @@ impl Builder {
 
     /// The generated source, without writing it.
     pub fn generate(&self) -> Result<String, BuildError> {
-        let mut messages = Vec::new();
+        let mut diagnostics = Vec::new();
         let mut items = Vec::new();
         let mut names: Vec<String> = Vec::new();
         for path in &self.devices {
@@ -116,41 +138,40 @@ impl Builder {
             let spec = match load_spec(path) {
                 Ok(s) => s,
                 Err(SpecLoadError::Invalid { errors, .. }) => {
-                    messages.extend(errors.iter().map(|e| e.render(&shown)));
+                    diagnostics.extend(errors.iter().map(|e| e.diagnostic(&shown)));
                     continue;
                 }
                 Err(e) => {
-                    messages.push(format!("{shown}: error: {e}"));
+                    diagnostics.push(Diagnostic::new(e.to_string()).in_file(&shown));
                     continue;
                 }
             };
             if names.contains(&spec.name) {
-                messages.push(format!(
-                    "{shown}: error: a device named `{}` was already added",
-                    spec.name
-                ));
+                diagnostics.push(
+                    Diagnostic::new(format!("a device named `{}` was already added", spec.name))
+                        .in_file(&shown),
+                );
                 continue;
             }
             names.push(spec.name.clone());
             match derive_for(&spec, &self.options) {
                 Ok(d) => {
-                    let fails = d.failures();
+                    let fails = d.failure_errors();
                     if !fails.is_empty() {
-                        messages.extend(fails.iter().map(|f| format!("{shown}: error: {f}")));
+                        diagnostics.extend(fails.iter().map(|f| f.diagnostic(&shown)));
                         continue;
                     }
                     items.push(module_tokens(&d, &self.options));
                 }
-                Err(es) => messages.extend(es.iter().map(|e| e.render(&shown))),
+                Err(es) => diagnostics.extend(es.iter().map(|e| e.diagnostic(&shown))),
             }
         }
-        if !messages.is_empty() {
-            return Err(BuildError { messages });
+        if !diagnostics.is_empty() {
+            return Err(BuildError { diagnostics });
         }
         let file = quote::quote!(#(#items)*);
-        mirror_symbolic::format_items(&file).map_err(|e| BuildError {
-            messages: vec![format!("generated code does not parse (a bug): {e}")],
-        })
+        mirror_symbolic::format_items(&file)
+            .map_err(|e| BuildError::one(format!("generated code does not parse (a bug): {e}")))
     }
 
     /// Generates and writes the file (only when its content changed); returns its path.
@@ -158,17 +179,13 @@ impl Builder {
         let src = self.generate()?;
         let dir = match &self.out_dir {
             Some(d) => d.clone(),
-            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| BuildError {
-                messages: vec![
-                    "OUT_DIR is not set: call .out_dir(..) outside build scripts".into(),
-                ],
+            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| {
+                BuildError::one("OUT_DIR is not set: call .out_dir(..) outside build scripts")
             })?),
         };
         let path = dir.join(&self.file_name);
         let inputs: Vec<&Path> = self.devices.iter().map(PathBuf::as_path).collect();
-        write_if_changed_from(&path, &src, &inputs).map_err(|e| BuildError {
-            messages: vec![e.to_string()],
-        })?;
+        write_if_changed_from(&path, &src, &inputs).map_err(|e| BuildError::one(e.to_string()))?;
         Ok(path)
     }
 }

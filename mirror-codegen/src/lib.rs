@@ -6,6 +6,7 @@ pub mod builder;
 pub mod checks;
 pub mod design;
 pub mod diagnose;
+pub mod diagnostic;
 pub mod interp;
 pub mod law;
 pub mod module;
@@ -16,6 +17,7 @@ pub mod write;
 
 pub use builder::{write_if_changed, BuildError, Builder};
 pub use design::{derive, derive_with, Design, DesignError};
+pub use diagnostic::Diagnostic;
 pub use interp::InterpretedDevice;
 pub use law::{law, laws, ControlLaw};
 pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};

@@ -78,3 +78,34 @@ fn errors_name_file_line_and_column() {
         "nothing is written on error"
     );
 }
+
+/// A failed design check is located too, and the error prints the same lines through
+/// `Debug`, which is what a build script returning it with `?` shows.
+#[test]
+fn failed_checks_are_located_and_debug_prints_the_lines() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("builder_check_errors");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let bad = dir.join("gains.toml");
+    let src = std::fs::read_to_string(geometry("rectangular.toml"))
+        .expect("geometry")
+        .replace("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
+    std::fs::write(&bad, src).expect("write");
+    let err = Builder::new()
+        .device(&bad)
+        .out_dir(&dir)
+        .cargo_directives(false)
+        .compile()
+        .expect_err("gain conditions fail");
+    let d = &err.diagnostics[0];
+    assert_eq!(d.key.as_deref(), Some("controller.c"));
+    assert!(d.location.is_some(), "{d:?}");
+    assert!(d.message.starts_with("gain condition"), "{d:?}");
+    let debug = format!("{err:?}");
+    assert_eq!(debug, err.to_string());
+    assert!(
+        debug.starts_with(&format!("{}:", bad.display()))
+            && debug.contains(": error: gain condition"),
+        "{debug}"
+    );
+    assert!(!debug.contains("BuildError"), "{debug}");
+}

@@ -161,7 +161,7 @@ fn load_spec_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpe
                     CliError::input(format!("{label}: error: cannot read device spec: {source}"))
                 }
                 SpecLoadError::Invalid { errors, .. } => {
-                    CliError::inputs(errors.iter().map(|e| e.render(&label)).collect())
+                    CliError::diagnosed(errors.iter().map(|e| e.diagnostic(&label)).collect())
                 }
             })?;
             (label, spec, None)
@@ -178,8 +178,9 @@ fn load_spec_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpe
                 })?,
             };
             let label = format!("builtin:{n}");
-            let spec = parse_spec(src)
-                .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&label)).collect()))?;
+            let spec = parse_spec(src).map_err(|es| {
+                CliError::diagnosed(es.iter().map(|e| e.diagnostic(&label)).collect())
+            })?;
             (label, spec, Some(n))
         }
     };
@@ -201,8 +202,8 @@ pub fn load(args: &DeviceArgs) -> Result<Loaded, CliError> {
         print_warnings(&dev.label, &dev.design);
         Ok(dev)
     } else {
-        Err(CliError::inputs(
-            fails.iter().map(|e| e.render(&dev.label)).collect(),
+        Err(CliError::diagnosed(
+            fails.iter().map(|e| e.diagnostic(&dev.label)).collect(),
         ))
     }
 }
@@ -215,7 +216,7 @@ pub fn load_unchecked(args: &DeviceArgs) -> Result<Loaded, CliError> {
         builtin,
     } = load_source(args)?;
     let design = derive(&spec)
-        .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&label)).collect()))?;
+        .map_err(|es| CliError::diagnosed(es.iter().map(|e| e.diagnostic(&label)).collect()))?;
     let backend = builtin
         .and_then(compiled)
         .unwrap_or_else(|| Backend::Interpreted(Box::new(InterpretedDevice::new(&design))));

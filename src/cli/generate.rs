@@ -34,11 +34,11 @@ pub fn run(args: &GenerateArgs) -> Result<i32, CliError> {
         ..ModuleOptions::default()
     };
     let design = derive_for(&src.spec, &opts)
-        .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&src.label)).collect()))?;
+        .map_err(|es| CliError::diagnosed(es.iter().map(|e| e.diagnostic(&src.label)).collect()))?;
     let failures = design.failure_errors();
     if !failures.is_empty() {
-        return Err(CliError::inputs(
-            failures.iter().map(|e| e.render(&src.label)).collect(),
+        return Err(CliError::diagnosed(
+            failures.iter().map(|e| e.diagnostic(&src.label)).collect(),
         ));
     }
     super::device::print_warnings(&src.label, &design);

@@ -43,15 +43,24 @@ pub struct CliError {
     /// The command already printed its JSON document (which then holds the errors), so no
     /// separate `{"errors": …}` document follows under `--json`.
     pub json_printed: bool,
+    /// The same errors, structured, when they came from the spec, the design or its checks
+    /// (the `--json` error document is built from them; from `lines` otherwise).
+    pub diagnostics: Vec<mirror::codegen::Diagnostic>,
 }
 
 impl CliError {
     /// A bad-input error (exit code 2) with one line.
     pub fn input(line: impl Into<String>) -> Self {
+        Self::inputs(vec![line.into()])
+    }
+
+    /// A bad-input error (exit code 2) from located diagnostics, one line each.
+    pub fn diagnosed(diagnostics: Vec<mirror::codegen::Diagnostic>) -> Self {
         CliError {
             code: 2,
-            lines: vec![line.into()],
+            lines: diagnostics.iter().map(ToString::to_string).collect(),
             json_printed: false,
+            diagnostics,
         }
     }
 
@@ -61,6 +70,7 @@ impl CliError {
             code: 2,
             lines,
             json_printed: false,
+            diagnostics: Vec::new(),
         }
     }
 
@@ -70,6 +80,7 @@ impl CliError {
             code: 1,
             lines,
             json_printed: false,
+            diagnostics: Vec::new(),
         }
     }
 
@@ -227,7 +238,12 @@ pub fn run() -> i32 {
         Ok(code) => code,
         Err(e) => {
             if json && !e.json_printed {
-                print_json(&serde_json::json!({ "errors": error_records(&e.lines) }));
+                let records = if e.diagnostics.is_empty() {
+                    error_records(&e.lines)
+                } else {
+                    e.diagnostics.iter().map(diagnostic_record).collect()
+                };
+                print_json(&serde_json::json!({ "errors": records }));
             }
             for l in &e.lines {
                 eprintln!("{l}");
@@ -258,6 +274,16 @@ impl Command {
             Command::Paper(_) | Command::Generate(_) | Command::Laws => false,
         }
     }
+}
+
+/// A diagnostic as a JSON error record.
+pub fn diagnostic_record(d: &mirror::codegen::Diagnostic) -> serde_json::Value {
+    error_record(
+        d.file.as_deref(),
+        d.location,
+        d.key.as_deref().filter(|k| !k.is_empty()),
+        &d.message,
+    )
 }
 
 /// One error as JSON: `{file, line, column, key, message}` (null where unknown).

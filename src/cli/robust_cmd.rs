@@ -183,13 +183,13 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     }
     let src = load_source(&a.device)?;
     let design = derive(&src.spec)
-        .map_err(|es| CliError::inputs(es.iter().map(|e| e.render(&src.label)).collect()))?;
+        .map_err(|es| CliError::diagnosed(es.iter().map(|e| e.diagnostic(&src.label)).collect()))?;
     // Like every other command, refuse a design whose checks fail: its controller is not
     // the paper's law with its guarantees, so its robustness means nothing.
     let failures = design.failure_errors();
     if !failures.is_empty() {
-        return Err(CliError::inputs(
-            failures.iter().map(|e| e.render(&src.label)).collect(),
+        return Err(CliError::diagnosed(
+            failures.iter().map(|e| e.diagnostic(&src.label)).collect(),
         ));
     }
     super::device::print_warnings(&src.label, &design);
