@@ -882,3 +882,20 @@ fn argument_limits_and_culprits() {
         r.stdout
     );
 }
+
+/// A description cannot drive the terminal: control characters are escaped in the report.
+#[test]
+fn check_escapes_control_characters_of_the_description() {
+    let dir = scratch("ansi_description");
+    let text = std::fs::read_to_string(RECT).expect("rectangular.toml").replace(
+        "description = \"Rectangular electrostatic torsional micro-mirror (paper section 4, Table 1)\"",
+        "description = \"evil \\u001b[31mred\\u001b[0m \\r done \\u202e\"",
+    );
+    assert!(text.contains("evil"));
+    let file = write(&dir, "dev.toml", &text);
+    let o = mirror(&["check", &file]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(!out.contains('\u{1b}') && !out.contains('\r') && !out.contains('\u{202e}'));
+    assert!(out.contains("evil \\u{1b}[31mred"), "{out}");
+}

@@ -170,7 +170,7 @@ pub fn report_text(dev: &Loaded) -> String {
     let deg = |r: f64| r.to_degrees();
     let _ = writeln!(s, "device {} ({})", d.spec.name, dev.label);
     if !d.spec.description.is_empty() {
-        let _ = writeln!(s, "  {}", d.spec.description);
+        let _ = writeln!(s, "  {}", terminal_safe(&d.spec.description));
     }
     let _ = writeln!(s, "\nmodel");
     let _ = writeln!(
@@ -366,4 +366,19 @@ fn fmt_center(c: f64) -> String {
     } else {
         format!("{:.4}°", c.to_degrees())
     }
+}
+
+/// Spec text as the terminal may show it: control characters (ESC of an ANSI sequence, CR,
+/// bidi and line separators) escaped as `\u{..}`, so a description cannot drive the terminal.
+fn terminal_safe(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            let bidi = matches!(c, '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}');
+            if c.is_control() || bidi || matches!(c, '\u{2028}' | '\u{2029}') {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
