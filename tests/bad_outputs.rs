@@ -316,3 +316,29 @@ fn a_closed_stdout_ends_quietly() {
     assert_eq!(o.status.code(), Some(141));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Two outputs of one run naming the same file (by any spelling) are refused before the run.
+#[test]
+fn two_outputs_of_one_run_must_differ() {
+    let d = scratch("same-output");
+    std::fs::create_dir_all(d.join("sub")).expect("sub");
+    let o = mirror_in(
+        &d,
+        &["simulate", "--csv", "out.svg", "--plot", "sub/../out.svg"],
+    );
+    assert_refused(&o, &["--csv and --plot name the same file"]);
+    let o = mirror_in(
+        &d,
+        &[
+            "analyze",
+            "--bias-steps",
+            "2",
+            "--plot",
+            "a.svg",
+            "--static-plot",
+            "./a.svg",
+        ],
+    );
+    assert_refused(&o, &["--plot and --static-plot name the same file"]);
+    assert!(!d.join("out.svg").exists() && !d.join("a.svg").exists());
+}

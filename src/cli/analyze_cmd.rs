@@ -44,6 +44,11 @@ pub fn analysis(dev: &Loaded, sweep: &BiasSweep) -> Analysis {
 
 /// Runs `mirror analyze`.
 pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
+    super::distinct_outputs(&[
+        ("--plot", args.plot.as_deref()),
+        ("--static-plot", args.static_plot.as_deref()),
+        ("--csv", args.csv.as_deref()),
+    ])?;
     if !(args.bias_from.is_finite() && args.bias_to.is_finite()) {
         return Err(CliError::input(
             "error: --bias-from/--bias-to must be finite",

@@ -132,6 +132,34 @@ impl DeviceArgs {
     }
 }
 
+/// Refuses (exit 2) two outputs of one run that name the same file (`--csv f --plot f`),
+/// which would otherwise overwrite each other; `(flag, path)` pairs, absent outputs skipped.
+pub fn distinct_outputs(outputs: &[(&str, Option<&Path>)]) -> Result<(), CliError> {
+    // The same file: equal once the folder is resolved (the file itself may not exist yet).
+    let resolved = |p: &Path| {
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::canonicalize(dir)
+            .map(|d| d.join(p.file_name().unwrap_or_default()))
+            .unwrap_or_else(|_| p.to_path_buf())
+    };
+    let given: Vec<(&str, &Path, PathBuf)> = outputs
+        .iter()
+        .filter_map(|(f, p)| p.map(|p| (*f, p, resolved(p))))
+        .collect();
+    for (i, (fa, pa, ra)) in given.iter().enumerate() {
+        if let Some((fb, _, _)) = given[..i].iter().find(|(_, _, rb)| rb == ra) {
+            return Err(CliError::input(format!(
+                "{}: error: {fb} and {fa} name the same file; give each output its own",
+                pa.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Writes an output file through the one writer ([`mirror::codegen::write_atomic`]): a
 /// refused target or a failed write is an error (exit 2) naming the file.
 pub fn write_output(path: &Path, data: &[u8], inputs: &[&Path]) -> Result<(), CliError> {

@@ -101,6 +101,10 @@ fn sim_error(e: SimError) -> CliError {
 
 /// Runs `mirror simulate`.
 pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
+    super::distinct_outputs(&[
+        ("--csv", args.csv.as_deref()),
+        ("--plot", args.plot.as_deref()),
+    ])?;
     let mut opts = RunOptions::new([0.0, 0.0]);
     opts.start = match args.start {
         StartKind::Rest => Start::Rest,
