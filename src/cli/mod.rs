@@ -133,7 +133,8 @@ impl DeviceArgs {
 }
 
 /// Refuses (exit 2) two outputs of one run that name the same file (`--csv f --plot f`),
-/// which would otherwise overwrite each other; `(flag, path)` pairs, absent outputs skipped.
+/// which would otherwise overwrite each other; `(flag, path)` pairs, absent outputs skipped,
+/// and devices and FIFOs (written through) allowed twice.
 pub fn distinct_outputs(outputs: &[(&str, Option<&Path>)]) -> Result<(), CliError> {
     // The same file: equal once the folder is resolved (the file itself may not exist yet).
     let resolved = |p: &Path| {
@@ -145,9 +146,11 @@ pub fn distinct_outputs(outputs: &[(&str, Option<&Path>)]) -> Result<(), CliErro
             .map(|d| d.join(p.file_name().unwrap_or_default()))
             .unwrap_or_else(|_| p.to_path_buf())
     };
+    // A device or FIFO (`/dev/null` twice) is written through, not replaced: no clash.
+    let replaced = |p: &Path| std::fs::metadata(p).map_or(true, |m| m.is_file());
     let given: Vec<(&str, &Path, PathBuf)> = outputs
         .iter()
-        .filter_map(|(f, p)| p.map(|p| (*f, p, resolved(p))))
+        .filter_map(|(f, p)| p.filter(|p| replaced(p)).map(|p| (*f, p, resolved(p))))
         .collect();
     for (i, (fa, pa, ra)) in given.iter().enumerate() {
         if let Some((fb, _, _)) = given[..i].iter().find(|(_, _, rb)| rb == ra) {
