@@ -10,6 +10,7 @@
 pub use libm;
 
 pub mod integrate;
+pub mod law;
 pub mod reference;
 pub mod sim;
 pub mod traits;
@@ -20,6 +21,7 @@ pub mod plot;
 pub mod trace;
 
 pub use integrate::{Dp45, Dp45Options, IntegrateError, Stats};
+pub use law::{Real, Sampled, SampledStateless, StatefulController};
 pub use reference::{quintic, Scan, Setpoint, SetpointError};
 pub use sim::{
     initial_state, inside_barrier, simulate, BarrierPolicy, Metrics, Mode, NoObserver, Observer,
