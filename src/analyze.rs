@@ -13,7 +13,6 @@
 //! Every analysis takes the family θ ↦ [γ, γ′, γ″, γ‴] as a closure, so compiled built-in
 //! devices and interpreted designs ([`analyze_design`]) feed the same code ([`analyze`]).
 
-use std::io::IsTerminal;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
@@ -308,13 +307,17 @@ pub fn static_curve(family: Family, p: &StaticParams, vb: f64, points: usize) ->
 /// The Fig. 5 sweep: for each bias, u(θ) = V_ap(θ) − V_B on [`SWEEP_GRID_POINTS`] angles of
 /// the operating range, min/max over the feasible ones (plus u = −V_B at a feasibility
 /// boundary crossed between grid angles, where V_ap = 0). Parallel when the work is large;
-/// progress on an interactive stderr.
-pub fn bias_sweep(family: Family, p: &StaticParams, sweep: &BiasSweep) -> Vec<SweepPoint> {
+/// `progress(done, total)` is called after each bias (in completion order).
+pub fn bias_sweep(
+    family: Family,
+    p: &StaticParams,
+    sweep: &BiasSweep,
+    progress: Progress,
+) -> Vec<SweepPoint> {
     let theta = linspace(p.theta_min, p.theta_max, SWEEP_GRID_POINTS);
     // The family is the expensive part: evaluate it once per angle, in parallel.
     let grid: Vec<(f64, f64, f64)> = par_map(&theta, 128, |&t| (t, family(t)[1], family(-t)[1]));
     let biases = sweep.biases();
-    let interactive = std::io::stderr().is_terminal();
     let done = AtomicUsize::new(0);
     let n = biases.len();
     let min_chunk = (1usize << 16) / grid.len().max(1);
@@ -344,10 +347,7 @@ pub fn bias_sweep(family: Family, p: &StaticParams, sweep: &BiasSweep) -> Vec<Sw
                 None => infeasible += 1,
             }
         }
-        if interactive {
-            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-            eprint!("\rbias sweep: {k}/{n}");
-        }
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, n);
         let any = lo <= hi;
         SweepPoint {
             bias_v: vb,
@@ -357,14 +357,27 @@ pub fn bias_sweep(family: Family, p: &StaticParams, sweep: &BiasSweep) -> Vec<Sw
             infeasible_count: infeasible,
         }
     });
-    if interactive && n > 0 {
-        eprintln!();
-    }
     out
 }
 
-/// All static analyses of a device given its γ family (compiled or interpreted).
+/// A progress callback `(done, total)`, shareable between threads.
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
+/// A [`Progress`] that reports nothing.
+pub fn no_progress(_done: usize, _total: usize) {}
+
+/// All static analyses of a device given its γ family (compiled or interpreted); silent.
 pub fn analyze(family: Family, p: &StaticParams, sweep: &BiasSweep) -> Analysis {
+    analyze_with_progress(family, p, sweep, &no_progress)
+}
+
+/// [`analyze`], calling `progress(done, total)` after each bias of the sweep.
+pub fn analyze_with_progress(
+    family: Family,
+    p: &StaticParams,
+    sweep: &BiasSweep,
+    progress: Progress,
+) -> Analysis {
     let g0 = family(0.0);
     let touch = first_nonfinite(family, 1.0);
     let touch_neg = first_nonfinite(family, -1.0);
@@ -431,7 +444,7 @@ pub fn analyze(family: Family, p: &StaticParams, sweep: &BiasSweep) -> Analysis 
         k_eff_over_k,
         critical_bias_v,
         open_loop_stable_range_rad,
-        bias_sweep: bias_sweep(family, p, sweep),
+        bias_sweep: bias_sweep(family, p, sweep, progress),
     }
 }
 
@@ -580,31 +593,6 @@ fn error_svg(msg: &str) -> String {
     )
 }
 
-/// Adds an invisible point that widens the x axis by a third, so the legend (drawn at the
-/// right middle) sits beside the curves rather than on them.
-fn with_legend_room(panel: Panel) -> Panel {
-    let xs = || {
-        panel
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.0))
-            .filter(|x| x.is_finite())
-    };
-    let x0 = xs().fold(f64::INFINITY, f64::min);
-    let x1 = xs().fold(f64::NEG_INFINITY, f64::max);
-    if x0 < x1 {
-        let y = panel
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1))
-            .find(|y| y.is_finite())
-            .unwrap_or(0.0);
-        panel.with("", vec![(x1 + (x1 - x0) / 3.0, y)])
-    } else {
-        panel
-    }
-}
-
 /// The static voltage–angle curves: the one-electrode V(θ) over (0, θ_limit) with the pull-in
 /// point marked, and the biased V_ap(θ) over the operating range at the device's bias
 /// (angles in degrees).
@@ -634,7 +622,6 @@ pub fn static_curve_svg(a: &Analysis) -> String {
         format!("V_ap at V_B = {:.0} V", a.static_curve.bias_v),
         biased,
     );
-    panel = with_legend_room(panel);
     let infeasible = a.static_curve.infeasible_angles().len();
     if infeasible > 0 {
         panel.title = format!("{} ({infeasible} angles infeasible at V_B)", panel.title);
@@ -642,8 +629,10 @@ pub fn static_curve_svg(a: &Analysis) -> String {
     panels_svg(&[panel], (1, 1), (900, 600)).unwrap_or_else(|e| error_svg(&e.to_string()))
 }
 
-/// Fig. 5: the dynamic range max u − min u of the static control against the bias; biases
-/// where some angle of the range is infeasible are drawn as a separate series.
+/// Fig. 5: the dynamic range max u − min u of the static control against the bias, over the
+/// sweep's biases (the x axis is the sweep); biases where some angle of the range is
+/// infeasible are drawn as a separate series. The design bias V_B is marked by a dashed line
+/// (when inside the sweep) and the minimum over the all-feasible biases by a labelled dot.
 pub fn fig5_svg(a: &Analysis) -> String {
     let pts = |all_feasible: bool| -> Vec<(f64, f64)> {
         a.bias_sweep
@@ -660,12 +649,31 @@ pub fn fig5_svg(a: &Analysis) -> String {
     .with("all angles feasible", pts(true));
     let partial = pts(false);
     if !partial.is_empty() {
-        panel = panel.with("some infeasible", partial);
+        panel = panel.with("some angles infeasible", partial);
     }
     // An invisible point at 0 V so the y axis starts at zero.
     if let Some(s) = a.bias_sweep.first() {
         panel = panel.with("", vec![(s.bias_v, 0.0)]);
     }
-    panel = with_legend_room(panel);
+    let vb = a.params.v_bias;
+    let (lo, hi) = a
+        .bias_sweep
+        .iter()
+        .map(|s| s.bias_v)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), b| {
+            (l.min(b), h.max(b))
+        });
+    if lo <= vb && vb <= hi {
+        panel = panel.with_vline(vb, format!("design V_B = {vb} V"));
+    }
+    if let Some(m) = a.min_dynamic_range() {
+        if let Some(r) = m.u_dynamic_range_v {
+            panel = panel.with_point(
+                m.bias_v,
+                r,
+                format!("minimum {r:.1} V at V_B = {} V", m.bias_v),
+            );
+        }
+    }
     panels_svg(&[panel], (1, 1), (900, 600)).unwrap_or_else(|e| error_svg(&e.to_string()))
 }

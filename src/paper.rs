@@ -319,9 +319,11 @@ impl std::error::Error for PaperError {}
 
 /// Runs every scenario of [`paper_scenarios`] with the pre-charged start and writes
 /// `<name>.csv` and `<name>.svg` for each into `out_dir` (created if missing), through
-/// [`write_atomic`], never over one of `inputs`.
+/// [`write_atomic`], never over one of `inputs`. Each figure's title is `label` (the device)
+/// and the scenario.
 pub fn run_paper<D: Plant + Controller>(
     device: &D,
+    label: &str,
     theta_range: [f64; 2],
     out_dir: &Path,
     inputs: &[&Path],
@@ -335,7 +337,8 @@ pub fn run_paper<D: Plant + Controller>(
         let csv = out_dir.join(format!("{}.csv", scenario.name));
         write_atomic(&csv, trace.to_csv_string().as_bytes(), inputs).map_err(PaperError::Write)?;
         let svg_path = out_dir.join(format!("{}.svg", scenario.name));
-        let svg = plot::response_svg(&trace)
+        let title = figure_title(label, &scenario);
+        let svg = plot::response_svg(&trace, &title, device.kappa(), stop_marker(&result))
             .map_err(|e| PaperError::Plot(svg_path.clone(), e.to_string()))?;
         write_atomic(&svg_path, svg.as_bytes(), inputs).map_err(PaperError::Write)?;
         runs.push(PaperRun {
@@ -346,6 +349,17 @@ pub fn run_paper<D: Plant + Controller>(
         });
     }
     Ok(runs)
+}
+
+/// The stop marker of a response figure: (t in s, reason) when the run stopped early.
+pub fn stop_marker(result: &SimResult) -> Option<(f64, &'static str)> {
+    (result.stop_reason != mirror_runtime::StopReason::Completed)
+        .then(|| (result.t_final, result.stop_reason.as_str()))
+}
+
+/// The title of a response figure: the device (`label`) and the scenario.
+pub fn figure_title(label: &str, scenario: &Scenario) -> String {
+    format!("{label}: {}", scenario.description)
 }
 
 /// Makes sure `dir` is a folder, creating it (and its parents) if missing.

@@ -101,18 +101,74 @@ fn json_summary_keys() {
 #[test]
 fn svg_figure_is_written() {
     let (tr, _) = run();
-    let svg = response_svg(&tr).unwrap();
+    let svg = response_svg(&tr, "test device: a scan", [0.0035, 1.0, 25.0], None).unwrap();
     assert!(svg.starts_with("<svg"));
     assert!(svg.contains("<polyline") || svg.contains("<path"));
     for t in [
+        "test device: a scan",
         "(a) tilt angle",
-        "(b) angular velocity",
-        "(c) actuation voltage",
-        "(d) control signal",
+        "(b) tracking error",
+        "(c) angular velocity",
+        "(d) actuation voltage",
+        "(e) control signal",
+        "(f) barrier errors (log scale)",
+        "barrier |z_i| = kappa_i",
     ] {
         assert!(svg.contains(t), "missing {t}");
     }
+    assert!(!svg.contains("stopped:"));
     assert!(svg.len() > 10_000, "{} bytes", svg.len());
+    let stopped = response_svg(&tr, "", [0.0035, 1.0, 25.0], Some((1e-3, "non_finite"))).unwrap();
+    assert_eq!(stopped.matches("stopped: non_finite").count(), 6);
+}
+
+/// Every line is a polyline without fill, no text is rotated or shifted by `dy`, and no line
+/// is drawn translucent: what browsers, librsvg and ImageMagick render alike.
+fn assert_portable(svg: &str) {
+    let polylines = svg.matches("<polyline").count();
+    assert!(polylines > 0);
+    assert_eq!(svg.matches("<polyline fill=\"none\"").count(), polylines);
+    assert!(!svg.contains("<path"), "paths are not checked for fill");
+    assert!(!svg.contains("rotate("));
+    assert!(!svg.contains(" dy="));
+    for tag in svg
+        .split('<')
+        .filter(|t| t.starts_with("polyline") || t.starts_with("line"))
+    {
+        assert!(tag.contains("opacity=\"1\""), "translucent line: <{tag}");
+    }
+}
+
+#[test]
+fn figures_render_alike_everywhere() {
+    let (tr, _) = run();
+    assert_portable(&response_svg(&tr, "t", [0.0035, 1.0, 25.0], Some((1e-3, "x"))).unwrap());
+    let p = Panel::new("p", "x", "y")
+        .with("a", vec![(0.0, 1e-9), (1.0, 1e-3)])
+        .with_dashed("b", vec![(0.0, 1e-6), (1.0, 2e-6)])
+        .with_hline(1.0, "one")
+        .with_vline(0.5, "half")
+        .with_point(0.25, 1e-4, "dot")
+        .log_y();
+    assert_portable(&panels_svg(&[p], (1, 1), (600, 400)).unwrap());
+}
+
+#[test]
+fn tick_labels_fit_their_ranges() {
+    // A tracking error of 1e-12 rad gets scientific labels, not 0.000000000001; a
+    // logarithmic axis gets powers of ten.
+    let tiny = Panel::new("e", "t (ms)", "e (rad)").with("", vec![(0.0, -2e-12), (20.0, 3e-12)]);
+    let svg = panels_svg(&[tiny], (1, 1), (600, 400)).unwrap();
+    assert!(svg.contains("e-12"), "{svg}");
+    assert!(!svg.contains("0.00000"));
+    let log = Panel::new("z", "t", "|z|/k")
+        .with("", vec![(0.0, 1e-9), (1.0, 1e-2)])
+        .log_y();
+    let svg = panels_svg(&[log], (1, 1), (600, 400)).unwrap();
+    assert!(
+        svg.contains(">\n1e-8\n<") || svg.contains(">\n1e-6\n<"),
+        "{svg}"
+    );
 }
 
 #[test]

@@ -36,10 +36,17 @@ pub struct AnalyzeArgs {
     csv: Option<PathBuf>,
 }
 
-/// The static analyses of a loaded device (compiled or interpreted γ family).
-pub fn analysis(dev: &Loaded, sweep: &BiasSweep) -> Analysis {
+/// The static analyses of a loaded device (compiled or interpreted γ family), with the
+/// sweep's progress on stderr when `progress`.
+pub fn analysis(dev: &Loaded, sweep: &BiasSweep, progress: bool) -> Analysis {
     let fam = dev.family();
-    analyze::analyze(&*fam, &StaticParams::from(&dev.design.params), sweep)
+    let report = super::progress_printer("bias sweep", progress);
+    analyze::analyze_with_progress(
+        &*fam,
+        &StaticParams::from(&dev.design.params),
+        sweep,
+        &report,
+    )
 }
 
 /// Runs `mirror analyze`.
@@ -60,7 +67,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
         to: args.bias_to,
         steps: args.bias_steps,
     };
-    let a = analysis(&dev, &sweep);
+    let a = analysis(&dev, &sweep, super::show_progress(args.json));
     if let Some(p) = &args.plot {
         write_output(p, analyze::fig5_svg(&a).as_bytes(), &args.device.inputs())?;
     }

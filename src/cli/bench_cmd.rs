@@ -1,6 +1,5 @@
 //! `mirror bench`: performance medians of the built-in rectangular device.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::Args;
@@ -50,7 +49,7 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
         repeats: args.repeats,
         run_repeats: args.run_repeats,
         scaling_terms: terms,
-        progress: std::io::stderr().is_terminal(),
+        progress: super::show_progress(args.json),
         ..BenchOptions::default()
     };
     let report = bench::run(&opts).map_err(|e| CliError::failed(vec![format!("error: {e}")]))?;

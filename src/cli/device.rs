@@ -71,6 +71,11 @@ impl Loaded {
         }
     }
 
+    /// The device as a figure title names it: `name (law law)`.
+    pub fn figure_label(&self) -> String {
+        format!("{} ({} law)", self.design.spec.name, self.design.law)
+    }
+
     /// The operating range [θ_min, θ_max] in rad.
     pub fn theta_range(&self) -> [f64; 2] {
         [self.design.params.theta_min, self.design.params.theta_max]

@@ -28,6 +28,7 @@ mod reference;
 mod robust_cmd;
 mod simulate;
 
+use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
@@ -127,6 +128,26 @@ pub fn write_output(path: &Path, data: &[u8], inputs: &[&Path]) -> Result<(), Cl
     mirror::codegen::write_atomic(path, data, inputs).map_err(|e| CliError::input(e.to_string()))
 }
 
+/// Whether a command prints progress on stderr: only when stderr is a terminal and the
+/// output is not JSON (`--json` output is for programs; its stderr carries only messages).
+pub fn show_progress(json: bool) -> bool {
+    !json && std::io::stderr().is_terminal()
+}
+
+/// A progress callback `(done, total)` that rewrites one stderr line `what: done/total`
+/// (ended at the last step) when `on`, and does nothing otherwise.
+pub fn progress_printer(what: &str, on: bool) -> impl Fn(usize, usize) + Sync + '_ {
+    move |done, total| {
+        if on {
+            let mut e = std::io::stderr().lock();
+            let _ = write!(e, "\r{what}: {done}/{total}");
+            if done == total {
+                let _ = writeln!(e);
+            }
+        }
+    }
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Derive the design and print the report; exits 2 if a check fails.
@@ -138,7 +159,7 @@ enum Command {
     /// Simulate the closed loop on a scan or set-point reference.
     #[command(after_help = EXIT_CODES)]
     Simulate(Box<simulate::SimulateArgs>),
-    /// Run the paper's simulations (Figs. 6 and 7) and write the figures.
+    /// Run the paper's simulations and write Figs. 5–7 (SVG) and their data (CSV).
     #[command(after_help = EXIT_CODES)]
     Paper(paper_cmd::PaperArgs),
     /// Static analyses: pull-in, static curve, dynamic range of u vs bias (Fig. 5).

@@ -1,4 +1,5 @@
-//! `mirror paper`: the paper's simulations and figures.
+//! `mirror paper`: the paper's simulations and figures: Figs. 6–7 (one CSV trace and one
+//! SVG per scenario) and Fig. 5 (the bias sweep as CSV and SVG).
 
 use std::path::PathBuf;
 
@@ -8,12 +9,18 @@ use mirror::paper;
 use super::device::load;
 use super::{write_output, CliError, DeviceArgs};
 
+/// File name of Fig. 5's data (the bias sweep) in the output folder.
+pub const FIG5_CSV: &str = "fig5_bias_sweep.csv";
+/// File name of Fig. 5 (dynamic range of u against the bias) in the output folder.
+pub const FIG5_SVG: &str = "fig5_dynamic_range.svg";
+
 /// Arguments of `mirror paper`.
 #[derive(Args, Debug)]
 pub struct PaperArgs {
     #[command(flatten)]
     device: DeviceArgs,
-    /// Output folder for the figures (SVG) and traces (CSV).
+    /// Output folder for the figures (SVG) and their data (CSV): Figs. 6–7 per scenario,
+    /// Fig. 5 as fig5_dynamic_range.svg and fig5_bias_sweep.csv.
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
 }
@@ -41,13 +48,27 @@ pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
         dev.backend_name()
     );
     let inputs = args.device.inputs();
-    let runs =
-        paper::run_paper(&dev, dev.theta_range(), &args.out, &inputs).map_err(|e| match e {
-            paper::PaperError::Sim(..) => CliError::failed(vec![e.to_string()]),
-            _ => CliError::input(e.to_string()),
-        })?;
-    let a = super::analyze_cmd::analysis(&dev, &mirror::analyze::BiasSweep::default());
-    let fig5 = args.out.join("fig5_dynamic_range.svg");
+    let runs = paper::run_paper(
+        &dev,
+        &dev.figure_label(),
+        dev.theta_range(),
+        &args.out,
+        &inputs,
+    )
+    .map_err(|e| match e {
+        paper::PaperError::Sim(..) => CliError::failed(vec![e.to_string()]),
+        _ => CliError::input(e.to_string()),
+    })?;
+    let a = super::analyze_cmd::analysis(
+        &dev,
+        &mirror::analyze::BiasSweep::default(),
+        super::show_progress(false),
+    );
+    let fig5_csv = args.out.join(FIG5_CSV);
+    let mut csv = Vec::new();
+    mirror::analyze::write_csv(&a, &mut csv).expect("writing to a Vec cannot fail");
+    write_output(&fig5_csv, &csv, &inputs)?;
+    let fig5 = args.out.join(FIG5_SVG);
     write_output(&fig5, mirror::analyze::fig5_svg(&a).as_bytes(), &inputs)?;
     outln!();
     out!("{}", paper::summary_table(&runs));
@@ -66,6 +87,7 @@ pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
             outln!("wrote {}", f.display());
         }
     }
+    outln!("wrote {}", fig5_csv.display());
     outln!("wrote {}", fig5.display());
     let failed: Vec<String> = runs
         .iter()

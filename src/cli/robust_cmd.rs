@@ -1,7 +1,6 @@
 //! `mirror robust`: the nominal controller against perturbed plants, measurement noise,
 //! sampled-data control and an amplifier limit, as a seeded Monte Carlo.
 
-use std::io::{IsTerminal, Write as _};
 use std::path::PathBuf;
 
 use clap::Args;
@@ -208,16 +207,7 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             robust::DEFAULT_NOISE_RATE_HZ
         );
     }
-    let interactive = std::io::stderr().is_terminal();
-    let progress = |done: usize, total: usize| {
-        if interactive {
-            let mut e = std::io::stderr().lock();
-            let _ = write!(e, "\rrobust: {done}/{total} runs");
-            if done == total {
-                let _ = writeln!(e);
-            }
-        }
-    };
+    let progress = super::progress_printer("robust runs", super::show_progress(a.json));
     let report =
         robust::run(&design, &s, &progress).map_err(|e| CliError::input(format!("error: {e}")))?;
     if let Some(p) = &a.csv {

@@ -144,10 +144,14 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         write_output(p, trace.to_csv_string().as_bytes(), &args.device.inputs())?;
     }
     if let Some(p) = &args.plot {
-        let stop = (result.stop_reason != StopReason::Completed)
-            .then(|| (result.t_final, result.stop_reason.as_str()));
-        let svg = plot::response_svg_stopped(&trace, stop)
-            .map_err(|e| CliError::failed(vec![format!("error: plotting failed: {e}")]))?;
+        let title = paper::figure_title(&dev.figure_label(), &sc);
+        let svg = plot::response_svg(
+            &trace,
+            &title,
+            dev.design.params.kappa,
+            paper::stop_marker(&result),
+        )
+        .map_err(|e| CliError::failed(vec![format!("error: plotting failed: {e}")]))?;
         write_output(p, svg.as_bytes(), &args.device.inputs())?;
     }
     let gains = dev.design.gains.c;
