@@ -326,7 +326,42 @@ fn paper_writes_figures_and_table() {
             .unwrap_or_else(|| panic!("no table row for {name}:\n{text}"));
         assert_eq!(row.split_whitespace().nth(1), Some("yes"), "{row}");
     }
+    // Fig. 5: the figure and its data, with units in the header, one row per bias.
     assert!(out.join("fig5_dynamic_range.svg").exists());
+    let fig5 = std::fs::read_to_string(out.join("fig5_bias_sweep.csv")).unwrap();
+    let mut rows = fig5.lines();
+    assert_eq!(
+        rows.next(),
+        Some("bias_v,u_min_v,u_max_v,u_dynamic_range_v,infeasible_count")
+    );
+    assert_eq!(rows.count(), 31, "{fig5}");
+    for f in ["fig5_bias_sweep.csv", "fig5_dynamic_range.svg"] {
+        assert!(
+            text.contains(&format!("wrote {}", out.join(f).display())),
+            "{text}"
+        );
+    }
+    let svg = std::fs::read_to_string(out.join("fig5_dynamic_range.svg")).unwrap();
+    assert!(
+        svg.contains("design V_B = 200 V"),
+        "the design bias is marked"
+    );
+    assert!(
+        svg.contains("minimum 182.5 V at V_B = 240 V"),
+        "the minimum is marked"
+    );
+    // Figs. 6–7: titled with the device and the scenario.
+    let svg = std::fs::read_to_string(out.join("fig6_scan_20ms.svg")).unwrap();
+    assert!(
+        svg.contains("rectangular (barrier_backstepping law): scan A = 2.500°, T = 20 ms"),
+        "figure title"
+    );
+    assert!(svg.contains("(b) tracking error") && svg.contains("(f) barrier errors"));
+    let help = stdout(&mirror(&["paper", "--help"]));
+    assert!(
+        help.contains("Figs. 5–7") && help.contains("fig5_bias_sweep.csv"),
+        "{help}"
+    );
     let csv = std::fs::read_to_string(out.join("fig7_setpoint_0p5deg.csv")).unwrap();
     assert!(csv.starts_with("t_s,theta_rad,omega_rad_s,vap_v,yd_rad,u_v,z1_rad,z2_rad_s,z3_v2"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -877,4 +912,77 @@ fn argument_limits_and_culprits() {
         "{}",
         r.stdout
     );
+}
+
+/// A short robust run (2 samples, a 2.5 ms set-point time line).
+const SHORT_ROBUST: [&str; 9] = [
+    "robust",
+    "--setpoints-deg",
+    "0.5",
+    "--move-ms",
+    "1",
+    "--hold-ms",
+    "0.25",
+    "--samples",
+    "2",
+];
+
+#[test]
+fn json_runs_print_no_progress() {
+    // `--json` output is for programs: stderr stays empty (no progress, no notes).
+    let mut robust = SHORT_ROBUST.to_vec();
+    robust.extend(["--require-ok", "0", "--json"]);
+    let analyze = ["analyze", "--bias-steps", "5", "--json"];
+    for args in [&robust[..], &analyze[..]] {
+        let o = mirror(args);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        assert_eq!(stderr(&o), "", "{args:?}");
+        serde_json::from_str::<Value>(&stdout(&o)).expect("JSON on stdout");
+    }
+}
+
+#[test]
+fn progress_only_on_a_terminal_and_never_with_json() {
+    // Under `script`, stderr is a terminal (a pty): progress is shown without --json and not
+    // with it. Without a terminal (every other test) it is never shown.
+    let has_script = Command::new("script")
+        .args(["-qec", "true", "/dev/null"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_script {
+        println!("note: `script` (util-linux) is not installed; the terminal case is skipped");
+        return;
+    }
+    let bin = env!("CARGO_BIN_EXE_mirror");
+    let in_pty = |args: &[&str]| {
+        let cmd = std::iter::once(bin)
+            .chain(args.iter().copied())
+            .collect::<Vec<_>>()
+            .join(" ");
+        let o = Command::new("script")
+            .args(["-qec", &cmd, "/dev/null"])
+            .output()
+            .expect("script runs");
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let mut robust = SHORT_ROBUST.to_vec();
+    robust.extend(["--require-ok", "0"]);
+    let text = in_pty(&robust);
+    // The center run and the 2 samples.
+    assert!(text.contains("robust runs: 3/3"), "{text}");
+    robust.push("--json");
+    let text = in_pty(&robust);
+    assert!(
+        text.contains("fraction_ok") && !text.contains("robust runs:"),
+        "{text}"
+    );
+    let text = in_pty(&["analyze", "--bias-steps", "5"]);
+    assert!(text.contains("bias sweep: 5/5"), "{text}");
+    let text = in_pty(&["analyze", "--bias-steps", "5", "--json"]);
+    assert!(
+        text.contains("bias_sweep") && !text.contains("bias sweep:"),
+        "{text}"
+    );
+    let o = mirror(&SHORT_ROBUST);
+    assert!(!stderr(&o).contains("robust runs:"), "not a terminal");
 }
