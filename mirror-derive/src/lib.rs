@@ -178,9 +178,18 @@ fn value_toml(e: &Expr, as_expr: bool) -> syn::Result<String> {
     }
     match e {
         Expr::Array(a) => {
-            let items: syn::Result<Vec<String>> =
-                a.elems.iter().map(|x| value_toml(x, false)).collect();
-            Ok(format!("[{}]", items?.join(", ")))
+            let mut items = Vec::new();
+            let mut errs = Vec::new();
+            for x in &a.elems {
+                match value_toml(x, false) {
+                    Ok(v) => items.push(v),
+                    Err(e) => errs.push(e),
+                }
+            }
+            match combine(errs) {
+                Some(e) => Err(e),
+                None => Ok(format!("[{}]", items.join(", "))),
+            }
         }
         Expr::Lit(syn::ExprLit {
             lit: syn::Lit::Bool(b),
@@ -251,12 +260,16 @@ fn check_expressions(spec: &Spec) -> Vec<syn::Error> {
     errs
 }
 
-fn to_toml(spec: &Spec) -> syn::Result<Toml> {
+/// The spec as a TOML document, and the errors of the entries that could not be written
+/// (with the key paths they leave out, so that the schema's "missing key" for them is not
+/// reported on top).
+fn to_toml(spec: &Spec) -> (Toml, Vec<syn::Error>, Vec<String>) {
     let mut t = Toml {
         text: String::new(),
         lines: Vec::new(),
     };
     let mut errs = Vec::new();
+    let mut left_out = Vec::new();
     let mut device = Vec::new();
     let mut cap = Vec::new();
     let mut sections = Vec::new();
@@ -304,7 +317,10 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
     for (k, v) in device {
         match value_toml(v, false) {
             Ok(s) => t.line(format!("device.{k}"), k.span(), format!("{k} = {s}")),
-            Err(e) => errs.push(e),
+            Err(e) => {
+                errs.push(e);
+                left_out.push(format!("device.{k}"));
+            }
         }
     }
     t.line(
@@ -320,7 +336,10 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
                 syn::spanned::Spanned::span(v),
                 format!("{k} = {s}"),
             ),
-            Err(e) => errs.push(e),
+            Err(e) => {
+                errs.push(e);
+                left_out.push(format!("capacitance.{k}"));
+            }
         }
     }
     for (sec, entries) in sections {
@@ -333,7 +352,10 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
                         syn::spanned::Spanned::span(value),
                         format!("{key} = {s}"),
                     ),
-                    Err(e) => errs.push(e),
+                    Err(e) => {
+                        errs.push(e);
+                        left_out.push(format!("{sec}.{key}"));
+                    }
                 },
                 Entry::Section { key, .. } => {
                     errs.push(syn::Error::new(key.span(), "sections do not nest"))
@@ -341,10 +363,10 @@ fn to_toml(spec: &Spec) -> syn::Result<Toml> {
             }
         }
     }
-    match combine(errs) {
-        Some(e) => Err(e),
-        None => Ok(t),
+    if !has_gamma {
+        left_out.push("capacitance.gamma".into());
     }
+    (t, errs, left_out)
 }
 
 /// Derives and checks the design; every error (derivation or failed check) is placed at
@@ -376,24 +398,46 @@ fn design_module(
     Ok(module_tokens(&design, opts))
 }
 
+/// Whether a schema error is about a key the macro already reported (and left out of the
+/// TOML): its "missing key" would be a second report of the same mistake.
+fn already_reported(key: &str, left_out: &[String]) -> bool {
+    left_out
+        .iter()
+        .any(|k| k == key || k.strip_suffix("_deg") == Some(key))
+}
+
 fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
-    if let Some(e) = combine(check_expressions(&spec)) {
+    // Every error of the spec at once, as the TOML path reports them: the expressions at
+    // their tokens, the entries that are not TOML values, and the schema's checks of the rest.
+    let mut errs = check_expressions(&spec);
+    let (toml, toml_errs, left_out) = to_toml(&spec);
+    errs.extend(toml_errs);
+    let parsed = match parse_spec(&toml.text) {
+        Ok(p) => Some(p),
+        Err(es) => {
+            errs.extend(
+                es.iter()
+                    .filter(|e| !already_reported(&e.key, &left_out))
+                    .map(|e| {
+                        syn::Error::new(
+                            toml.span_for(e.line, &e.key),
+                            format!("{} (key `{}`)", e.message, e.key),
+                        )
+                    }),
+            );
+            None
+        }
+    };
+    let options = inline_options(&spec);
+    if let Err(e) = &options {
+        errs.push(e.clone());
+    }
+    if let Some(e) = combine(errs) {
         return Err(e);
     }
-    let toml = to_toml(&spec)?;
-    let parsed = parse_spec(&toml.text).map_err(|es| {
-        combine(
-            es.iter()
-                .map(|e| {
-                    syn::Error::new(
-                        toml.span_for(e.line, &e.key),
-                        format!("{} (key `{}`)", e.message, e.key),
-                    )
-                })
-                .collect(),
-        )
-        .unwrap_or_else(|| syn::Error::new(Span::call_site(), "invalid spec"))
-    })?;
+    let (Some(parsed), Ok(options)) = (parsed, options) else {
+        return Err(syn::Error::new(Span::call_site(), "invalid spec"));
+    };
     // A design error names a key; `theta_max` may have been written as `theta_max_deg`.
     let locate = |key: &str| -> Span {
         if toml.lines.iter().any(|(_, k, _)| k == key) {
@@ -402,9 +446,7 @@ fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
             toml.span_for(0, &format!("{key}_deg"))
         }
     };
-    design_module(&parsed, &inline_options(&spec)?, &locate, &|e| {
-        e.to_string()
-    })
+    design_module(&parsed, &options, &locate, &|e| e.to_string())
 }
 
 /// `no_std = true` and `f32 = true` at the top level of the inline form.
@@ -517,7 +559,79 @@ fn expand_file(args: &FileArgs) -> syn::Result<TokenStream2> {
 mod tests {
     //! The macro's TOML form reports the bad-input corpus exactly as the CLI does.
 
-    use super::{expand_file, FileArgs};
+    use super::{expand_file, expand_inline, FileArgs, Spec};
+
+    /// The inline spec of the ui cases, with `edit` applied (from, to).
+    fn inline_errors(edits: &[(&str, &str)]) -> Vec<String> {
+        let mut src = String::from(
+            "name = bad,
+             gamma = d / (L * sin(theta)) * ln(d / (d - L * sin(theta))),
+             geometry { W = 500e-6, L = 230e-6, d = 12e-6, eps = 8.85e-12 },
+             c0 = eps * W * L / d,
+             mechanics { k = 3.9e-6, omega_n = 26500.0, zeta = 0.2 },
+             electrical { r = 100.0, cp = 3.0e-7 },
+             controller { kappa = [0.0035, 1.0, 25.0], k = [1.0, 1.0, 1.0], sigma = [0.5, 0.5] },
+             operation { v_bias = 200.0, theta_min_deg = -0.2, theta_max_deg = 2.7 },",
+        );
+        for (from, to) in edits {
+            assert!(src.contains(from), "{from}");
+            src = src.replacen(from, to, 1);
+        }
+        let spec: Spec = syn::parse_str(&src).expect("tokens");
+        match expand_inline(spec) {
+            Ok(_) => Vec::new(),
+            Err(e) => e.into_iter().map(|e| e.to_string()).collect(),
+        }
+    }
+
+    #[test]
+    fn the_inline_form_reports_every_error_once() {
+        assert_eq!(inline_errors(&[]), Vec::<String>::new());
+        // An expression, an entry that is no TOML value and a key the schema does not know:
+        // three stages, all reported.
+        let e = inline_errors(&[
+            (
+                "ln(d / (d - L * sin(theta)))",
+                "lnn(d / (d - L * sin(theta)))",
+            ),
+            ("v_bias = 200.0", "v_bias = 200.0u8"),
+            ("zeta = 0.2", "zeta = 0.2, zetaa = 0.1"),
+        ]);
+        assert_eq!(e.len(), 3, "{e:#?}");
+        assert!(e[0].contains("unknown function `lnn`"), "{e:#?}");
+        assert!(e[1].starts_with("invalid number"), "{e:#?}");
+        assert!(e[2].contains("unknown key `zetaa`"), "{e:#?}");
+        // Every bad item of an array, an unknown top-level key and an unknown section.
+        let e = inline_errors(&[
+            (
+                "kappa = [0.0035, 1.0, 25.0]",
+                "kappa = [0.0035f32, 1.0, 25.0u8]",
+            ),
+            (
+                "name = bad,",
+                "name = bad, normalise = true, mechanic { k = 1.0 },",
+            ),
+        ]);
+        assert_eq!(e.len(), 4, "{e:#?}");
+        assert!(
+            e.iter().any(|m| m.contains("unknown key `normalise`")),
+            "{e:#?}"
+        );
+        assert!(
+            e.iter().any(|m| m.contains("unknown section `mechanic`")),
+            "{e:#?}"
+        );
+        // A left-out entry is not reported again as missing.
+        let e = inline_errors(&[
+            (
+                "gamma = d / (L * sin(theta)) * ln(d / (d - L * sin(theta))),",
+                "",
+            ),
+            ("theta_min_deg = -0.2", "theta_min_deg = -0.2f64"),
+        ]);
+        assert_eq!(e.len(), 2, "{e:#?}");
+        assert!(e.iter().all(|m| !m.contains("missing key")), "{e:#?}");
+    }
 
     #[test]
     fn the_file_form_gives_the_cli_errors_for_the_whole_corpus() {
