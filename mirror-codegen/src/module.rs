@@ -173,7 +173,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     ));
     quote! {
         #doc
-        #[allow(clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        #[allow(dead_code, clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
         pub mod #name {
             #(#const_items)*
             /// Barrier bounds [κ1 (rad), κ2 (rad/s), κ3 (V², paper-corrections §9)] of (10), (13), (20).
