@@ -321,7 +321,7 @@ pub fn bias_sweep(
     let done = AtomicUsize::new(0);
     let n = biases.len();
     let min_chunk = (1usize << 16) / grid.len().max(1);
-    let out = par_map(&biases, min_chunk.max(1), |&vb| {
+    par_map(&biases, min_chunk.max(1), |&vb| {
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
         let mut infeasible = 0;
@@ -356,8 +356,7 @@ pub fn bias_sweep(
             u_dynamic_range_v: any.then_some(hi - lo),
             infeasible_count: infeasible,
         }
-    });
-    out
+    })
 }
 
 /// A progress callback `(done, total)`, shareable between threads.
