@@ -663,7 +663,7 @@ fn early_stop_is_marked_in_the_summary_and_the_plot() {
         .unwrap_or_else(|| panic!("{text}"));
     assert!(line.contains("of 16.0000 ms: theta_out_of_range"), "{line}");
     let plot = std::fs::read_to_string(&svg).unwrap();
-    assert_eq!(plot.matches("stopped: theta_out_of_range").count(), 4);
+    assert_eq!(plot.matches("stopped: theta_out_of_range").count(), 6);
     // A completed run has no marker.
     let o = mirror(&[
         "simulate",
