@@ -18,7 +18,7 @@ use std::time::Instant;
 use mirror_codegen::{derive, module_tokens, parse_spec, Design, ModuleOptions};
 use mirror_runtime::{simulate, NoObserver, SimResult};
 use mirror_symbolic::{
-    design_kernel, family_program, format_items, lower, parse_str, Block, Evaluator, Graph,
+    design_kernel, family_program, format_items, lower, parse_str, Block, Evaluator, Func, Graph,
     LowerOptions, Op, OpCounts, Operand, Program, Scope, Variant,
 };
 use serde_json::{json, Value};
@@ -593,7 +593,9 @@ fn operands(op: &Op) -> Vec<Operand> {
         Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Powf(a, b) => {
             vec![*a, *b]
         }
-        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) | Op::Poly(a, _) => vec![*a],
+        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) | Op::Poly(a, _) | Op::SinCos(a) => {
+            vec![*a]
+        }
     }
 }
 
@@ -614,14 +616,18 @@ pub fn unfolded_ops(block: &Block) -> f64 {
                 .iter()
                 .map(|o| reg_cost(&cost, o))
                 .sum::<f64>();
-        cost.insert(l.dst, c);
+        for k in 0..l.op.results() {
+            cost.insert(l.dst + k, c);
+        }
     }
     block.outputs.iter().map(|o| reg_cost(&cost, o)).sum()
 }
 
 /// Lowers `block` of `program` again without CSE: the block is turned back into a graph
 /// (registers become nodes) and lowered with `LowerOptions { cse: false, .. }`, which
-/// recomputes every shared node at each use. Returns a program with that block only.
+/// recomputes every shared node at each use. The fusion is undone too: a `sin_cos` becomes
+/// sin and cos, and the quotient of its halves tan again. Returns a program with that block
+/// only.
 pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String> {
     let mut g = Graph::new();
     let syms: Vec<_> = program.inputs.iter().map(|n| g.symbol(n)).collect();
@@ -643,8 +649,13 @@ pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String
             Operand::Const(c) => Ok(g.constant(c)),
         }
     };
+    // The sin register of each `sin_cos`, with its argument.
+    let mut sincos: HashMap<u32, mirror_symbolic::NodeId> = HashMap::new();
     for l in &block.lets {
         let n = match &l.op {
+            Op::Div(Operand::Reg(s), Operand::Reg(c)) if *c == s + 1 && sincos.contains_key(s) => {
+                g.call(Func::Tan, sincos[s])
+            }
             Op::Add(a, b) => {
                 let (a, b) = (node(&mut g, &regs, a)?, node(&mut g, &regs, b)?);
                 g.add(a, b)
@@ -681,6 +692,13 @@ pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String
                 let a = node(&mut g, &regs, a)?;
                 g.poly(a, k)
             }
+            Op::SinCos(a) => {
+                let a = node(&mut g, &regs, a)?;
+                let cos = g.call(Func::Cos, a);
+                regs.insert(l.dst + 1, cos);
+                sincos.insert(l.dst, a);
+                g.call(Func::Sin, a)
+            }
         };
         regs.insert(l.dst, n);
     }
@@ -692,6 +710,7 @@ pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String
     let opts = LowerOptions {
         cse: false,
         accuracy_rewrites: true,
+        fuse: false,
     };
     lower(&mut g, &inputs, &outs, &[], &opts).map_err(|e| e.to_string())
 }

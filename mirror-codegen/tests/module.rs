@@ -36,7 +36,7 @@ fn report(d: &Design) -> String {
          gains c = [{:.6e}, {:.6e}, {:.6e}], sigma = [{}, {}], {:?}\n\
          {conds}\n\
          series branch: {}\n\
-         controller closed form: {} arithmetic ops, {} transcendental calls {:?}\n\
+         controller closed form: {} arithmetic ops, {} transcendental calls (before → after fusion) {:?}\n\
          controller variants {}\n",
         c.gamma_at_zero[0],
         c.gamma_at_zero[1],
@@ -72,7 +72,7 @@ fn report(d: &Design) -> String {
             None => "none".into(),
         },
         ops.arithmetic(),
-        ops.transcendental(),
+        ops.transcendental_label(),
         ops.calls,
         d.controller.variants.len(),
         name = d.spec.name,
@@ -108,6 +108,10 @@ fn rectangular_control_law_op_budget() {
     let ops = d.controller.fallback.op_counts();
     assert!(ops.arithmetic() <= 190, "{ops:?}");
     assert!(ops.transcendental() <= 6, "{ops:?}");
+    // sin, cos and tan of θ as one sin_cos, plus the two ln_1p of γ(θ) and γ(−θ).
+    assert_eq!(ops.transcendental_unfused(), 5, "{ops:?}");
+    assert_eq!(ops.transcendental(), 3, "{ops:?}");
+    assert_eq!(ops.calls.get("sin_cos"), Some(&1), "{ops:?}");
 }
 
 #[test]

@@ -10,7 +10,7 @@ use std::collections::BTreeSet;
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::eval::{live_lets, op_operands};
+use crate::eval::{live_lets, op_operands, read_regs};
 use crate::program::{Block, Guard, Op, Operand, Program};
 
 /// The floating-point type of the emitted code.
@@ -345,10 +345,34 @@ impl<'p> Cx<'p> {
         }
     }
 
-    /// The statements computing register `dst` by `op`.
-    fn let_stmts(&self, dst: u32, op: &Op, out: &mut Vec<TokenStream>) {
+    /// The statements computing register `dst` by `op`; `read` holds the registers the block
+    /// reads (an unread half of a `sin_cos` binds `_`).
+    fn let_stmts(&self, dst: u32, op: &Op, read: &BTreeSet<u32>, out: &mut Vec<TokenStream>) {
         let d = self.reg(dst);
         let rhs = match op {
+            Op::SinCos(a) => {
+                let name = |r: u32| {
+                    if read.contains(&r) {
+                        let r = self.reg(r);
+                        quote!(#r)
+                    } else {
+                        quote!(_)
+                    }
+                };
+                let (s, c) = (name(dst), name(dst + 1));
+                let call = match self.libm {
+                    None => {
+                        let a = self.receiver(*a);
+                        quote!(#a.sin_cos())
+                    }
+                    Some(_) => {
+                        let a = self.operand(*a);
+                        self.libm_call("sincos", &[a])
+                    }
+                };
+                out.push(quote!(let (#s, #c) = #call;));
+                return;
+            }
             Op::Add(a, b) => {
                 let (a, b) = (self.operand(*a), self.operand(*b));
                 quote!(#a + #b)
@@ -495,10 +519,11 @@ impl<'p> Cx<'p> {
     /// The statements and output array of a block.
     fn block(&self, block: &Block) -> TokenStream {
         let live = live_lets(block);
+        let read = read_regs(block);
         let mut stmts = Vec::new();
         for (l, &is_live) in block.lets.iter().zip(&live) {
             if is_live {
-                self.let_stmts(l.dst, &l.op, &mut stmts);
+                self.let_stmts(l.dst, &l.op, &read, &mut stmts);
             }
         }
         let outs = block.outputs.iter().map(|&o| self.operand(o));

@@ -24,6 +24,8 @@ enum Ins {
     Call(u32, Func, u32),
     /// `dst, x, first coefficient index, coefficient count`.
     Poly(u32, u32, u32, u32),
+    /// `sin dst, cos dst, x`.
+    SinCos(u32, u32, u32),
 }
 
 /// A block after resolution.
@@ -173,13 +175,17 @@ impl Builder<'_> {
                     self.coeffs.extend_from_slice(c);
                     Ins::Poly(d, slot_of(self, &reg_slot, *a), start, to_u32(c.len()))
                 }
+                Op::SinCos(a) => Ins::SinCos(d, d + 1, slot_of(self, &reg_slot, *a)),
             };
             ins.push(i);
-            assert!(
-                reg_slot.insert(*dst, d).is_none(),
-                "Evaluator::new: register {dst} is written twice in the {what} block"
-            );
-            next += 1;
+            for k in 0..op.results() {
+                let r = dst + k;
+                assert!(
+                    reg_slot.insert(r, d + k).is_none(),
+                    "Evaluator::new: register {r} is written twice in the {what} block"
+                );
+            }
+            next += op.results();
         }
         let outputs = block
             .outputs
@@ -200,13 +206,23 @@ pub(crate) fn op_operands(op: &Op) -> impl Iterator<Item = Operand> {
         Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Powf(a, b) => {
             (*a, Some(*b))
         }
-        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) | Op::Poly(a, _) => (*a, None),
+        Op::Neg(a) | Op::Powi(a, _) | Op::Call(_, a) | Op::Poly(a, _) | Op::SinCos(a) => (*a, None),
     };
     std::iter::once(a).chain(b)
 }
 
 /// Which lets of a block contribute to its outputs (a backward liveness pass).
 pub(crate) fn live_lets(block: &Block) -> Vec<bool> {
+    live(block).0
+}
+
+/// The registers a block reads (in live lets and its outputs).
+pub(crate) fn read_regs(block: &Block) -> std::collections::BTreeSet<u32> {
+    live(block).1
+}
+
+/// Live lets, and the registers read by live lets or outputs.
+fn live(block: &Block) -> (Vec<bool>, std::collections::BTreeSet<u32>) {
     let mut live_regs = std::collections::BTreeSet::new();
     for o in &block.outputs {
         if let Operand::Reg(r) = o {
@@ -215,7 +231,7 @@ pub(crate) fn live_lets(block: &Block) -> Vec<bool> {
     }
     let mut live = vec![false; block.lets.len()];
     for (k, l) in block.lets.iter().enumerate().rev() {
-        if live_regs.contains(&l.dst) {
+        if (0..l.op.results()).any(|i| live_regs.contains(&(l.dst + i))) {
             live[k] = true;
             for o in op_operands(&l.op) {
                 if let Operand::Reg(r) = o {
@@ -224,7 +240,7 @@ pub(crate) fn live_lets(block: &Block) -> Vec<bool> {
             }
         }
     }
-    live
+    (live, live_regs)
 }
 
 impl Evaluator {
@@ -356,6 +372,11 @@ impl Evaluator {
                 Ins::Powi(d, a, n) => s[d as usize] = s[a as usize].powi(n),
                 Ins::Powf(d, a, b) => s[d as usize] = s[a as usize].powf(s[b as usize]),
                 Ins::Call(d, f, a) => s[d as usize] = f.apply(s[a as usize]),
+                Ins::SinCos(ds, dc, a) => {
+                    let (sin, cos) = s[a as usize].sin_cos();
+                    s[ds as usize] = sin;
+                    s[dc as usize] = cos;
+                }
                 Ins::Poly(d, a, start, len) => {
                     let x = s[a as usize];
                     let c = &coeffs[start as usize..(start + len) as usize];

@@ -2,7 +2,8 @@
 //!
 //! A [`Program`] maps named `f64` inputs to named outputs. Its body is a [`Block`] of SSA
 //! [`Let`]s in a deterministic order; each register is written once, by the `Let` whose `dst`
-//! names it, and registers are numbered `0..n` in the order they are defined. A program may
+//! names it (a [`Op::SinCos`] writes two: `dst` and `dst + 1`), and registers are numbered
+//! `0..n` in the order they are defined. A program may
 //! carry [`Variant`]s: blocks that replace the fallback block when one input lies within a
 //! radius of a centre (the series branches at removable singularities). The first variant
 //! whose guard holds is taken; otherwise the fallback block runs.
@@ -165,12 +166,24 @@ pub enum Op {
     Call(Func, Operand),
     /// Σ coeffs\[k\]·a^k, evaluated by Horner's rule (coeffs.len() ≥ 1).
     Poly(Operand, Vec<f64>),
+    /// (sin a, cos a) from one call: the let writes sin a to `dst` and cos a to `dst + 1`.
+    SinCos(Operand),
 }
 
-/// `let r{dst} = op;`
+impl Op {
+    /// How many registers the op writes: 2 for [`Op::SinCos`], 1 otherwise.
+    pub fn results(&self) -> u32 {
+        match self {
+            Op::SinCos(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// `let r{dst} = op;` (`let (r{dst}, r{dst+1}) = op;` for [`Op::SinCos`])
 #[derive(Clone, Debug, PartialEq)]
 pub struct Let {
-    /// The register written.
+    /// The register written (the first of two for [`Op::SinCos`]).
     pub dst: u32,
     /// The operation computing it.
     pub op: Op,
@@ -183,6 +196,10 @@ pub struct Block {
     pub lets: Vec<Let>,
     /// The value of each program output, in `Program::outputs` order.
     pub outputs: Vec<Operand>,
+    /// Transcendental calls the lowering's fusion pass removed from this block (sin and cos
+    /// of one argument as one `sin_cos`, tan as their quotient, shared logarithms); 0 for a
+    /// block that was not fused. [`OpCounts::transcendental_unfused`] adds it back.
+    pub fused_calls: usize,
 }
 
 /// A condition `|inputs[input] − center| < radius` selecting a variant block.
@@ -235,8 +252,10 @@ pub struct OpCounts {
     pub powi: usize,
     /// Real powers.
     pub powf: usize,
-    /// Function calls by name.
+    /// Function calls by name (`sin_cos` for [`Op::SinCos`]).
     pub calls: BTreeMap<&'static str, usize>,
+    /// Transcendental calls removed by the fusion pass ([`Block::fused_calls`]).
+    pub fused: usize,
 }
 
 impl OpCounts {
@@ -255,12 +274,34 @@ impl OpCounts {
                 .map(|(_, c)| c)
                 .sum::<usize>()
     }
+
+    /// Transcendental calls before the fusion pass: [`OpCounts::transcendental`] plus the
+    /// calls fusion removed.
+    pub fn transcendental_unfused(&self) -> usize {
+        self.transcendental() + self.fused
+    }
+
+    /// `"5 → 3"` when fusion removed calls, else the single count: what reports print.
+    pub fn transcendental_label(&self) -> String {
+        if self.fused == 0 {
+            self.transcendental().to_string()
+        } else {
+            format!(
+                "{} → {}",
+                self.transcendental_unfused(),
+                self.transcendental()
+            )
+        }
+    }
 }
 
 impl Block {
     /// Counts the operations of this block; a `Poly` of n coefficients counts n−1 × and +.
     pub fn op_counts(&self) -> OpCounts {
-        let mut c = OpCounts::default();
+        let mut c = OpCounts {
+            fused: self.fused_calls,
+            ..OpCounts::default()
+        };
         for l in &self.lets {
             match &l.op {
                 Op::Add(..) => c.add += 1,
@@ -271,6 +312,7 @@ impl Block {
                 Op::Powi(..) => c.powi += 1,
                 Op::Powf(..) => c.powf += 1,
                 Op::Call(f, _) => *c.calls.entry(f.name()).or_insert(0) += 1,
+                Op::SinCos(_) => *c.calls.entry("sin_cos").or_insert(0) += 1,
                 Op::Poly(_, k) => {
                     let n = k.len().saturating_sub(1);
                     c.mul += n;

@@ -49,6 +49,7 @@ fn arith() -> Program {
                 Op::Mul(R(14), C(-1e-300)), // 15
             ]),
             outputs: vec![R(4), R(9), R(7), R(13), R(15)],
+            fused_calls: 0,
         },
     }
 }
@@ -82,6 +83,7 @@ fn funcs() -> Program {
         fallback: Block {
             lets: lets(ops),
             outputs,
+            fused_calls: 0,
         },
     }
 }
@@ -110,6 +112,7 @@ fn sinc() -> Program {
                 block: Block {
                     lets: lets(vec![Op::Poly(I(0), SERIES.to_vec()), Op::Powi(I(0), 3)]),
                     outputs: vec![R(0), R(1)],
+                    fused_calls: 0,
                 },
             },
             Variant {
@@ -125,6 +128,7 @@ fn sinc() -> Program {
                         Op::Poly(R(0), vec![7.0]),
                     ]),
                     outputs: vec![R(1), R(2)],
+                    fused_calls: 0,
                 },
             },
         ],
@@ -136,6 +140,7 @@ fn sinc() -> Program {
                 Op::Mul(R(2), C(std::f64::consts::LN_2)),
             ]),
             outputs: vec![R(1), R(3)],
+            fused_calls: 0,
         },
     }
 }
@@ -161,6 +166,29 @@ fn clash() -> Program {
         fallback: Block {
             lets: lets(vec![Op::Add(I(0), I(1)), Op::Mul(R(0), R(0))]),
             outputs: vec![R(1)],
+            fused_calls: 0,
+        },
+    }
+}
+
+/// `sin_cos`: both halves read, tan as their quotient, a `sin_cos` whose cos half is dead
+/// and one whose sin half is dead (the emitter binds `_`).
+fn sincos() -> Program {
+    let l = |dst, op| Let { dst, op };
+    Program {
+        inputs: names(&["x"]),
+        outputs: names(&["s", "c", "t", "st", "ch"]),
+        variants: vec![],
+        fallback: Block {
+            lets: vec![
+                l(0, Op::SinCos(I(0))),          // 0: sin x, 1: cos x
+                l(2, Op::Div(R(0), R(1))),       // 2: tan x
+                l(3, Op::SinCos(R(2))),          // 3: sin tan x, 4: dead
+                l(5, Op::SinCos(C(-0.5))),       // 5: dead, 6: cos(−0.5)
+                l(7, Op::Call(Func::Sin, I(0))), // 7: dead
+            ],
+            outputs: vec![R(0), R(1), R(2), R(3), R(6)],
+            fused_calls: 2,
         },
     }
 }
@@ -205,6 +233,15 @@ fn cases() -> Vec<Case> {
                 vec![1.9, 1.0],
                 vec![-3.0, 1.0],
             ],
+        },
+        Case {
+            name: "sincos",
+            program: sincos(),
+            direct: |p| {
+                let t = p[0].sin() / p[0].cos();
+                vec![p[0].sin(), p[0].cos(), t, t.sin(), (-0.5f64).cos()]
+            },
+            points: vec![vec![0.1], vec![-1.3], vec![2.5]],
         },
         Case {
             name: "clash",
@@ -284,6 +321,7 @@ fn evaluator_rejects_undefined_register() {
         fallback: Block {
             lets: lets(vec![Op::Add(I(0), R(5))]),
             outputs: vec![R(0)],
+            fused_calls: 0,
         },
     };
     Evaluator::new(&p);
@@ -358,7 +396,8 @@ fn libm_shim() -> String {
         )
         .unwrap();
     }
-    s.push_str("    pub fn pow(x: f64, y: f64) -> f64 { x.powf(y) }\n}\n");
+    s.push_str("    pub fn pow(x: f64, y: f64) -> f64 { x.powf(y) }\n");
+    s.push_str("    pub fn sincos(x: f64) -> (f64, f64) { x.sin_cos() }\n}\n");
     s
 }
 
@@ -432,6 +471,7 @@ fn emitter_literals_and_paths() {
         fallback: Block {
             lets: vec![],
             outputs: vec![C(f64::NAN), C(f64::INFINITY), C(f64::NEG_INFINITY)],
+            fused_calls: 0,
         },
     };
     let text = format_items(&emit_fn(&nonfinite, "g", "", &EmitOptions::default())).unwrap();
@@ -492,6 +532,30 @@ fn libm_f64_uses_plain_names() {
         assert!(text.contains(&call), "missing {call}:\n{text}");
     }
     assert!(!text.contains("abs()"), "{text}");
+}
+
+#[test]
+fn sin_cos_emits_one_call_and_binds_unread_halves_to_underscore() {
+    let std = format_items(&emit_fn(&sincos(), "f", "", &EmitOptions::default())).unwrap();
+    assert!(std.contains("let (t0, t1) = x.sin_cos();"), "{std}");
+    assert!(std.contains("let (t3, _) = t2.sin_cos();"), "{std}");
+    assert!(std.contains("let (_, t6) = (-0.5_f64).sin_cos();"), "{std}");
+    assert!(!std.contains("t7"), "dead let emitted:\n{std}");
+    let opts = EmitOptions {
+        float: FloatTy::F32,
+        math: MathLib::Libm,
+        libm_path: "::mirror_runtime::libm".to_string(),
+    };
+    let f32 = format_items(&emit_fn(&sincos(), "f", "", &opts)).unwrap();
+    assert!(
+        f32.contains("let (t0, t1) = ::mirror_runtime::libm::sincosf(x);"),
+        "{f32}"
+    );
+    let c = sincos().fallback.op_counts();
+    assert_eq!(c.calls.get("sin_cos"), Some(&3), "{c:?}");
+    assert_eq!(c.calls.get("sin"), Some(&1), "{c:?}");
+    assert_eq!((c.transcendental(), c.transcendental_unfused()), (4, 6));
+    assert_eq!(c.transcendental_label(), "6 → 4");
 }
 
 #[test]

@@ -158,7 +158,7 @@ fn op_counts_of_gamma_and_two_derivatives() {
     insta::assert_snapshot!(
         "rect_gamma_d2_op_counts",
         format!(
-            "arithmetic {} (add {}, sub {}, mul {}, div {}, neg {}, powi {})\ncalls {:?}\nseries variants {}",
+            "arithmetic {} (add {}, sub {}, mul {}, div {}, neg {}, powi {})\ncalls {:?}\ntranscendental {} (before → after fusion)\nseries variants {}",
             c.arithmetic(),
             c.add,
             c.sub,
@@ -167,6 +167,7 @@ fn op_counts_of_gamma_and_two_derivatives() {
             c.neg,
             c.powi,
             c.calls,
+            c.transcendental_label(),
             p.variants.len()
         )
     );

@@ -53,6 +53,7 @@ fn ops_json(p: &Program) -> Value {
     json!({
         "arithmetic": c.arithmetic(),
         "transcendental": c.transcendental(),
+        "transcendental_unfused": c.transcendental_unfused(),
         "add": c.add, "sub": c.sub, "mul": c.mul, "div": c.div, "neg": c.neg,
         "powi": c.powi, "powf": c.powf,
         "calls": c.calls,
@@ -323,7 +324,10 @@ pub fn report_text(dev: &Loaded) -> String {
             yes(c.holds)
         );
     }
-    let _ = writeln!(s, "\nprograms (closed-form block; op counts)");
+    let _ = writeln!(
+        s,
+        "\nprograms (closed-form block; op counts, transcendental calls before → after fusion)"
+    );
     for (name, prog) in [
         ("controller", &d.controller),
         ("plant", &d.plant),
@@ -338,10 +342,10 @@ pub fn report_text(dev: &Loaded) -> String {
             .join(" ");
         let _ = writeln!(
             s,
-            "  {:<11} {:>5} arithmetic, {:>3} transcendental ({}), {} series variant(s)",
+            "  {:<11} {:>5} arithmetic, {:>5} transcendental ({}), {} series variant(s)",
             name,
             c.arithmetic(),
-            c.transcendental(),
+            c.transcendental_label(),
             calls,
             prog.variants.len()
         );
