@@ -19,10 +19,10 @@ pub mod plot;
 #[cfg(feature = "std")]
 pub mod trace;
 
-pub use integrate::{Dp45, Dp45Options, IntegrateError, Stats};
+pub use integrate::{Dp45, Dp45Options, IntegrateError, Rodas, Stats, Stepper};
 pub use reference::{quintic, Scan, Setpoint, SetpointError};
 pub use sim::{
-    initial_state, inside_barrier, simulate, BarrierPolicy, Metrics, Mode, NoObserver, Observer,
-    Range, Sample, SampledMethod, SimError, SimOptions, SimResult, Start, StopReason,
+    initial_state, inside_barrier, simulate, BarrierPolicy, Integrator, Metrics, Mode, NoObserver,
+    Observer, Range, Sample, SampledMethod, SimError, SimOptions, SimResult, Start, StopReason,
 };
 pub use traits::{ControlOutput, Controller, Plant, Reference};

@@ -3,7 +3,9 @@
 //! Allocation-free: traces go to an [`Observer`] at fixed output times (dense output), and the
 //! run returns a [`SimResult`] with metrics, the initial errors `z(0)` and a [`StopReason`].
 
-use crate::integrate::{hermite, rk4_step_with, Dp45, Dp45Options, IntegrateError, Stats};
+use crate::integrate::{
+    hermite, rk4_step_with, Dp45, Dp45Options, IntegrateError, Rodas, Stats, Stepper,
+};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
 
 /// How the initial state is chosen (paper-corrections §11).
@@ -21,7 +23,8 @@ pub enum Start {
 /// How the controller is connected to the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Mode {
-    /// u = controller(x, y_d(t)) inside the right-hand side, integrated with Dormand–Prince 5(4).
+    /// u = controller(x, y_d(t)) inside the right-hand side, integrated with
+    /// [`SimOptions::integrator`].
     Continuous,
     /// Controller sampled at `rate_hz` with a zero-order hold on u.
     Sampled {
@@ -44,6 +47,28 @@ pub enum SampledMethod {
     Dp45,
 }
 
+/// The adaptive integrator of the continuous closed loop ([`Mode::Continuous`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Dormand–Prince 5(4), explicit ([`Dp45`]); its steps are bounded by the loop's stiff
+    /// eigenvalues (gains c ≈ 1e5…5e5 1/s).
+    #[default]
+    Dp45,
+    /// RODAS4, Rosenbrock, L-stable ([`Rodas`]), with a finite-difference Jacobian of the
+    /// closed loop ∂(plant ∘ law)/∂x.
+    Rodas,
+}
+
+impl Integrator {
+    /// Stable name (`dp45`, `rodas`), as the CLI's `--integrator` takes it.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Integrator::Dp45 => "dp45",
+            Integrator::Rodas => "rodas",
+        }
+    }
+}
+
 /// What to do when a barrier bound |z_i| < κ_i is violated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BarrierPolicy {
@@ -62,9 +87,11 @@ pub struct SimOptions {
     pub start: Start,
     /// Continuous or sampled-data control.
     pub mode: Mode,
-    /// Dormand–Prince options (tolerances, step sizes); its `max_steps` is overridden by
-    /// [`SimOptions::max_steps`].
+    /// Step-control options (tolerances, step sizes) of the adaptive integrators, DP45 and
+    /// RODAS alike; its `max_steps` is overridden by [`SimOptions::max_steps`].
     pub dp45: Dp45Options<3>,
+    /// The integrator of the continuous closed loop (sampled runs use [`SampledMethod`]).
+    pub integrator: Integrator,
     /// Step budget for the whole run (accepted + rejected steps).
     pub max_steps: u64,
     /// Observer sample interval, in s; 0 disables samples (metrics then use accepted steps).
@@ -76,7 +103,7 @@ pub struct SimOptions {
 }
 
 impl SimOptions {
-    /// Defaults for a run to `t_end`: pre-charged start, continuous DP45 with
+    /// Defaults for a run to `t_end`: pre-charged start, continuous [`Integrator::Dp45`] with
     /// [`Dp45Options::default`] and `h_max` = 10 µs, 1 µs samples, 10⁷ steps, no θ limit,
     /// flag-and-continue on barrier violations.
     pub fn new(t_end: f64) -> Self {
@@ -88,6 +115,7 @@ impl SimOptions {
                 h_max: 1e-5,
                 ..Dp45Options::default()
             },
+            integrator: Integrator::Dp45,
             max_steps: 10_000_000,
             output_interval: 1e-6,
             theta_range: [f64::NEG_INFINITY, f64::INFINITY],
@@ -464,6 +492,36 @@ impl<C: Controller, R: Reference + ?Sized, O: Observer> Run<'_, C, R, O> {
     }
 }
 
+/// The continuous closed loop with stepper `s` until `t_end` or a stop; leaves the counters
+/// in `run.m.stats`, returns the final time, state and stop reason.
+fn continuous<C, R, O, S, F>(
+    run: &mut Run<'_, C, R, O>,
+    mut s: S,
+    mut f: F,
+    mut stop: Option<StopReason>,
+) -> (f64, [f64; 3], Option<StopReason>)
+where
+    C: Controller,
+    R: Reference + ?Sized,
+    O: Observer,
+    S: Stepper<3>,
+    F: FnMut(f64, &[f64; 3]) -> [f64; 3],
+{
+    let t_end = run.opts.t_end;
+    while stop.is_none() && s.t() < t_end {
+        match s.step(&mut f, t_end) {
+            Ok(info) => {
+                let x = *s.y();
+                run.emit_grid(info.t_new, &x, None, |t| s.dense(t));
+                stop = run.monitor(info.t_new, &x, None);
+            }
+            Err(e) => stop = Some(stop_of(e)),
+        }
+    }
+    run.m.stats = s.stats();
+    (s.t(), *s.y(), stop)
+}
+
 fn stop_of(e: IntegrateError) -> StopReason {
     match e {
         IntegrateError::StepSizeUnderflow { .. } => StopReason::StepSizeUnderflow,
@@ -525,23 +583,16 @@ where
     run.emit_grid(0.0, &x0, None, |_| x0);
     let (t_final, x_final, u_last) = match opts.mode {
         Mode::Continuous => {
-            let mut f = |t: f64, x: &[f64; 3]| {
+            let f = |t: f64, x: &[f64; 3]| {
                 let yd = reference.eval(t);
                 plant.rhs(x, ctrl.control(x, &yd).u + vb)
             };
-            let mut dp = Dp45::new(dp_opts, 0.0, x0);
-            while stop.is_none() && dp.t() < opts.t_end {
-                match dp.step(&mut f, opts.t_end) {
-                    Ok(info) => {
-                        let x = *dp.y();
-                        run.emit_grid(info.t_new, &x, None, |t| dp.dense(t));
-                        stop = run.monitor(info.t_new, &x, None);
-                    }
-                    Err(e) => stop = Some(stop_of(e)),
-                }
-            }
-            run.m.stats = dp.stats();
-            (dp.t(), *dp.y(), None)
+            let (t, x, s) = match opts.integrator {
+                Integrator::Dp45 => continuous(&mut run, Dp45::new(dp_opts, 0.0, x0), f, stop),
+                Integrator::Rodas => continuous(&mut run, Rodas::new(dp_opts, 0.0, x0), f, stop),
+            };
+            stop = s;
+            (t, x, None)
         }
         Mode::Sampled { rate_hz, method } => {
             let period = 1.0 / rate_hz;
