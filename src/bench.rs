@@ -16,7 +16,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use mirror_codegen::{derive, module_tokens, parse_spec, Design, ModuleOptions};
-use mirror_runtime::{simulate, NoObserver, SimResult};
+use mirror_runtime::{simulate, Integrator, NoObserver, SimOptions, SimResult};
 use mirror_symbolic::{
     design_kernel, family_program, format_items, lower, parse_str, Block, Evaluator, Func, Graph,
     LowerOptions, Op, OpCounts, Operand, Program, Scope, Variant,
@@ -229,6 +229,27 @@ pub struct SimBench {
     pub loose_max_abs_error: f64,
 }
 
+/// One integrator on the 20 ms scan (compiled device), against a tight-tolerance reference.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntegratorRow {
+    /// `dp45` or `rodas`.
+    pub integrator: &'static str,
+    /// Relative tolerance (atol scaled by the same factor from the defaults).
+    pub rtol: f64,
+    /// Median wall time, ms.
+    pub ms: f64,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Right-hand-side evaluations (including finite-difference Jacobian columns).
+    pub rhs_evaluations: u64,
+    /// Jacobian evaluations.
+    pub jacobian_evaluations: u64,
+    /// max |θ − θ_ref| over the 10 µs output grid, rad (θ_ref: DP45 at rtol 1e-12).
+    pub max_abs_deviation: f64,
+}
+
 /// The whole report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BenchReport {
@@ -256,6 +277,8 @@ pub struct BenchReport {
     pub gamma_family_interpreted_ns: f64,
     /// The 20 ms scan of Fig. 6.
     pub sim_scan20ms: SimBench,
+    /// The integrators on the 20 ms scan, at the default and a 100× looser tolerance.
+    pub integrators: Vec<IntegratorRow>,
     /// The four paper scenarios, compiled, median ms (simulation only, no files).
     pub paper_compiled_ms: f64,
     /// The four paper scenarios, interpreted, median ms.
@@ -778,6 +801,70 @@ fn naive_baseline(design: &Design, table: &[[f64; 7]], repeats: usize) -> Result
     })
 }
 
+/// θ on the output grid of a run of the compiled device on `scenario` with options `so`.
+fn theta_trace(scenario: &Scenario, so: &SimOptions) -> Result<(SimResult, Vec<f64>), String> {
+    let dev = rectangular::Device;
+    let mut th = Vec::new();
+    let mut obs = |s: &mirror_runtime::Sample| th.push(s.theta);
+    let r = simulate(&dev, &dev, &scenario.reference, so, &mut obs).map_err(|e| e.to_string())?;
+    Ok((r, th))
+}
+
+/// DP45 and RODAS on the 20 ms scan at the default tolerances and 100× looser, each timed
+/// and compared with DP45 at rtol 1e-12 (atol 10⁻⁴× the defaults) on the 10 µs grid.
+fn integrator_rows(reps: usize) -> Result<Vec<IntegratorRow>, String> {
+    let scenario = Scenario::scan("fig6_scan_20ms", PAPER_SCAN_AMPLITUDE, 20e-3, 1.0);
+    let base = RunOptions::new([rectangular::THETA_MIN, rectangular::THETA_MAX]);
+    let with = |integrator: Integrator, factor: f64| {
+        let mut o = base;
+        o.integrator = integrator;
+        let mut so = o.sim_options(&scenario);
+        so.dp45.rtol *= factor;
+        for a in so.dp45.atol.iter_mut() {
+            *a *= factor;
+        }
+        so
+    };
+    let (_, reference) = theta_trace(&scenario, &with(Integrator::Dp45, 1e-4))?;
+    let dev = rectangular::Device;
+    let mut rows = Vec::new();
+    for integrator in [Integrator::Dp45, Integrator::Rodas] {
+        for factor in [1.0, 100.0] {
+            let so = with(integrator, factor);
+            let (ms, r) = time_ms(reps, || {
+                simulate(&dev, &dev, &scenario.reference, &so, &mut NoObserver)
+            });
+            r.map_err(|e| e.to_string())?;
+            let (r, th) = theta_trace(&scenario, &so)?;
+            if th.len() != reference.len() {
+                return Err(format!(
+                    "{}: {} samples, reference {}",
+                    integrator.as_str(),
+                    th.len(),
+                    reference.len()
+                ));
+            }
+            let dev_max = th
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let st = r.metrics.stats;
+            rows.push(IntegratorRow {
+                integrator: integrator.as_str(),
+                rtol: so.dp45.rtol,
+                ms,
+                steps: st.accepted,
+                rejected: st.rejected,
+                rhs_evaluations: st.rhs_evals,
+                jacobian_evaluations: st.jacobian_evals,
+                max_abs_deviation: dev_max,
+            });
+        }
+    }
+    Ok(rows)
+}
+
 fn scan20(reps: usize, design: &Design) -> Result<SimBench, String> {
     let scenario = Scenario::scan("fig6_scan_20ms", PAPER_SCAN_AMPLITUDE, 20e-3, 1.0);
     let opts = RunOptions::new([rectangular::THETA_MIN, rectangular::THETA_MAX]);
@@ -898,6 +985,8 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
 
     say("20 ms scan");
     let sim_scan20ms = scan20(opts.run_repeats, &design)?;
+    say("integrators");
+    let integrators = integrator_rows(opts.run_repeats)?;
     say("paper scenarios");
     let paper_compiled_ms = paper_all(&rectangular::Device, opts.run_repeats)?;
     let idev = mirror_codegen::InterpretedDevice::new(&design);
@@ -934,6 +1023,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
         gamma_family_series_ns,
         gamma_family_interpreted_ns,
         sim_scan20ms,
+        integrators,
         paper_compiled_ms,
         paper_interpreted_ms,
         codegen: codegens,
@@ -1010,6 +1100,16 @@ impl BenchReport {
                 "series": self.gamma_family_series_ns,
                 "interpreted": self.gamma_family_interpreted_ns,
             },
+            "integrators_scan20ms": self.integrators.iter().map(|r| json!({
+                "integrator": r.integrator,
+                "rtol": r.rtol,
+                "ms": r.ms,
+                "steps": r.steps,
+                "rejected_steps": r.rejected,
+                "rhs_evaluations": r.rhs_evaluations,
+                "jacobian_evaluations": r.jacobian_evaluations,
+                "max_abs_deviation_rad": r.max_abs_deviation,
+            })).collect::<Vec<_>>(),
             "sim_scan20ms_ms": {
                 "compiled": self.sim_scan20ms.compiled_ms,
                 "interpreted": self.sim_scan20ms.interpreted_ms,
@@ -1126,6 +1226,29 @@ impl BenchReport {
             "  at 100× looser tolerances: compiled {:.2} ms, {} steps, max |e| {:.2e} rad (vs {:.2e})",
             sb.loose_compiled_ms, sb.loose_steps, sb.loose_max_abs_error, sb.max_abs_error
         );
+        let _ = writeln!(
+            s,
+            "integrators on the 20 ms scan (compiled; max |θ − θ_ref| on the 10 µs grid, θ_ref: DP45 at rtol 1e-12):"
+        );
+        let _ = writeln!(
+            s,
+            "  {:<6} {:>7} {:>9} {:>7} {:>6} {:>8} {:>9} {:>11}",
+            "method", "rtol", "ms", "steps", "rej.", "rhs", "Jacobians", "max |dθ|"
+        );
+        for r in &self.integrators {
+            let _ = writeln!(
+                s,
+                "  {:<6} {:>7.0e} {:>9.2} {:>7} {:>6} {:>8} {:>9} {:>11.2e}",
+                r.integrator,
+                r.rtol,
+                r.ms,
+                r.steps,
+                r.rejected,
+                r.rhs_evaluations,
+                r.jacobian_evaluations,
+                r.max_abs_deviation
+            );
+        }
         let _ = writeln!(
             s,
             "four paper scenarios (simulation only): compiled {:.2} ms, interpreted {:.2} ms",

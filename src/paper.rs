@@ -13,8 +13,9 @@ use mirror_runtime::plot;
 use mirror_runtime::reference::{DEFAULT_HOLD, DEFAULT_MOVE};
 use mirror_runtime::trace::Trace;
 use mirror_runtime::{
-    initial_state, inside_barrier, simulate, Controller, Dp45Options, Mode, Plant, Reference,
-    SampledMethod, Scan, Setpoint, SetpointError, SimError, SimOptions, SimResult, Start,
+    initial_state, inside_barrier, simulate, Controller, Dp45Options, Integrator, Mode, Plant,
+    Reference, SampledMethod, Scan, Setpoint, SetpointError, SimError, SimOptions, SimResult,
+    Start,
 };
 
 /// Capacity (segments) of a scenario's set-point reference: up to 31 targets.
@@ -135,10 +136,13 @@ pub struct RunOptions {
     pub output_interval: f64,
     /// Simulated time, overriding the scenario's duration when set, in s.
     pub duration: Option<f64>,
+    /// Integrator of the continuous closed loop.
+    pub integrator: Integrator,
 }
 
 impl RunOptions {
-    /// Pre-charged, continuous control, 10 µs samples, the scenario's own duration.
+    /// Pre-charged, continuous control with the default integrator, 10 µs samples, the
+    /// scenario's own duration.
     pub fn new(theta_range: [f64; 2]) -> Self {
         RunOptions {
             start: Start::Precharge,
@@ -146,6 +150,7 @@ impl RunOptions {
             theta_range,
             output_interval: DEFAULT_OUTPUT_INTERVAL,
             duration: None,
+            integrator: Integrator::default(),
         }
     }
 
@@ -156,6 +161,7 @@ impl RunOptions {
         o.theta_range = self.theta_range;
         o.output_interval = self.output_interval;
         o.max_steps = crate::limits::MAX_STEPS;
+        o.integrator = self.integrator;
         o.dp45 = Dp45Options {
             h_max: 1e-5,
             ..Dp45Options::default()
@@ -317,17 +323,19 @@ impl std::fmt::Display for PaperError {
 
 impl std::error::Error for PaperError {}
 
-/// Runs every scenario of [`paper_scenarios`] with the pre-charged start and writes
-/// `<name>.csv` and `<name>.svg` for each into `out_dir` (created if missing), through
-/// [`write_atomic`], never over one of `inputs`.
+/// Runs every scenario of [`paper_scenarios`] with the pre-charged start and `integrator`,
+/// and writes `<name>.csv` and `<name>.svg` for each into `out_dir` (created if missing),
+/// through [`write_atomic`], never over one of `inputs`.
 pub fn run_paper<D: Plant + Controller>(
     device: &D,
     theta_range: [f64; 2],
+    integrator: Integrator,
     out_dir: &Path,
     inputs: &[&Path],
 ) -> Result<Vec<PaperRun>, PaperError> {
     prepare_out_dir(out_dir)?;
-    let opts = RunOptions::new(theta_range);
+    let mut opts = RunOptions::new(theta_range);
+    opts.integrator = integrator;
     let mut runs = Vec::new();
     for scenario in paper_scenarios() {
         let (result, trace) = run_scenario(device, &scenario, &opts)

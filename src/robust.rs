@@ -22,7 +22,9 @@ use std::sync::Mutex;
 
 use mirror_codegen::spec::{C0Spec, DeviceSpec, ExprSource};
 use mirror_codegen::{derive, Design, InterpretedDevice};
-use mirror_runtime::{simulate, ControlOutput, Controller, Plant, Sample, SimError, StopReason};
+use mirror_runtime::{
+    simulate, ControlOutput, Controller, Integrator, Plant, Sample, SimError, StopReason,
+};
 use serde_json::{json, Value};
 
 use crate::paper::{RunOptions, Scenario, ScenarioReference};
@@ -269,6 +271,8 @@ pub struct Settings {
     pub vmax: Option<f64>,
     /// Worker threads (≥ 1).
     pub threads: usize,
+    /// Integrator of the continuous closed loop.
+    pub integrator: Integrator,
 }
 
 impl Settings {
@@ -285,6 +289,7 @@ impl Settings {
             sample_rate_hz: None,
             vmax: None,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            integrator: Integrator::default(),
         }
     }
 
@@ -366,6 +371,7 @@ impl Settings {
     pub fn run_options(&self, theta_range: [f64; 2]) -> RunOptions {
         let mut o = RunOptions::new(theta_range);
         o.sample_rate_hz = self.effective_rate_hz();
+        o.integrator = self.integrator;
         o
     }
 

@@ -99,6 +99,26 @@ struct Cli {
     command: Option<Command>,
 }
 
+/// The `--integrator` of simulate, robust and paper.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum IntegratorKind {
+    /// Dormand–Prince 5(4), explicit.
+    #[default]
+    Dp45,
+    /// RODAS4, Rosenbrock (L-stable), finite-difference Jacobian of the closed loop.
+    Rodas,
+}
+
+impl IntegratorKind {
+    /// The runtime's integrator.
+    pub fn get(self) -> mirror::runtime::Integrator {
+        match self {
+            IntegratorKind::Dp45 => mirror::runtime::Integrator::Dp45,
+            IntegratorKind::Rodas => mirror::runtime::Integrator::Rodas,
+        }
+    }
+}
+
 /// Which device to use: a TOML file, or a built-in device.
 #[derive(Args, Debug, Clone)]
 pub struct DeviceArgs {

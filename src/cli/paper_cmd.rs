@@ -6,7 +6,7 @@ use clap::Args;
 use mirror::paper;
 
 use super::device::load;
-use super::{write_output, CliError, DeviceArgs};
+use super::{write_output, CliError, DeviceArgs, IntegratorKind};
 
 /// Arguments of `mirror paper`.
 #[derive(Args, Debug)]
@@ -16,6 +16,9 @@ pub struct PaperArgs {
     /// Output folder for the figures (SVG) and traces (CSV).
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
+    /// Integrator of the continuous closed loop.
+    #[arg(long, value_enum, default_value_t = IntegratorKind::default())]
+    integrator: IntegratorKind,
 }
 
 impl Default for PaperArgs {
@@ -27,6 +30,7 @@ impl Default for PaperArgs {
                 law: None,
             },
             out: PathBuf::from("out"),
+            integrator: IntegratorKind::default(),
         }
     }
 }
@@ -35,17 +39,24 @@ impl Default for PaperArgs {
 pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
     let dev = load(&args.device)?;
     outln!(
-        "device {} ({}, {} backend); pre-charged start, continuous control",
+        "device {} ({}, {} backend); pre-charged start, continuous control, {} integrator",
         dev.design.spec.name,
         dev.label,
-        dev.backend_name()
+        dev.backend_name(),
+        args.integrator.get().as_str()
     );
     let inputs = args.device.inputs();
-    let runs =
-        paper::run_paper(&dev, dev.theta_range(), &args.out, &inputs).map_err(|e| match e {
-            paper::PaperError::Sim(..) => CliError::failed(vec![e.to_string()]),
-            _ => CliError::input(e.to_string()),
-        })?;
+    let runs = paper::run_paper(
+        &dev,
+        dev.theta_range(),
+        args.integrator.get(),
+        &args.out,
+        &inputs,
+    )
+    .map_err(|e| match e {
+        paper::PaperError::Sim(..) => CliError::failed(vec![e.to_string()]),
+        _ => CliError::input(e.to_string()),
+    })?;
     let a = super::analyze_cmd::analysis(&dev, &mirror::analyze::BiasSweep::default());
     let fig5 = args.out.join("fig5_dynamic_range.svg");
     write_output(&fig5, mirror::analyze::fig5_svg(&a).as_bytes(), &inputs)?;

@@ -10,7 +10,7 @@ use mirror::robust::{self, Report, Settings, NPARAMS, PARAMS};
 
 use super::device::load_source;
 use super::reference::{ReferenceArgs, ScenarioKind};
-use super::{print_json, write_output, CliError, DeviceArgs};
+use super::{print_json, write_output, CliError, DeviceArgs, IntegratorKind};
 
 /// Arguments of `mirror robust`.
 #[derive(Args, Debug)]
@@ -114,6 +114,10 @@ pub struct RobustArgs {
     /// Worker threads (default: the available cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
+    /// Integrator of the continuous closed loop (sampled runs integrate between samples
+    /// with DP45).
+    #[arg(long, value_enum, default_value_t = IntegratorKind::default())]
+    integrator: IntegratorKind,
     /// Exit 1 unless at least this fraction of the samples is ok (0 to 1; 0 never fails).
     #[arg(long, value_name = "FRACTION", default_value_t = 1.0)]
     require_ok: f64,
@@ -165,6 +169,7 @@ fn settings(a: &RobustArgs, range: [f64; 2], label: &str) -> Result<Settings, Cl
     s.noise = [a.noise_theta, a.noise_omega, a.noise_vap];
     s.sample_rate_hz = a.sample_rate_hz;
     s.vmax = a.vmax;
+    s.integrator = a.integrator.get();
     if let Some(t) = a.threads {
         s.threads = t;
     }

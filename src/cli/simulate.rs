@@ -9,7 +9,7 @@ use serde_json::{json, Value};
 
 use super::device::load;
 use super::reference::{positive, ReferenceArgs, ScenarioKind};
-use super::{print_json, write_output, CliError, DeviceArgs};
+use super::{print_json, write_output, CliError, DeviceArgs, IntegratorKind};
 
 /// The initial state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -39,6 +39,10 @@ pub struct SimulateArgs {
     /// Sampled-data control at this rate (zero-order hold); continuous when absent.
     #[arg(long, value_name = "F")]
     sample_rate_hz: Option<f64>,
+    /// Integrator of the continuous closed loop (sampled runs integrate between samples
+    /// with DP45).
+    #[arg(long, value_enum, default_value_t = IntegratorKind::default())]
+    integrator: IntegratorKind,
     /// Trace sample interval, in µs.
     #[arg(long, value_name = "US", default_value_t = 10.0)]
     output_us: f64,
@@ -82,6 +86,7 @@ pub fn result_json(r: &SimResult, gains: [f64; 3], scenario: &Scenario, backend:
         "steps": m.stats.accepted,
         "rejected_steps": m.stats.rejected,
         "rhs_evaluations": m.stats.rhs_evals,
+        "jacobian_evaluations": m.stats.jacobian_evals,
         "controller_evaluations": m.controller_evals,
         "samples": m.samples,
         "t_final": r.t_final,
@@ -102,6 +107,7 @@ fn sim_error(e: SimError) -> CliError {
 /// Runs `mirror simulate`.
 pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     let mut opts = RunOptions::new([0.0, 0.0]);
+    opts.integrator = args.integrator.get();
     opts.start = match args.start {
         StartKind::Rest => Start::Rest,
         StartKind::Precharge => Start::Precharge,
@@ -280,9 +286,10 @@ fn print_text(r: &SimResult, sc: &Scenario, backend: &str, duration: f64) {
     );
     outln!("  u range              [{:.3}, {:.3}] V", m.u.min, m.u.max);
     outln!(
-        "  work                 {} steps ({} rejected), {} RHS evaluations",
+        "  work                 {} steps ({} rejected), {} RHS evaluations, {} Jacobians",
         m.stats.accepted,
         m.stats.rejected,
-        m.stats.rhs_evals
+        m.stats.rhs_evals,
+        m.stats.jacobian_evals
     );
 }
