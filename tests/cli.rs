@@ -190,6 +190,32 @@ fn assert_close(a: &Value, b: &Value, path: &str) {
 }
 
 #[test]
+fn rodas_integrator_runs_the_paper_scans_and_agrees_with_dp45() {
+    for flags in [PAPER[0].1, PAPER[3].1] {
+        let dp = simulate(flags);
+        let mut with = vec!["--integrator", "rodas"];
+        with.extend_from_slice(flags);
+        let ro = simulate(&with);
+        assert_eq!(ro["stop_reason"], "completed", "{ro}");
+        assert_eq!(ro["barrier_violated"], false, "{ro}");
+        assert_eq!(dp["jacobian_evaluations"], 0);
+        let (steps, jac) = (f(&ro["steps"]), f(&ro["jacobian_evaluations"]));
+        assert!(steps > 0.0 && jac == steps, "{ro}");
+        // Both integrators at rtol 1e-8: the same trajectory to well below the tracking
+        // error's scale (|θ − y_d| ≈ 1e-12 rad).
+        for k in ["max_tracking_error_rad", "rms_tracking_error_rad"] {
+            assert!(f(&ro[k]) < 1e-10, "{k}: {ro}");
+        }
+        let (a, b) = (arr(&dp["theta_range_rad"]), arr(&ro["theta_range_rad"]));
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-10, "θ range {a:?} vs {b:?}");
+        }
+    }
+    let bad = mirror(&["simulate", "--integrator", "euler"]);
+    assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
+}
+
+#[test]
 fn compiled_and_interpreted_agree() {
     for flags in [PAPER[1].1, PAPER[3].1] {
         let compiled = simulate(flags);
