@@ -486,7 +486,9 @@ impl<const N: usize> Stepper<N> for Dp45<N> {
 // 6 stages, order 4 with an embedded order-3 estimate, L-stable and stiffly accurate.
 const R_GAMMA: f64 = 0.25;
 const R_C: [f64; 4] = [0.386, 0.21, 0.63, 1.0];
+#[allow(clippy::excessive_precision)] // the digits as published in rodas.f
 const R_D: [f64; 4] = [0.25, -0.1043, 0.1035, -0.3620000000000023e-01];
+#[allow(clippy::excessive_precision)] // the digits as published in rodas.f
 const R_A: [[f64; 5]; 5] = [
     [0.1544e+01, 0.0, 0.0, 0.0, 0.0],
     [0.9466785280815826, 0.2557011698983284, 0.0, 0.0, 0.0],
@@ -513,6 +515,7 @@ const R_A: [[f64; 5]; 5] = [
         1.0,
     ],
 ];
+#[allow(clippy::excessive_precision)] // the digits as published in rodas.f
 const R_CC: [[f64; 5]; 5] = [
     [-0.56688e+01, 0.0, 0.0, 0.0, 0.0],
     [-0.2430093356833875e+01, -0.2063599157091915, 0.0, 0.0, 0.0],
@@ -539,6 +542,8 @@ const R_CC: [[f64; 5]; 5] = [
     ],
 ];
 
+// Index loops read as the textbook elimination.
+#[allow(clippy::needless_range_loop)]
 /// LU factorisation with partial pivoting of an `N × N` matrix, in place; `None` if singular.
 fn lu<const N: usize>(mut a: [[f64; N]; N]) -> Option<([[f64; N]; N], [usize; N])> {
     let mut piv = [0usize; N];
@@ -569,6 +574,7 @@ fn lu<const N: usize>(mut a: [[f64; N]; N]) -> Option<([[f64; N]; N], [usize; N]
 }
 
 /// Solves `A x = b` with the factors of [`lu`].
+#[allow(clippy::needless_range_loop)]
 fn lu_solve<const N: usize>(f: &([[f64; N]; N], [usize; N]), b: &[f64; N]) -> [f64; N] {
     let (a, piv) = f;
     let mut x = [0.0; N];
@@ -664,6 +670,7 @@ impl<const N: usize> Rodas<N> {
     }
 
     /// Forward-difference `∂f/∂y` (rows i, columns j) and `∂f/∂t` at the current point.
+    #[allow(clippy::needless_range_loop)]
     fn jacobian<F>(&mut self, f: &mut F, h: f64) -> ([[f64; N]; N], [f64; N])
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
@@ -700,6 +707,7 @@ impl<const N: usize> Rodas<N> {
     /// Takes one accepted step toward `t_end` (never past it), retrying rejected trials.
     ///
     /// Returns what the step covered; errors leave the stepper at the last accepted point.
+    #[allow(clippy::needless_range_loop)]
     pub fn step<F>(&mut self, f: &mut F, t_end: f64) -> Result<StepInfo, IntegrateError>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
