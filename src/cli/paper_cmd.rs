@@ -7,7 +7,7 @@ use clap::Args;
 use mirror::paper;
 
 use super::device::load;
-use super::{write_output, CliError, DeviceArgs};
+use super::{write_output, CliError, DeviceArgs, IntegratorKind};
 
 /// File name of Fig. 5's data (the bias sweep) in the output folder.
 pub const FIG5_CSV: &str = "fig5_bias_sweep.csv";
@@ -23,6 +23,9 @@ pub struct PaperArgs {
     /// Fig. 5 as fig5_dynamic_range.svg and fig5_bias_sweep.csv.
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
+    /// Integrator of the continuous closed loop.
+    #[arg(long, value_enum, default_value_t = IntegratorKind::default())]
+    integrator: IntegratorKind,
 }
 
 impl Default for PaperArgs {
@@ -34,6 +37,7 @@ impl Default for PaperArgs {
                 law: None,
             },
             out: PathBuf::from("out"),
+            integrator: IntegratorKind::default(),
         }
     }
 }
@@ -42,16 +46,18 @@ impl Default for PaperArgs {
 pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
     let dev = load(&args.device)?;
     outln!(
-        "device {} ({}, {} backend); pre-charged start, continuous control",
+        "device {} ({}, {} backend); pre-charged start, continuous control, {} integrator",
         dev.design.spec.name,
         dev.label,
-        dev.backend_name()
+        dev.backend_name(),
+        args.integrator.get().as_str()
     );
     let inputs = args.device.inputs();
     let runs = paper::run_paper(
         &dev,
         &dev.figure_label(),
         dev.theta_range(),
+        args.integrator.get(),
         &args.out,
         &inputs,
     )
