@@ -80,6 +80,7 @@ fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
         vec!["check", file],
         vec!["check", file, "--json"],
         vec!["eval", file, "--theta", "0.01"],
+        vec!["explain", file],
         vec!["generate", file, "-o", &o],
         vec![
             "simulate",

@@ -411,7 +411,7 @@ fn exit_code_table_is_in_every_help_and_the_readme() {
     let codes: Vec<&str> = rows.iter().map(|(c, _)| c.as_str()).collect();
     assert_eq!(codes, ["0", "1", "2", "141"]);
     for cmd in [
-        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "bench",
+        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "bench", "explain",
     ] {
         let o = mirror(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));
@@ -520,6 +520,7 @@ fn exit_code_2_for_bad_input_and_failed_checks() {
         vec!["check", bad.as_str()],
         vec!["robust", bad.as_str(), "--samples", "1"],
         vec!["simulate", bad.as_str()],
+        vec!["explain", bad.as_str()],
     ] {
         let o = mirror(&args);
         let err = stderr(&o);
@@ -877,4 +878,39 @@ fn argument_limits_and_culprits() {
         "{}",
         r.stdout
     );
+}
+
+#[test]
+fn explain_prints_the_libraries_explanation() {
+    for (args, name, law) in [
+        (vec!["explain"], "rectangular", "barrier_backstepping"),
+        (
+            vec![
+                "explain",
+                "--device",
+                "partial_electrode",
+                "--law",
+                "flatness_feedback",
+            ],
+            "partial_electrode",
+            "flatness_feedback",
+        ),
+        (vec!["explain", RECT], "rectangular", "barrier_backstepping"),
+    ] {
+        let o = mirror(&args);
+        assert_eq!(o.status.code(), Some(0), "mirror {args:?}: {}", stderr(&o));
+        let src = mirror_codegen::builtin_devices()
+            .iter()
+            .find(|(n, _)| *n == name)
+            .expect("built-in")
+            .1;
+        let mut spec = mirror_codegen::parse_spec(src).expect("spec");
+        spec.controller.law = mirror_codegen::law(law).expect("law").name();
+        let d = mirror_codegen::derive(&spec).expect("design");
+        assert_eq!(
+            stdout(&o),
+            mirror_codegen::explain(&d).expect("explains"),
+            "{args:?}"
+        );
+    }
 }

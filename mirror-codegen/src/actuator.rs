@@ -178,44 +178,10 @@ pub(crate) fn build(
     let (gamma, kernel, family) = gamma_kernel(g, spec, gamma_body, span, eps)?;
     let branches = vec![kernel.lowering_branches()];
 
-    let theta_s = g.symbol("theta");
-    let (om_s, v_s, vsp_s) = (g.symbol("omega"), g.symbol("vap"), g.symbol("vsp"));
-    let th = g.sym(theta_s);
-    let om = g.sym(om_s);
-    let v = g.sym(v_s);
-    let vsp = g.sym(vsp_s);
-    let c0n = g.constant(c0);
-    let mth = g.neg(th);
-    let gp = g.apply(gamma, 0, th);
-    let gn = g.apply(gamma, 0, mth);
-    let cep = g.mul(c0n, gp); // C_ep(θ) = C0 γ(θ)
-    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (paper-corrections §3)
-    let dcep = g.derivative(cep, theta_s);
-    let dcen = g.derivative(cen, theta_s);
-    let vb = g.constant(params.v_bias);
-    let half = g.constant(0.5);
-    // (6): T_e = ½ (C_ep′ V_ap² + C_en′ V_B²)
-    let v2 = g.powi(v, 2);
-    let vb2 = g.powi(vb, 2);
-    let t1 = g.mul(dcep, v2);
-    let t2 = g.mul(dcen, vb2);
-    let tsum = g.add(t1, t2);
-    let torque = g.mul(half, tsum);
-    // (1): J θ̈ = −b ω − k θ + T_e
-    let bo = g.scale(-params.b, om);
-    let kt = g.scale(-params.k, th);
-    let net = g.sum(&[bo, kt, torque]);
-    let domega = g.scale(1.0 / params.j, net);
-    // Circuit (Fig. 3): (V_sp − V)/R = Cp V̇ + d(C_ep V)/dt  ⇒  V̇ = ((V_sp − V)/R − Ċ_ep V)/(Cp + C_ep)
-    let dcep_dt = g.mul(dcep, om);
-    let drive = g.sub(vsp, v);
-    let i_amp = g.scale(1.0 / params.r, drive);
-    let cdot_v = g.mul(dcep_dt, v);
-    let num = g.sub(i_amp, cdot_v);
-    let cpn = g.constant(params.cp);
-    let ctot = g.add(cpn, cep);
-    let dv = g.div(num, ctot);
-    let rhs = [om, domega, dv];
+    let eq = plant_equations(g, gamma, &params, Quantities::Values);
+    let [theta_s, om_s, v_s] = eq.states;
+    let vsp_s = eq.input;
+    let rhs = eq.rhs;
     let plant_out: Vec<(String, NodeId)> = PLANT_OUTPUTS
         .iter()
         .map(|n| n.to_string())
@@ -249,6 +215,100 @@ pub(crate) fn build(
         rhs,
         plant,
     })
+}
+
+/// How the named quantities of a derivation (C0, J, b, k, R, Cp, V_B, the gains, …) enter
+/// the graph: as their values (the design, what is lowered and emitted) or as symbols named
+/// after them (the explanation, [`crate::explain()`], which prints formulas in the paper's
+/// terms). Both go through the same stage code, so the explanation is the derivation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quantities {
+    /// Constants: the design.
+    Values,
+    /// Symbols named after the quantities: the explanation.
+    Symbols,
+}
+
+impl Quantities {
+    /// The quantity `name` of value `value`: the constant `value`, or the symbol `name`.
+    pub fn node(self, g: &mut Graph, name: &str, value: f64) -> NodeId {
+        match self {
+            Quantities::Values => g.constant(value),
+            Quantities::Symbols => g.var(name),
+        }
+    }
+}
+
+/// The plant's equations on a graph: states, input, right-hand sides, and the torque.
+pub(crate) struct PlantEquations {
+    /// θ, ω, V_ap.
+    pub states: [SymbolId; 3],
+    /// V_sp.
+    pub input: SymbolId,
+    /// θ̇, ω̇, V̇_ap.
+    pub rhs: [NodeId; 3],
+    /// T_e of (6).
+    pub torque: NodeId,
+}
+
+/// The plant (1), (5)–(7) of the kernel `gamma`, with the named quantities of `p` entered
+/// as `q` says. The nodes are created in the same order either way (constants aside), so
+/// the design's graph, and the emitted code's evaluation order, do not depend on `q`.
+pub(crate) fn plant_equations(
+    g: &mut Graph,
+    gamma: FnId,
+    p: &Params,
+    q: Quantities,
+) -> PlantEquations {
+    let theta_s = g.symbol("theta");
+    let (om_s, v_s, vsp_s) = (g.symbol("omega"), g.symbol("vap"), g.symbol("vsp"));
+    let th = g.sym(theta_s);
+    let om = g.sym(om_s);
+    let v = g.sym(v_s);
+    let vsp = g.sym(vsp_s);
+    let c0n = q.node(g, "C0", p.c0);
+    let mth = g.neg(th);
+    let gp = g.apply(gamma, 0, th);
+    let gn = g.apply(gamma, 0, mth);
+    let cep = g.mul(c0n, gp); // C_ep(θ) = C0 γ(θ)
+    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (paper-corrections §3)
+    let dcep = g.derivative(cep, theta_s);
+    let dcen = g.derivative(cen, theta_s);
+    let vb = q.node(g, "V_B", p.v_bias);
+    let half = g.constant(0.5);
+    // (6): T_e = ½ (C_ep′ V_ap² + C_en′ V_B²)
+    let v2 = g.powi(v, 2);
+    let vb2 = g.powi(vb, 2);
+    let t1 = g.mul(dcep, v2);
+    let t2 = g.mul(dcen, vb2);
+    let tsum = g.add(t1, t2);
+    let torque = g.mul(half, tsum);
+    // (1): J θ̈ = −b ω − k θ + T_e
+    let b = q.node(g, "b", p.b);
+    let nb = g.neg(b);
+    let bo = g.mul(nb, om);
+    let k = q.node(g, "k", p.k);
+    let nk = g.neg(k);
+    let kt = g.mul(nk, th);
+    let net = g.sum(&[bo, kt, torque]);
+    let j = q.node(g, "J", p.j);
+    let domega = g.div(net, j);
+    // Circuit (Fig. 3): (V_sp − V)/R = Cp V̇ + d(C_ep V)/dt  ⇒  V̇ = ((V_sp − V)/R − Ċ_ep V)/(Cp + C_ep)
+    let dcep_dt = g.mul(dcep, om);
+    let drive = g.sub(vsp, v);
+    let r = q.node(g, "R", p.r);
+    let i_amp = g.div(drive, r);
+    let cdot_v = g.mul(dcep_dt, v);
+    let num = g.sub(i_amp, cdot_v);
+    let cpn = q.node(g, "Cp", p.cp);
+    let ctot = g.add(cpn, cep);
+    let dv = g.div(num, ctot);
+    PlantEquations {
+        states: [theta_s, om_s, v_s],
+        input: vsp_s,
+        rhs: [om, domega, dv],
+        torque,
+    }
 }
 
 /// A uniform grid of `n + 1` points on `[lo, hi]`, plus every series-branch centre and both

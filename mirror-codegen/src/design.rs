@@ -126,6 +126,10 @@ pub struct Gains {
     pub source: GainSource,
     /// The fastest rate the gains give the closed loop, 1/s (sampling-rate advice).
     pub loop_rate: f64,
+    /// How each gain was set, in words (e.g. `the smallest c1 satisfying (18)`).
+    pub rules: [&'static str; 3],
+    /// The numbers that went into the gains beyond their conditions' (e.g. the bandwidth).
+    pub inputs: Vec<(&'static str, f64)>,
 }
 
 /// A law's gain conditions, each with the bound it imposes (the paper's law: (18), (19),
@@ -148,6 +152,8 @@ pub struct Condition {
     pub bound: f64,
     /// Whether it holds.
     pub holds: bool,
+    /// The numbers that went into the bound, by name (e.g. `κ1`, `σ1`).
+    pub inputs: Vec<(&'static str, f64)>,
 }
 
 impl Conditions {
@@ -234,6 +240,8 @@ pub struct Design {
     pub graph: Graph,
     /// γ as a kernel of the graph.
     pub gamma: FnId,
+    /// max |g2| over [θ_min, θ_max] (the cross term of the ω and v_ap steps, in (26)).
+    pub g2_abs_max: f64,
 }
 
 /// Names of the controller program's inputs.
@@ -270,15 +278,20 @@ fn identifiers(text: &str) -> impl Iterator<Item = &str> {
     })
 }
 
-/// Parses the spec's expressions into a graph: geometry values, helpers (any order, no
-/// cycles), γ and C0.
-fn build_expressions(
+/// The prefix of a geometry parameter's symbol when the geometry enters as symbols.
+pub(crate) const GEOMETRY_PREFIX: &str = "geometry.";
+
+/// Parses the spec's expressions into a graph: geometry values (or symbols
+/// `geometry.NAME`, for the explanation; C0 is then NaN), helpers (any order, no cycles),
+/// γ and C0.
+pub(crate) fn build_expressions(
     spec: &DeviceSpec,
     g: &mut Graph,
+    geometry: crate::actuator::Quantities,
 ) -> Result<(NodeId, f64, Scope), Vec<DesignError>> {
     let mut scope = Scope::new();
     for p in &spec.geometry {
-        let c = g.constant(p.value);
+        let c = geometry.node(g, &format!("{GEOMETRY_PREFIX}{}", p.name), p.value);
         scope.insert(p.name.clone(), c);
     }
     let theta = g.var("theta");
@@ -367,6 +380,7 @@ fn build_expressions(
             .collect::<Vec<_>>()
     })?;
     let c0 = match &spec.capacitance.c0 {
+        _ if geometry == crate::actuator::Quantities::Symbols => f64::NAN,
         C0Spec::Value(v) => *v,
         C0Spec::Expr(src) => {
             let id = parse_str(g, &src.text, &scope).map_err(|es| {
@@ -613,7 +627,8 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
 
 fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     let mut g = Graph::new();
-    let (gamma_body, c0, _scope) = build_expressions(spec, &mut g)?;
+    let (gamma_body, c0, _scope) =
+        build_expressions(spec, &mut g, crate::actuator::Quantities::Values)?;
     let gkey = spec.capacitance.gamma.key.clone();
     let lower_err = |e: mirror_symbolic::LowerError| vec![DesignError::at(&gkey, e.to_string())];
     let act = crate::actuator::build(&mut g, spec, gamma_body, c0, eps)?;
@@ -627,7 +642,9 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let reference = ["yd", "yd1", "yd2", "yd3"].map(|n| g.symbol(n));
     let input = LawInput {
         spec,
-        actuator: &act,
+        params: &act.params,
+        states: act.states,
+        quantities: crate::actuator::Quantities::Values,
         form: &form,
         reference,
     };
@@ -678,6 +695,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         static_vap2,
         graph: g,
         gamma: act.gamma,
+        g2_abs_max: form.g2_abs_max,
     })
 }
 

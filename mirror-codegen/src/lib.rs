@@ -5,6 +5,7 @@ pub mod actuator;
 pub mod builder;
 pub mod checks;
 pub mod design;
+pub mod explain;
 pub mod interp;
 pub mod law;
 pub mod module;
@@ -15,6 +16,7 @@ pub mod write;
 
 pub use builder::{write_if_changed, BuildError, Builder};
 pub use design::{derive, derive_with, Design, DesignError};
+pub use explain::explain;
 pub use interp::InterpretedDevice;
 pub use law::{law, laws, ControlLaw};
 pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};

@@ -81,8 +81,34 @@ fn drive_step(g: &mut Graph, v2: NodeId, vap_dot: NodeId, input: SymbolId) -> (N
 /// Extracts the strict-feedback form of `act`'s plant on `g`.
 pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, Vec<DesignError>> {
     let key = "capacitance.gamma";
-    let [theta_s, om_s, v_s] = act.states;
-    let [dtheta, domega, dv] = act.rhs;
+    let mut form = symbolic(g, act.states, act.rhs, act.input)?;
+    // Step 3 and the signs on a scratch copy: checking adds nothing to the design's graph.
+    let mut scratch = g.clone();
+    let (_, g3) = drive_step(&mut scratch, form.x[2], form.vap_dot, act.input);
+    if scratch.depends_on(g3, act.input) {
+        return Err(vec![DesignError::at(
+            key,
+            "v̇_ap is not affine in the drive V_sp: not a strict-feedback form",
+        )]);
+    }
+    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, form.g[1], g3)?;
+    form.signs = signs;
+    form.g2_abs_max = g2_abs_max;
+    Ok(form)
+}
+
+/// The form's expressions of a plant with states `states` (θ, ω, V_ap), right-hand sides
+/// `rhs` and input `input`, without the numeric sign checks (`signs` hold, `g2_abs_max` is
+/// NaN): what [`extract`] starts from, and what the explanation prints.
+pub(crate) fn symbolic(
+    g: &mut Graph,
+    states: [SymbolId; 3],
+    rhs: [NodeId; 3],
+    input: SymbolId,
+) -> Result<StrictFeedback, Vec<DesignError>> {
+    let key = "capacitance.gamma";
+    let [theta_s, om_s, v_s] = states;
+    let [dtheta, domega, dv] = rhs;
     let om = g.sym(om_s);
     // x1 = θ: θ̇ = ω exactly (g1 = 1, f1 = 0).
     if dtheta != om {
@@ -113,25 +139,21 @@ pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, V
     let one = g.constant(1.0);
     let v = g.sym(v_s);
     let x = [g.sym(theta_s), om, g.powi(v, 2)];
-    // Step 3 and the signs on a scratch copy: checking adds nothing to the design's graph.
-    let mut scratch = g.clone();
-    let (_, g3) = drive_step(&mut scratch, x[2], dv, act.input);
-    if scratch.depends_on(g3, act.input) {
-        return Err(vec![DesignError::at(
-            key,
-            "v̇_ap is not affine in the drive V_sp: not a strict-feedback form",
-        )]);
-    }
-    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, g2, g3)?;
+    let holds = |state| GainSign {
+        state,
+        range: [f64::NAN, f64::NAN],
+        holds: true,
+        first_failure: None,
+    };
     Ok(StrictFeedback {
         x,
         f: [zero, f2],
         g: [one, g2],
         omega_dot: domega,
         vap_dot: dv,
-        input: act.input,
-        signs,
-        g2_abs_max,
+        input,
+        signs: [holds("omega"), holds("vap")],
+        g2_abs_max: f64::NAN,
     })
 }
 

@@ -190,3 +190,230 @@ impl Graph {
         }
     }
 }
+
+/// Binding strength of the mathematical notation of [`Graph::to_math`].
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum MathPrec {
+    Sum = 1,
+    Product = 2,
+    Power = 3,
+    Atom = 4,
+}
+
+/// A number in mathematical notation: integers plainly, moderate magnitudes in shortest
+/// decimal form, others in scientific form.
+pub fn math_number(x: f64) -> String {
+    let a = x.abs();
+    if (a.fract() == 0.0 && a < 1e7) || (1e-4..1e7).contains(&a) {
+        format!("{a}")
+    } else {
+        format!("{a:e}")
+    }
+}
+
+/// `n` in superscript digits (with a superscript minus).
+fn superscript(n: i64) -> String {
+    const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let mut s = String::new();
+    if n < 0 {
+        s.push('⁻');
+    }
+    for c in n.unsigned_abs().to_string().chars() {
+        s.push(DIGITS[c.to_digit(10).unwrap_or(0) as usize]);
+    }
+    s
+}
+
+/// Primes for a derivative order: `′`, `″`, `‴`, then `⁽⁴⁾`.
+fn primes(n: u8) -> String {
+    match n {
+        0 => String::new(),
+        1 => "′".into(),
+        2 => "″".into(),
+        3 => "‴".into(),
+        _ => format!("⁽{}⁾", superscript(n as i64).trim_start_matches('⁻')),
+    }
+}
+
+impl Graph {
+    /// `id` in mathematical notation for people: `·` for products, `/` for the negative
+    /// powers of a term, superscript powers, `γ′(−θ)` for kernel derivatives, `−` for minus,
+    /// terms in construction order (the derivation's). `name` gives the display name of a
+    /// symbol (or of a kernel), `None` keeping its own. One line; callers wrap it.
+    pub fn to_math(&self, id: NodeId, name: &dyn Fn(&str) -> Option<String>) -> String {
+        self.math(id, name).0
+    }
+
+    fn math_wrap(
+        &self,
+        id: NodeId,
+        min: MathPrec,
+        name: &dyn Fn(&str) -> Option<String>,
+    ) -> String {
+        let (s, p) = self.math(id, name);
+        if p < min {
+            format!("({s})")
+        } else {
+            s
+        }
+    }
+
+    fn math(&self, id: NodeId, name: &dyn Fn(&str) -> Option<String>) -> (String, MathPrec) {
+        match self.node(id) {
+            Node::Const(b) => {
+                let x = f64::from_bits(*b);
+                if x < 0.0 {
+                    (format!("−{}", math_number(x)), MathPrec::Product)
+                } else {
+                    (math_number(x), MathPrec::Atom)
+                }
+            }
+            Node::Sym(s) => {
+                let n = self.symbol_name(*s);
+                (name(n).unwrap_or_else(|| n.to_string()), MathPrec::Atom)
+            }
+            Node::Add(ts) => {
+                // Constants last; the other terms in construction order.
+                let mut order: Vec<NodeId> = ts
+                    .iter()
+                    .copied()
+                    .filter(|t| self.as_const(*t).is_none())
+                    .collect();
+                order.extend(ts.iter().copied().filter(|t| self.as_const(*t).is_some()));
+                let mut out = String::new();
+                for (i, t) in order.into_iter().enumerate() {
+                    let (neg, body) = self.math_signed(t, name);
+                    match (i, neg) {
+                        (0, false) => out.push_str(&body),
+                        (0, true) => {
+                            let _ = write!(out, "−{body}");
+                        }
+                        (_, false) => {
+                            let _ = write!(out, " + {body}");
+                        }
+                        (_, true) => {
+                            let _ = write!(out, " − {body}");
+                        }
+                    }
+                }
+                (out, MathPrec::Sum)
+            }
+            Node::Mul(_) | Node::Pow(_, _) => {
+                let (neg, body) = self.math_signed(id, name);
+                match (neg, self.node(id)) {
+                    (true, _) => (format!("−{body}"), MathPrec::Product),
+                    (false, Node::Pow(_, n)) if *n > 0 => (body, MathPrec::Power),
+                    _ => (body, MathPrec::Product),
+                }
+            }
+            Node::Powf(a, b) => {
+                if self.as_const(*b) == Some(0.5) {
+                    return (format!("√({})", self.to_math(*a, name)), MathPrec::Atom);
+                }
+                (
+                    format!(
+                        "{}^{}",
+                        self.math_wrap(*a, MathPrec::Atom, name),
+                        self.math_wrap(*b, MathPrec::Atom, name)
+                    ),
+                    MathPrec::Power,
+                )
+            }
+            Node::Call(f, a) => {
+                let arg = self.to_math(*a, name);
+                let s = match f {
+                    crate::program::Func::Sqrt => format!("√({arg})"),
+                    crate::program::Func::Abs => format!("|{arg}|"),
+                    f => format!("{}({arg})", f.name()),
+                };
+                (s, MathPrec::Atom)
+            }
+            Node::Apply(f, n, a) => {
+                let fname = &self.function(*f).name;
+                let fname = name(fname).unwrap_or_else(|| fname.clone());
+                (
+                    format!("{fname}{}({})", primes(*n), self.to_math(*a, name)),
+                    MathPrec::Atom,
+                )
+            }
+            Node::Poly(x, c) => {
+                let xs = self.math_wrap(*x, MathPrec::Power, name);
+                let terms: Vec<String> = c
+                    .iter()
+                    .enumerate()
+                    .map(|(k, b)| {
+                        let v = f64::from_bits(*b);
+                        match k {
+                            0 => format!("{v:e}"),
+                            1 => format!("{v:e}·{xs}"),
+                            _ => format!("{v:e}·{xs}{}", superscript(k as i64)),
+                        }
+                    })
+                    .collect();
+                (format!("({})", terms.join(" + ")), MathPrec::Atom)
+            }
+        }
+    }
+
+    /// A term as (is it negative, its magnitude): the coefficient's sign taken out, the
+    /// negative powers as a denominator, `1/n` coefficients as a factor `n` below.
+    fn math_signed(&self, t: NodeId, name: &dyn Fn(&str) -> Option<String>) -> (bool, String) {
+        let factors: Vec<NodeId> = match self.node(t) {
+            Node::Mul(fs) => fs.to_vec(),
+            Node::Pow(..) => vec![t],
+            Node::Const(b) => {
+                let x = f64::from_bits(*b);
+                return (x < 0.0, math_number(x));
+            }
+            _ => {
+                let (s, p) = self.math(t, name);
+                return if p == MathPrec::Sum {
+                    (false, format!("({s})"))
+                } else {
+                    (false, s)
+                };
+            }
+        };
+        let mut coeff = 1.0;
+        let mut num = Vec::new();
+        let mut den = Vec::new();
+        for f in factors {
+            match self.node(f) {
+                Node::Const(b) => coeff *= f64::from_bits(*b),
+                Node::Pow(b, n) if *n < 0 => {
+                    let base = self.math_wrap(*b, MathPrec::Atom, name);
+                    den.push(if *n == -1 {
+                        self.math_wrap(*b, MathPrec::Power, name)
+                    } else {
+                        format!("{base}{}", superscript(-(*n as i64)))
+                    });
+                }
+                Node::Pow(b, n) => {
+                    let base = self.math_wrap(*b, MathPrec::Atom, name);
+                    num.push(format!("{base}{}", superscript(*n as i64)));
+                }
+                _ => num.push(self.math_wrap(f, MathPrec::Power, name)),
+            }
+        }
+        let neg = coeff < 0.0;
+        let mag = coeff.abs();
+        // 1/n for a small integer n reads better below the line: C0·γ′(θ)/(2·J).
+        let below = (2..=16).find(|&n| mag * n as f64 == 1.0);
+        match below {
+            Some(n) if !num.is_empty() => den.insert(0, n.to_string()),
+            _ if mag != 1.0 || num.is_empty() => num.insert(0, math_number(mag)),
+            _ => {}
+        }
+        let mut s = num.join("·");
+        match den.len() {
+            0 => {}
+            1 => {
+                let _ = write!(s, "/{}", den[0]);
+            }
+            _ => {
+                let _ = write!(s, "/({})", den.join("·"));
+            }
+        }
+        (neg, s)
+    }
+}

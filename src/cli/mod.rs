@@ -22,6 +22,7 @@ mod bench_cmd;
 mod check;
 mod device;
 mod eval;
+mod explain;
 mod generate;
 mod paper_cmd;
 mod reference;
@@ -144,6 +145,10 @@ enum Command {
     /// Static analyses: pull-in, static curve, dynamic range of u vs bias (Fig. 5).
     #[command(after_help = EXIT_CODES)]
     Analyze(analyze_cmd::AnalyzeArgs),
+    /// The derivation in named steps, as formulas in the paper's terms: γ, torques, plant,
+    /// strict-feedback form, the law's steps, the gains with their conditions.
+    #[command(after_help = EXIT_CODES)]
+    Explain(explain::ExplainArgs),
     /// Emit the specialised Rust module of a device.
     #[command(after_help = EXIT_CODES)]
     Generate(generate::GenerateArgs),
@@ -216,6 +221,7 @@ pub fn run() -> i32 {
         Some(Command::Paper(a)) => paper_cmd::run(&a),
         Some(Command::Analyze(a)) => analyze_cmd::run(&a),
         Some(Command::Generate(a)) => generate::run(&a),
+        Some(Command::Explain(a)) => explain::run(&a),
         Some(Command::Robust(a)) => robust_cmd::run(&a),
         Some(Command::Bench(a)) => bench_cmd::run(&a),
         Some(Command::Laws) => {
@@ -255,7 +261,7 @@ impl Command {
             Command::Analyze(a) => a.json,
             Command::Robust(a) => a.json,
             Command::Bench(a) => a.json,
-            Command::Paper(_) | Command::Generate(_) | Command::Laws => false,
+            Command::Paper(_) | Command::Generate(_) | Command::Explain(_) | Command::Laws => false,
         }
     }
 }

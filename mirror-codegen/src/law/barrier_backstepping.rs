@@ -10,7 +10,7 @@
 
 use mirror_symbolic::{Func, Graph, NodeId};
 
-use super::{total_dt, ControlLaw, LawDesign, LawInput};
+use super::{total_dt, ControlLaw, LawDesign, LawInput, LawStep};
 use crate::design::{Condition, Conditions, DesignError, GainSource, Gains, CONTROLLER_OUTPUTS};
 use crate::spec::DeviceSpec;
 
@@ -49,18 +49,25 @@ impl ControlLaw for BarrierBackstepping {
 
     fn derive(&self, g: &mut Graph, input: &LawInput<'_>) -> Result<LawDesign, Vec<DesignError>> {
         let form = input.form;
-        let p = &input.actuator.params;
+        let p = input.params;
+        let q = input.quantities;
         let (gains, conditions) = gains_and_conditions(input.spec, p, form.g2_abs_max);
         let [c1, c2, c3] = gains.c;
         let [th, om, v2] = form.x;
         let y: Vec<NodeId> = input.reference.iter().map(|&s| g.sym(s)).collect();
+        // −c·e, with the gain c entered as a value or a symbol.
+        let feedback = |g: &mut Graph, name: &str, c: f64, e: NodeId| {
+            let cn = q.node(g, name, c);
+            let nc = g.neg(cn);
+            g.mul(nc, e)
+        };
         let z1 = g.sub(th, y[0]);
-        let c1z1 = g.scale(-c1, z1);
+        let c1z1 = feedback(g, "c1", c1, z1);
         let alpha1 = g.add(c1z1, y[1]); // (11)
         let z2 = g.sub(om, alpha1);
         let dalpha1 = total_dt(g, input, alpha1);
         // α2: the v_ap that makes ω̇ = −c2 z2 + α̇1 (paper-corrections §6).
-        let c2z2 = g.scale(-c2, z2);
+        let c2z2 = feedback(g, "c2", c2, z2);
         let target2 = g.add(c2z2, dalpha1);
         let diff2 = g.sub(target2, form.f[1]);
         let alpha2 = g.div(diff2, form.g[1]);
@@ -68,22 +75,24 @@ impl ControlLaw for BarrierBackstepping {
         let dalpha2 = total_dt(g, input, alpha2); // §7: symbolic, not (22)
                                                   // u: the V_sp that makes v̇_ap = α̇2 − c3 z3; u = V_sp − V_B.
         let (f3, g3) = form.drive_step(g);
-        let c3z3 = g.scale(-c3, z3);
+        let c3z3 = feedback(g, "c3", c3, z3);
         let target3 = g.add(dalpha2, c3z3);
         let diff3 = g.sub(target3, f3);
         let vsp_star = g.div(diff3, g3);
-        let vb = g.constant(p.v_bias);
+        let vb = q.node(g, "V_B", p.v_bias);
         let u = g.sub(vsp_star, vb);
         // (20): V = Σ (k_i/2) ln(κ_i²/(κ_i² − z_i²)), for monitoring.
         let mut lyap_terms = Vec::new();
         for (i, z) in [z1, z2, z3].into_iter().enumerate() {
-            let k2 = p.kappa[i] * p.kappa[i];
-            let kk2 = g.constant(k2);
+            let ka = q.node(g, &format!("κ{}", i + 1), p.kappa[i]);
+            let kk2 = g.powi(ka, 2);
             let zz = g.powi(z, 2);
             let den = g.sub(kk2, zz);
-            let q = g.div(kk2, den);
-            let l = g.call(Func::Ln, q);
-            lyap_terms.push(g.scale(p.kk[i] / 2.0, l));
+            let ratio = g.div(kk2, den);
+            let l = g.call(Func::Ln, ratio);
+            let half = g.constant(0.5);
+            let ki = q.node(g, &format!("k{}", i + 1), p.kk[i]);
+            lyap_terms.push(g.product(&[half, ki, l]));
         }
         let lyapunov = g.sum(&lyap_terms);
         let outputs = CONTROLLER_OUTPUTS
@@ -91,11 +100,28 @@ impl ControlLaw for BarrierBackstepping {
             .map(|s| s.to_string())
             .zip([u, z1, z2, z3, alpha2])
             .collect();
+        let steps = vec![
+            LawStep::formed("z1", "θ − y_d", "(11)", z1),
+            LawStep::formed("α1", "−c1·z1 + ẏ_d", "(11)", alpha1),
+            LawStep::formed("z2", "ω − α1", "(11)", z2),
+            LawStep::time_derivative("α̇1", "paper-corrections §7", alpha1, dalpha1),
+            LawStep::formed(
+                "α2",
+                "(−c2·z2 + α̇1 − f2)/g2",
+                "(15), paper-corrections §6",
+                alpha2,
+            ),
+            LawStep::formed("z3", "v_ap − α2", "(15)", z3),
+            LawStep::time_derivative("α̇2", "paper-corrections §7, not (22)", alpha2, dalpha2),
+            LawStep::formed("u", "(α̇2 − c3·z3 − f3)/g3 − V_B", "(21)", u),
+            LawStep::formed("V", "Σ_i (k_i/2)·ln(κ_i²/(κ_i² − z_i²))", "(20)", lyapunov),
+        ];
         Ok(LawDesign {
             outputs,
             lyapunov,
             gains,
             conditions,
+            steps,
         })
     }
 }
@@ -133,24 +159,54 @@ fn gains_and_conditions(
     } else {
         (s1, s2)
     };
-    let cond = |label, gain, rule, value: f64, bound: f64| Condition {
+    let cond = |label, gain, rule, value: f64, bound: f64, inputs| Condition {
         label,
         gain,
         rule,
         value,
         bound,
         holds: value >= bound * (1.0 - 1e-12),
+        inputs,
     };
     let conditions = Conditions(vec![
-        cond("(18)", "c1", "c1 ≥ κ2²/(κ1²σ1²) + 1/2", c[0], b18(s1)),
-        cond("(19)", "c2", "c2 ≥ k1κ2²/(k2κ1²(1 − σ1²))", c[1], b19(s1)),
-        cond("(25)", "c2", "c2 ≥ κ3²/(κ2²σ2²) + 1/2", c[1], b25(s2)),
+        cond(
+            "(18)",
+            "c1",
+            "c1 ≥ κ2²/(κ1²σ1²) + 1/2",
+            c[0],
+            b18(s1),
+            vec![("κ1", ka1), ("κ2", ka2), ("σ1", s1)],
+        ),
+        cond(
+            "(19)",
+            "c2",
+            "c2 ≥ k1κ2²/(k2κ1²(1 − σ1²))",
+            c[1],
+            b19(s1),
+            vec![("k1", k1), ("k2", k2), ("κ1", ka1), ("κ2", ka2), ("σ1", s1)],
+        ),
+        cond(
+            "(25)",
+            "c2",
+            "c2 ≥ κ3²/(κ2²σ2²) + 1/2",
+            c[1],
+            b25(s2),
+            vec![("κ2", ka2), ("κ3", ka3), ("σ2", s2)],
+        ),
         cond(
             "(26)",
             "c3",
             "c3 ≥ ½·max|g2|·k2κ3²/(k3κ2²(1 − σ2²)), g2 = ∂ω̇/∂v_ap",
             c[2],
             b26(s2),
+            vec![
+                ("max|g2|", g2_abs_max),
+                ("k2", k2),
+                ("k3", k3),
+                ("κ2", ka2),
+                ("κ3", ka3),
+                ("σ2", s2),
+            ],
         ),
     ]);
     (
@@ -160,6 +216,15 @@ fn gains_and_conditions(
             sigma: [s1, s2],
             source,
             loop_rate: c.iter().copied().fold(0.0, f64::max),
+            rules: match source {
+                GainSource::Given => ["given ([controller] c)"; 3],
+                GainSource::Synthesised => [
+                    "the smallest c1 satisfying (18)",
+                    "the smallest c2 satisfying (19) and (25)",
+                    "the smallest c3 satisfying (26)",
+                ],
+            },
+            inputs: Vec::new(),
         },
         conditions,
     )

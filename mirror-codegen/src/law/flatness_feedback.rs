@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 
 use mirror_symbolic::{Graph, NodeId};
 
-use super::{total_dt, ControlLaw, LawDesign, LawInput};
+use super::{total_dt, ControlLaw, LawDesign, LawInput, LawStep};
 use crate::design::{Condition, Conditions, DesignError, GainSource, Gains, CONTROLLER_OUTPUTS};
 
 /// Flatness-based tracking with linear error feedback, the conventional baseline.
@@ -59,9 +59,9 @@ impl ControlLaw for FlatnessFeedback {
     }
 
     fn derive(&self, g: &mut Graph, input: &LawInput<'_>) -> Result<LawDesign, Vec<DesignError>> {
-        let act = input.actuator;
         let form = input.form;
-        let p = &act.params;
+        let p = input.params;
+        let q = input.quantities;
         let bw = input
             .spec
             .controller
@@ -70,7 +70,7 @@ impl ControlLaw for FlatnessFeedback {
         let wb = 2.0 * std::f64::consts::PI * bw;
         // (s + ω_b)³ = s³ + k2 s² + k1 s + k0.
         let k = [wb * wb * wb, 3.0 * wb * wb, 3.0 * wb];
-        let [theta_s, om_s, _] = act.states;
+        let [theta_s, om_s, _] = input.states;
         let y: Vec<NodeId> = input.reference.iter().map(|&s| g.sym(s)).collect();
         let th = g.sym(theta_s);
         let om = g.sym(om_s);
@@ -89,14 +89,19 @@ impl ControlLaw for FlatnessFeedback {
         let fb = [e1, e2, e3]
             .into_iter()
             .zip(k)
-            .map(|(e, ki)| g.scale(-ki, e))
+            .zip(["k0", "k1", "k2"])
+            .map(|((e, ki), name)| {
+                let kn = q.node(g, name, ki);
+                let nk = g.neg(kn);
+                g.mul(nk, e)
+            })
             .collect::<Vec<_>>();
         let mut terms = fb;
         terms.push(y[3]);
         let target = g.sum(&terms);
         let num = g.sub(target, a);
         let vsp = g.div(num, b);
-        let vb = g.constant(p.v_bias);
+        let vb = q.node(g, "V_B", p.v_bias);
         let u = g.sub(vsp, vb);
         // The v_ap that would give ÿ_d at the measured state, and the errors to monitor.
         let acc = g.sub(y[2], form.f[1]);
@@ -105,7 +110,11 @@ impl ControlLaw for FlatnessFeedback {
         let mut v_terms = Vec::new();
         for (i, z) in [e1, e2, z3].into_iter().enumerate() {
             let zz = g.powi(z, 2);
-            v_terms.push(g.scale(0.5 / (p.kappa[i] * p.kappa[i]), zz));
+            let ka = q.node(g, &format!("κ{}", i + 1), p.kappa[i]);
+            let ka2 = g.powi(ka, 2);
+            let inv = g.powi(ka2, -1);
+            let half = g.constant(0.5);
+            v_terms.push(g.product(&[half, inv, zz]));
         }
         let lyapunov = g.sum(&v_terms);
         let outputs = CONTROLLER_OUTPUTS
@@ -113,6 +122,24 @@ impl ControlLaw for FlatnessFeedback {
             .map(|s| s.to_string())
             .zip([u, e1, e2, z3, vd])
             .collect();
+        let steps = vec![
+            LawStep::formed("z1", "θ − y_d", "the flat output's error", e1),
+            LawStep::formed("z2", "ω − ẏ_d", "its derivative's error", e2),
+            LawStep::formed("e3", "ω̇ − ÿ_d", "θ̈ from the model", e3),
+            LawStep::time_derivative("θ‴", "of θ̈ = ω̇", form.omega_dot, jerk),
+            LawStep::formed("a(x)", "θ‴ at V_sp = 0", "θ‴ = a(x) + b(x)·V_sp", a),
+            LawStep::formed("b(x)", "∂θ‴/∂V_sp", "θ‴ = a(x) + b(x)·V_sp", b),
+            LawStep::formed(
+                "V_sp",
+                "(y_d‴ − k2·e3 − k1·z2 − k0·z1 − a(x))/b(x)",
+                "imposed error dynamics (s + ω_b)³",
+                vsp,
+            ),
+            LawStep::formed("u", "V_sp − V_B", "the amplifier's set-point", u),
+            LawStep::formed("v_d", "(ÿ_d − f2)/g2", "the V_ap² that gives ÿ_d", vd),
+            LawStep::formed("z3", "v_ap − v_d", "monitored", z3),
+            LawStep::formed("V", "½·Σ_i (z_i/κ_i)²", "monitored error measure", lyapunov),
+        ];
         // The drive gain b = ∂θ‴/∂V_sp = g2·g3 must keep one sign: the strict-feedback signs.
         let invertible = form.signs.iter().all(|s| s.holds);
         let conditions = Conditions(vec![Condition {
@@ -122,6 +149,7 @@ impl ControlLaw for FlatnessFeedback {
             value: if invertible { 1.0 } else { 0.0 },
             bound: 1.0,
             holds: invertible,
+            inputs: Vec::new(),
         }]);
         Ok(LawDesign {
             outputs,
@@ -132,8 +160,11 @@ impl ControlLaw for FlatnessFeedback {
                 sigma: [f64::NAN, f64::NAN],
                 source: GainSource::Synthesised,
                 loop_rate: wb,
+                rules: ["k0 = ω_b³", "k1 = 3·ω_b²", "k2 = 3·ω_b"],
+                inputs: vec![("bandwidth_hz", bw), ("ω_b = 2π·bandwidth_hz", wb)],
             },
             conditions,
+            steps,
         })
     }
 }

@@ -5,8 +5,8 @@
 
 use mirror_symbolic::{Graph, NodeId, SymbolId};
 
-use crate::actuator::Actuator;
-use crate::design::{Conditions, DesignError, Gains};
+use crate::actuator::Quantities;
+use crate::design::{Conditions, DesignError, Gains, Params};
 use crate::spec::DeviceSpec;
 use crate::strict_feedback::StrictFeedback;
 
@@ -20,8 +20,13 @@ pub use flatness_feedback::{FlatnessFeedback, DEFAULT_BANDWIDTH_HZ};
 pub struct LawInput<'a> {
     /// The spec (its `[controller]` table holds the law's settings).
     pub spec: &'a DeviceSpec,
-    /// The plant.
-    pub actuator: &'a Actuator,
+    /// The numeric parameters (for the gains and their conditions).
+    pub params: &'a Params,
+    /// The plant's states θ, ω, V_ap.
+    pub states: [SymbolId; 3],
+    /// How the law enters its named quantities (gains, V_B, κ_i, …): as values (the
+    /// design) or as symbols (the explanation), through [`Quantities::node`].
+    pub quantities: Quantities,
     /// Its strict-feedback form.
     pub form: &'a StrictFeedback,
     /// The reference y_d and its first three derivatives, as symbols.
@@ -39,6 +44,59 @@ pub struct LawDesign {
     pub gains: Gains,
     /// The conditions they must satisfy.
     pub conditions: Conditions,
+    /// The named steps of the derivation, in order, for [`crate::explain()`].
+    pub steps: Vec<LawStep>,
+}
+
+/// One named step of a law's derivation, as [`crate::explain()`] prints it.
+#[derive(Clone, Debug)]
+pub struct LawStep {
+    /// The quantity, e.g. `α1`.
+    pub name: &'static str,
+    /// How it is formed from earlier steps, in the paper's notation, e.g. `−c1·z1 + ẏ_d`
+    /// (empty for a total time derivative, which is explained by its partial derivatives).
+    pub formed: &'static str,
+    /// Where it comes from, e.g. `(11)`.
+    pub source: &'static str,
+    /// Its expression.
+    pub node: NodeId,
+    /// For a total time derivative along the plant and the reference: what is
+    /// differentiated.
+    pub derivative_of: Option<NodeId>,
+}
+
+impl LawStep {
+    /// A step formed as `formed` (citing `source`).
+    pub fn formed(
+        name: &'static str,
+        formed: &'static str,
+        source: &'static str,
+        node: NodeId,
+    ) -> Self {
+        LawStep {
+            name,
+            formed,
+            source,
+            node,
+            derivative_of: None,
+        }
+    }
+
+    /// The total time derivative `node` of `of` (citing `source`).
+    pub fn time_derivative(
+        name: &'static str,
+        source: &'static str,
+        of: NodeId,
+        node: NodeId,
+    ) -> Self {
+        LawStep {
+            name,
+            formed: "",
+            source,
+            node,
+            derivative_of: Some(of),
+        }
+    }
 }
 
 /// A control law derived symbolically from the strict-feedback form.
@@ -74,7 +132,7 @@ pub fn law(name: &str) -> Option<Box<dyn ControlLaw>> {
 /// The total time derivative of `e` along the plant and the reference: θ̇ = ω, ω̇ and V̇_ap
 /// from the plant (V̇_ap with the drive V_sp), ẏ_d⁽ⁱ⁾ = y_d⁽ⁱ⁺¹⁾.
 pub(crate) fn total_dt(g: &mut Graph, input: &LawInput<'_>, e: NodeId) -> NodeId {
-    let [theta_s, om_s, v_s] = input.actuator.states;
+    let [theta_s, om_s, v_s] = input.states;
     let y_s = input.reference;
     let om = g.sym(om_s);
     let mut terms = Vec::new();
