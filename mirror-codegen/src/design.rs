@@ -3,7 +3,7 @@
 //! 1. [`actuator`](crate::actuator): electrodes and drive → the plant (7) with named states;
 //! 2. [`strict_feedback`](crate::strict_feedback): the form (8), f_i and g_i extracted
 //!    symbolically, affinity and the sign of g_i checked;
-//! 3. [`law`](crate::law): the control law chosen by name derives u, the monitored signals,
+//! 3. [`law`](mod@crate::law): the control law chosen by name derives u, the monitored signals,
 //!    its gains and its gain conditions from the form (every bound from the symbolic g_i);
 //! 4. [`checks`](crate::checks): γ at rest, touch angles, γ′ range, statics.
 //!
