@@ -46,21 +46,35 @@ fn writes_once_and_only_when_changed() {
     assert_eq!(entries.len(), 1);
 }
 
-#[test]
-fn errors_name_file_line_and_column() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("builder_errors");
+/// Builds the rectangular spec with one substitution in its own scratch folder, which must
+/// fail: (the folder, the spec's path, the error).
+fn failing_build(
+    name: &str,
+    (from, to): (&str, &str),
+    why: &str,
+) -> (PathBuf, PathBuf, mirror_codegen::BuildError) {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     std::fs::create_dir_all(&dir).expect("dir");
     let bad = dir.join("bad.toml");
-    let src = std::fs::read_to_string(geometry("rectangular.toml"))
-        .expect("geometry")
-        .replace("theta_max_deg = 2.7", "theta_max_deg = 3.5");
-    std::fs::write(&bad, src).expect("write");
+    let src = std::fs::read_to_string(geometry("rectangular.toml")).expect("geometry");
+    assert!(src.contains(from), "{from}");
+    std::fs::write(&bad, src.replace(from, to)).expect("write");
     let err = Builder::new()
         .device(&bad)
         .out_dir(&dir)
         .cargo_directives(false)
         .compile()
-        .expect_err("touch angle inside the range");
+        .expect_err(why);
+    (dir, bad, err)
+}
+
+#[test]
+fn errors_name_file_line_and_column() {
+    let (dir, bad, err) = failing_build(
+        "builder_errors",
+        ("theta_max_deg = 2.7", "theta_max_deg = 3.5"),
+        "touch angle inside the range",
+    );
     let msg = err.to_string();
     let want = format!("{}:", bad.display());
     assert!(msg.starts_with(&want), "{msg}");
@@ -83,19 +97,11 @@ fn errors_name_file_line_and_column() {
 /// `Debug`, which is what a build script returning it with `?` shows.
 #[test]
 fn failed_checks_are_located_and_debug_prints_the_lines() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("builder_check_errors");
-    std::fs::create_dir_all(&dir).expect("dir");
-    let bad = dir.join("gains.toml");
-    let src = std::fs::read_to_string(geometry("rectangular.toml"))
-        .expect("geometry")
-        .replace("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]");
-    std::fs::write(&bad, src).expect("write");
-    let err = Builder::new()
-        .device(&bad)
-        .out_dir(&dir)
-        .cargo_directives(false)
-        .compile()
-        .expect_err("gain conditions fail");
+    let (_, bad, err) = failing_build(
+        "builder_check_errors",
+        ("sigma = [0.5, 0.5]", "c = [1.0e5, 2.0e5, 6.0e5]"),
+        "gain conditions fail",
+    );
     let d = &err.diagnostics[0];
     assert_eq!(d.key.as_deref(), Some("controller.c"));
     assert!(d.location.is_some(), "{d:?}");

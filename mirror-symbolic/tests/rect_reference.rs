@@ -12,17 +12,7 @@ use mirror_symbolic::{
 const GAMMA: &str = "d / (L * sin(theta)) * ln((d - 0.5 * l * tan(theta)) / (d - L * sin(theta)))";
 
 fn rect_family(max_order: u8) -> (Program, KernelDesign) {
-    let mut g = Graph::new();
-    let mut scope = Scope::new();
-    for (n, v) in [("d", 12e-6), ("L", 230e-6), ("l", 40e-6)] {
-        let c = g.constant(v);
-        scope.insert(n.to_string(), c);
-    }
-    let th = g.var("theta");
-    scope.insert("theta".into(), th);
-    let body = parse_str(&mut g, GAMMA, &scope).expect("γ parses");
-    let var = g.find_symbol("theta").expect("theta");
-    let f = g.define_function("gamma", var, body);
+    let (mut g, f) = support::rect_kernel(GAMMA);
     let design = design_kernel(&mut g, f, -0.0475, 0.0475, 3, f64::EPSILON / 2.0).expect("design");
     let p = family_program(
         &mut g,

@@ -5,8 +5,8 @@
 mod support;
 
 use mirror_symbolic::{
-    design_kernel, emit_fn, family_program, format_items, parse_str, EmitOptions, Evaluator, Graph,
-    KernelDesign, LowerOptions, Program, Scope, SeriesError,
+    design_kernel, emit_fn, family_program, format_items, EmitOptions, Evaluator, KernelDesign,
+    LowerOptions, Program, SeriesError,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
@@ -15,17 +15,7 @@ const RECT: &str = "d / (L * sin(theta)) * ln((d - 0.5 * l * tan(theta)) / (d - 
 
 /// Designs and lowers the γ family of `src` (parameters d, L, l of the rectangular mirror).
 fn family(src: &str, interval: (f64, f64)) -> Result<(Program, KernelDesign), SeriesError> {
-    let mut g = Graph::new();
-    let mut scope = Scope::new();
-    for (n, v) in [("d", 12e-6), ("L", 230e-6), ("l", 40e-6)] {
-        let c = g.constant(v);
-        scope.insert(n.to_string(), c);
-    }
-    let th = g.var("theta");
-    scope.insert("theta".into(), th);
-    let body = parse_str(&mut g, src, &scope).expect("γ parses");
-    let var = g.find_symbol("theta").expect("theta");
-    let f = g.define_function("gamma", var, body);
+    let (mut g, f) = support::rect_kernel(src);
     let eps = f64::EPSILON / 2.0;
     let design = design_kernel(&mut g, f, interval.0, interval.1, 3, eps)?;
     let p = family_program(&mut g, &design, "theta", 3, &LowerOptions::default()).expect("lower");

@@ -2,6 +2,8 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
+
+use mirror_symbolic::{parse_str, FnId, Graph, Scope};
 use std::process::Command;
 
 /// Writes `source` to `$CARGO_TARGET_TMPDIR/<name>/main.rs`, compiles it with
@@ -54,4 +56,21 @@ pub fn ulps(a: f64, b: f64) -> u64 {
         }
     };
     key(a).abs_diff(key(b))
+}
+
+/// A graph with the rectangular mirror's parameters (d, L, l of Table 1) and θ in scope, and
+/// `src` parsed and defined as the kernel `gamma(theta)`.
+pub fn rect_kernel(src: &str) -> (Graph, FnId) {
+    let mut g = Graph::new();
+    let mut scope = Scope::new();
+    for (n, v) in [("d", 12e-6), ("L", 230e-6), ("l", 40e-6)] {
+        let c = g.constant(v);
+        scope.insert(n.to_string(), c);
+    }
+    let th = g.var("theta");
+    scope.insert("theta".into(), th);
+    let body = parse_str(&mut g, src, &scope).expect("γ parses");
+    let var = g.find_symbol("theta").expect("theta");
+    let f = g.define_function("gamma", var, body);
+    (g, f)
 }
