@@ -1,0 +1,452 @@
+//! `mirror bench`: medians over repeated runs of the generated control law (compiled,
+//! interpreted, and a CSE-free baseline), the γ family, the 20 ms scan of Fig. 6, code
+//! generation of the built-in devices, and how code generation scales with the number of
+//! terms of γ and with the derivative order.
+//!
+//! Per-call timings run over a precomputed table of varied admissible states (a fixed
+//! pseudo-random sequence), one timed pass over the whole table per repetition, and report
+//! the median over repetitions of (pass time / table length). The inputs are passed through
+//! [`std::hint::black_box`] and every output is accumulated into a sink, so the optimiser can
+//! neither hoist the evaluation out of the loop nor drop it. Successive states are
+//! independent, so this is a throughput figure (the CPU may overlap neighbouring calls).
+
+use mirror_codegen::{derive, parse_spec};
+use mirror_symbolic::{Evaluator, OpCounts};
+use serde_json::{json, Value};
+
+use crate::builtin::rectangular;
+
+mod generation;
+mod measure;
+mod naive;
+mod report;
+mod scan;
+
+pub use generation::{codegen, synthetic_gamma};
+pub use measure::{machine, state_table, ThetaRegion};
+pub use naive::{naive_program, unfolded_ops};
+
+use generation::{order_table, with_gamma};
+use measure::{per_call_ns, sum4, sum5};
+use naive::naive_baseline;
+use scan::{integrator_rows, paper_all, scan20};
+
+/// The unfolded (tree-expanded) op count above which the naive baseline is not lowered.
+pub const NAIVE_OP_CAP: f64 = 2.0e6;
+
+/// What to run and how often.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchOptions {
+    /// Timed passes per per-call measurement (the median is reported); at least 1.
+    pub repeats: usize,
+    /// Number of states in the input table.
+    pub table_len: usize,
+    /// Repetitions of each simulation and of each code-generation measurement.
+    pub run_repeats: usize,
+    /// Term counts of the synthetic γ family for the scaling table.
+    pub scaling_terms: Vec<usize>,
+    /// Highest derivative order of the family-order table.
+    pub max_order: u8,
+    /// Print progress lines on stderr.
+    pub progress: bool,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions {
+            repeats: 101,
+            table_len: 1024,
+            run_repeats: 7,
+            scaling_terms: vec![1, 2, 4, 8, 16, 32, 64],
+            max_order: 5,
+            progress: false,
+        }
+    }
+}
+
+impl BenchOptions {
+    /// Tiny repetition counts, for tests of the report's shape (not of speed).
+    pub fn tiny() -> Self {
+        BenchOptions {
+            repeats: 1,
+            table_len: 8,
+            run_repeats: 1,
+            scaling_terms: vec![1, 2],
+            max_order: 1,
+            progress: false,
+        }
+    }
+}
+
+/// Op counts of a block, as reported.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ops {
+    /// + − × ÷, negation and integer powers.
+    pub arithmetic: usize,
+    /// Transcendental calls and real powers.
+    pub transcendental: usize,
+    /// Calls by function name.
+    pub calls: Vec<(String, usize)>,
+}
+
+impl Ops {
+    /// The counts of `c`.
+    pub fn of(c: &OpCounts) -> Self {
+        Ops {
+            arithmetic: c.arithmetic(),
+            transcendental: c.transcendental(),
+            calls: c.calls.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        }
+    }
+
+    /// Arithmetic plus transcendental.
+    pub fn total(&self) -> usize {
+        self.arithmetic + self.transcendental
+    }
+
+    fn json(&self) -> Value {
+        let calls: serde_json::Map<String, Value> = self
+            .calls
+            .iter()
+            .map(|(k, v)| (k.clone(), json!(v)))
+            .collect();
+        json!({
+            "total": self.total(),
+            "arithmetic": self.arithmetic,
+            "transcendental": self.transcendental,
+            "calls": calls,
+        })
+    }
+
+    fn short(&self) -> String {
+        format!("{} + {} tr.", self.arithmetic, self.transcendental)
+    }
+}
+
+/// Code generation of one device: phase medians (ms) and the controller's op counts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Codegen {
+    /// Device name.
+    pub device: String,
+    /// parse + derive + emit, ms.
+    pub total_ms: f64,
+    /// TOML parse and schema checks, ms.
+    pub parse_ms: f64,
+    /// The whole derivation (`mirror_codegen::derive`), ms.
+    pub derive_ms: f64,
+    /// Inside derive, measured alone on the same γ: one kernel design (breakdowns and series
+    /// branch, order 3); derive runs it twice (probe and final kernel), ms.
+    pub kernel_design_ms: f64,
+    /// Inside derive, measured alone: lowering of the γ-family program (order 3), ms.
+    pub family_lower_ms: f64,
+    /// Module tokens (quote), ms.
+    pub tokens_ms: f64,
+    /// Formatting (syn parse + prettyplease), ms.
+    pub format_ms: f64,
+    /// Bytes of the emitted module.
+    pub module_bytes: usize,
+    /// Op counts of the controller's closed-form block.
+    pub controller_ops: Ops,
+    /// Op counts of the controller's largest series block.
+    pub controller_series_ops: Option<Ops>,
+    /// Op counts of the γ family's closed-form block.
+    pub family_ops: Ops,
+}
+
+impl Codegen {
+    fn json(&self) -> Value {
+        json!({
+            "total_ms": self.total_ms,
+            "parse_ms": self.parse_ms,
+            "derive_ms": self.derive_ms,
+            "kernel_design_ms": self.kernel_design_ms,
+            "family_lower_ms": self.family_lower_ms,
+            "emit_ms": self.tokens_ms + self.format_ms,
+            "tokens_ms": self.tokens_ms,
+            "format_ms": self.format_ms,
+            "module_bytes": self.module_bytes,
+            "ops": self.controller_ops.json(),
+            "series_ops": self.controller_series_ops.as_ref().map(Ops::json),
+            "family_ops": self.family_ops.json(),
+        })
+    }
+}
+
+/// One row of the derivative-order table (rectangular γ).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrderRow {
+    /// Highest derivative in the family program.
+    pub order: u8,
+    /// Op counts of the closed-form block.
+    pub closed_ops: Ops,
+    /// Op counts of the series block.
+    pub series_ops: Option<Ops>,
+    /// Kernel design for this order (breakdowns, series branch), ms.
+    pub kernel_design_ms: f64,
+    /// Lowering of the family program, ms.
+    pub lower_ms: f64,
+}
+
+/// The naive (CSE-free) baseline of the control law.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Naive {
+    /// Op count of the CSE'd closed-form block.
+    pub cse_ops: Ops,
+    /// Tree-expanded op count predicted from the CSE'd block (every register recomputed at
+    /// every use).
+    pub unfolded_ops_estimate: f64,
+    /// Op counts of the lowered naive closed-form block, when it was lowered.
+    pub naive_ops: Option<Ops>,
+    /// Interpreted closed-form CSE'd block, ns per call (same inputs, no series variants).
+    pub cse_interpreted_ns: f64,
+    /// Interpreted naive block, ns per call.
+    pub naive_interpreted_ns: Option<f64>,
+    /// Largest relative difference of u between the naive and the CSE'd block on the table.
+    pub max_rel_diff_u: Option<f64>,
+    /// Why the naive block was not lowered, if it was not.
+    pub note: String,
+    /// The naive law as a Rust function `controller_naive` (for an external compiled timing).
+    pub rust_source: Option<String>,
+}
+
+/// One 20 ms scan, compiled and interpreted.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimBench {
+    /// Compiled device, median ms.
+    pub compiled_ms: f64,
+    /// Interpreted device, median ms.
+    pub interpreted_ms: f64,
+    /// Accepted DP45 steps.
+    pub steps: u64,
+    /// Rejected DP45 steps.
+    pub rejected_steps: u64,
+    /// Right-hand-side evaluations.
+    pub rhs_evaluations: u64,
+    /// Controller evaluations outside the right-hand side (monitors and samples).
+    pub controller_evaluations: u64,
+    /// Max tracking error |θ − y_d| of the run, rad.
+    pub max_abs_error: f64,
+    /// Compiled, tolerances 100× looser (rtol and atol), median ms.
+    pub loose_compiled_ms: f64,
+    /// Accepted steps at the looser tolerances.
+    pub loose_steps: u64,
+    /// Max tracking error at the looser tolerances, rad.
+    pub loose_max_abs_error: f64,
+}
+
+/// One integrator on the 20 ms scan (compiled device), against a tight-tolerance reference.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntegratorRow {
+    /// `dp45` or `rodas`.
+    pub integrator: &'static str,
+    /// Relative tolerance (atol scaled by the same factor from the defaults).
+    pub rtol: f64,
+    /// Median wall time, ms.
+    pub ms: f64,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Right-hand-side evaluations (including finite-difference Jacobian columns).
+    pub rhs_evaluations: u64,
+    /// Jacobian evaluations.
+    pub jacobian_evaluations: u64,
+    /// max |θ − θ_ref| over the 10 µs output grid, rad (θ_ref: DP45 at rtol 1e-12).
+    pub max_abs_deviation: f64,
+}
+
+/// The whole report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchReport {
+    /// The CPU model (from /proc/cpuinfo) and logical CPU count.
+    pub machine: String,
+    /// Options used.
+    pub options: BenchOptions,
+    /// Compiled control law, ns per call (mixed table: closed form and series branch).
+    pub u_compiled_ns: f64,
+    /// Compiled control law on closed-form states only, ns per call.
+    pub u_compiled_closed_ns: f64,
+    /// Compiled control law on series-branch states only, ns per call.
+    pub u_compiled_series_ns: f64,
+    /// Interpreted control law (evaluator), ns per call, mixed table.
+    pub u_interpreted_ns: f64,
+    /// Compiled plant right-hand side (7), ns per call, mixed table.
+    pub plant_compiled_ns: f64,
+    /// The CSE-free baseline.
+    pub naive: Naive,
+    /// Compiled γ family, |θ| ≥ series radius, ns per call.
+    pub gamma_family_closed_ns: f64,
+    /// Compiled γ family, |θ| < series radius, ns per call.
+    pub gamma_family_series_ns: f64,
+    /// Interpreted γ family over the operating range, ns per call.
+    pub gamma_family_interpreted_ns: f64,
+    /// The 20 ms scan of Fig. 6.
+    pub sim_scan20ms: SimBench,
+    /// The integrators on the 20 ms scan, at the default and a 100× looser tolerance.
+    pub integrators: Vec<IntegratorRow>,
+    /// The four paper scenarios, compiled, median ms (simulation only, no files).
+    pub paper_compiled_ms: f64,
+    /// The four paper scenarios, interpreted, median ms.
+    pub paper_interpreted_ms: f64,
+    /// Code generation of each built-in device.
+    pub codegen: Vec<Codegen>,
+    /// Code generation of the synthetic n-term γ family.
+    pub scaling: Vec<(usize, Codegen)>,
+    /// Growth of the γ family with the derivative order.
+    pub orders: Vec<OrderRow>,
+}
+
+/// Runs every measurement of `mirror bench`.
+pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
+    let say = |m: &str| {
+        if opts.progress {
+            eprintln!("bench: {m}");
+        }
+    };
+    let src = crate::builtin::source("rectangular").ok_or("no rectangular built-in")?;
+    let spec = parse_spec(src).map_err(|e| format!("{} spec errors", e.len()))?;
+    let design = derive(&spec).map_err(|e| format!("{} design errors", e.len()))?;
+    let n = opts.table_len.max(1);
+    let mixed = state_table(n, ThetaRegion::Mixed, 0x5eed);
+    let closed = state_table(n, ThetaRegion::ClosedForm, 0x5eed + 1);
+    let series = state_table(n, ThetaRegion::Series, 0x5eed + 2);
+    let reps = opts.repeats;
+
+    say("control law, compiled");
+    let u_c = |s: &[f64; 7]| {
+        sum5(rectangular::controller(
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6],
+        ))
+    };
+    let u_compiled_ns = per_call_ns(&mixed, reps, u_c);
+    let u_compiled_closed_ns = per_call_ns(&closed, reps, u_c);
+    let u_compiled_series_ns = per_call_ns(&series, reps, u_c);
+
+    let plant_compiled_ns = per_call_ns(&mixed, reps, |s| {
+        let o = rectangular::plant_rhs(s[0], s[1], s[2], s[5] * 1e-3);
+        o[0] + o[1] + o[2]
+    });
+
+    say("control law, interpreted");
+    let mut ev = Evaluator::new(&design.controller);
+    let mut out = [0.0; 5];
+    let u_interpreted_ns = per_call_ns(&mixed, reps, |s| {
+        ev.eval(s, &mut out);
+        sum5(out)
+    });
+
+    say("control law, naive (no CSE)");
+    let naive = naive_baseline(&design, &closed, reps)?;
+
+    say("γ family");
+    let th_closed: Vec<f64> = closed.iter().map(|s| s[0]).collect();
+    let th_series: Vec<f64> = series.iter().map(|s| s[0]).collect();
+    let th_mixed: Vec<f64> = mixed.iter().map(|s| s[0]).collect();
+    let gamma_family_closed_ns =
+        per_call_ns(&th_closed, reps, |&t| sum4(rectangular::gamma_family(t)));
+    let gamma_family_series_ns =
+        per_call_ns(&th_series, reps, |&t| sum4(rectangular::gamma_family(t)));
+    let mut fev = Evaluator::new(&design.family);
+    let mut fout = [0.0; 4];
+    let gamma_family_interpreted_ns = per_call_ns(&th_mixed, reps, |&t| {
+        fev.eval(&[t], &mut fout);
+        sum4(fout)
+    });
+
+    say("20 ms scan");
+    let sim_scan20ms = scan20(opts.run_repeats, &design)?;
+    say("integrators");
+    let integrators = integrator_rows(opts.run_repeats)?;
+    say("paper scenarios");
+    let paper_compiled_ms = paper_all(&rectangular::Device, opts.run_repeats)?;
+    let idev = mirror_codegen::InterpretedDevice::new(&design);
+    let paper_interpreted_ms = paper_all(&idev, opts.run_repeats.min(3))?;
+
+    let mut codegens = Vec::new();
+    for name in crate::builtin::names() {
+        say(&format!("codegen {name}"));
+        let s = crate::builtin::source(name).ok_or("missing built-in")?;
+        codegens.push(codegen(s, opts.run_repeats)?);
+    }
+
+    let mut scaling = Vec::new();
+    for &n in &opts.scaling_terms {
+        say(&format!("scaling n = {n}"));
+        let src = with_gamma(&synthetic_gamma(n), &format!("synthetic_{n}"))?;
+        let reps = opts.run_repeats.min(3);
+        scaling.push((n, codegen(&src, reps)?));
+    }
+
+    say("derivative orders");
+    let orders = order_table(&design, opts.max_order, opts.run_repeats.min(3))?;
+
+    Ok(BenchReport {
+        machine: machine(),
+        options: opts.clone(),
+        u_compiled_ns,
+        u_compiled_closed_ns,
+        u_compiled_series_ns,
+        u_interpreted_ns,
+        plant_compiled_ns,
+        naive,
+        gamma_family_closed_ns,
+        gamma_family_series_ns,
+        gamma_family_interpreted_ns,
+        sim_scan20ms,
+        integrators,
+        paper_compiled_ms,
+        paper_interpreted_ms,
+        codegen: codegens,
+        scaling,
+        orders,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_has_every_key() {
+        let r = run(&BenchOptions::tiny()).expect("bench runs");
+        let j = r.to_json();
+        for k in [
+            "u_compiled_ns",
+            "u_interpreted_ns",
+            "u_naive_ns",
+            "u_naive_ops",
+            "u_cse_ops",
+            "gamma_family_ns",
+            "sim_scan20ms_ms",
+            "codegen_ms",
+            "scaling",
+            "derivative_order",
+        ] {
+            assert!(j.get(k).is_some(), "missing key {k}");
+        }
+        assert!(j["sim_scan20ms_ms"]["steps"].as_u64().unwrap_or(0) > 0);
+        assert!(j["codegen_ms"]["rectangular"]["ops"]["arithmetic"].is_u64());
+        assert_eq!(j["scaling"].as_array().map(Vec::len), Some(2));
+        assert!(!r.to_table().is_empty());
+    }
+
+    #[test]
+    fn naive_program_agrees_with_the_cse_block() {
+        let src = crate::builtin::source("rectangular").expect("built-in");
+        let d = derive(&parse_spec(src).expect("spec")).expect("design");
+        let p = naive_program(&d.controller, &d.controller.fallback).expect("naive");
+        assert!(p.fallback.lets.len() >= d.controller.fallback.lets.len());
+        let s = state_table(4, ThetaRegion::ClosedForm, 7);
+        let mut a = Evaluator::new(&d.controller);
+        let mut b = Evaluator::new(&p);
+        for x in &s {
+            let (ua, ub) = (a.eval_vec(x)[0], b.eval_vec(x)[0]);
+            assert!((ua - ub).abs() <= 1e-6 * ua.abs().max(1.0), "{ua} vs {ub}");
+        }
+    }
+
+    #[test]
+    fn synthetic_gamma_has_n_terms() {
+        assert_eq!(synthetic_gamma(3).matches("ln(").count(), 3);
+    }
+}
