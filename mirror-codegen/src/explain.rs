@@ -9,12 +9,13 @@
 
 use std::fmt::Write;
 
-use mirror_symbolic::{Graph, Node, NodeId};
+use mirror_symbolic::{Graph, Node, NodeId, SymbolId};
 
-use crate::actuator::{plant_equations, Quantities};
+use crate::actuator::{plant_equations, PlantEquations, Quantities};
 use crate::design::{build_expressions, Design, DesignError};
-use crate::law::{law, LawInput};
+use crate::law::{law, ControlLaw, LawDesign, LawInput};
 use crate::spec::C0Spec;
+use crate::strict_feedback::StrictFeedback;
 
 /// The longest formula printed, in characters; longer ones are named with their length.
 pub const CAP: usize = 1500;
@@ -244,7 +245,19 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
         "Formulas are the derivation's own expressions, with the parameters by name; formulas longer than {CAP} characters are not printed."
     ));
 
-    // Parameters, once.
+    parameters(&mut t, design, the_law.as_ref());
+    gamma_section(&mut t, design, g0, body, theta_s);
+    plant_sections(&mut t, design, &eq, &form, [f3, g3]);
+    law_section(&mut t, the_law.name(), &eq, reference, &out);
+    gains_section(&mut t, design);
+    Ok(t.out)
+}
+
+/// The parameters, once: geometry, helpers, C0, the mechanics, the circuit, the range and
+/// the law's constants.
+fn parameters(t: &mut Text, design: &Design, the_law: &dyn ControlLaw) {
+    let spec = &design.spec;
+    let p = &design.params;
     t.line("");
     t.line("Parameters");
     let geometry: Vec<String> = spec
@@ -315,7 +328,11 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
         );
     }
     t.line(&ctl);
+}
 
+/// Section 1: γ as written, its normalisation, and its first three derivatives.
+fn gamma_section(t: &mut Text, design: &Design, g0: Option<f64>, body: NodeId, theta_s: SymbolId) {
+    let spec = &design.spec;
     // 1. γ.
     t.line("");
     t.line(
@@ -336,7 +353,16 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
         let d = t.g.derivative_n(body, theta_s, n);
         t.formula(lhs, d);
     }
+}
 
+/// Sections 2–4: the electrode torques, the plant and its strict-feedback form.
+fn plant_sections(
+    t: &mut Text,
+    design: &Design,
+    eq: &PlantEquations,
+    form: &StrictFeedback,
+    [f3, g3]: [NodeId; 2],
+) {
     // 2. Torques.
     t.line("");
     t.line("2. Electrode torques (6): T_e = ½·(C_ep′(θ)·V_ap² + C_en′(θ)·V_B²), the second electrode's");
@@ -375,10 +401,19 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
         num(design.g2_abs_max),
         sign(&design.gain_signs[1])
     ));
+}
 
+/// Section 5: the law's named steps, total time derivatives through their partials.
+fn law_section(
+    t: &mut Text,
+    name: &str,
+    eq: &PlantEquations,
+    reference: [SymbolId; 4],
+    out: &LawDesign,
+) {
     // 5. The law.
     t.line("");
-    t.line(&format!("5. The law `{}`", the_law.name()));
+    t.line(&format!("5. The law `{}`", name));
     let partials = [
         (eq.states[0], "θ", "ω"),
         (eq.states[1], "ω", "ω̇"),
@@ -426,7 +461,11 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
             }
         }
     }
+}
 
+/// Section 6: each gain with its rule and the conditions that set it, the inputs, and the
+/// conditions on no gain.
+fn gains_section(t: &mut Text, design: &Design) {
     // 6. Gains.
     t.line("");
     t.line("6. Gains");
@@ -465,7 +504,6 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
             ));
         }
     }
-    Ok(t.out)
 }
 
 /// Spaces as wide as `name` (combining marks take no room).

@@ -52,12 +52,8 @@ pub fn derive_for(spec: &DeviceSpec, opts: &ModuleOptions) -> Result<Design, Vec
 
 /// The module as tokens.
 pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
-    let p = &design.params;
     let f = opts.float;
-    let ty = match f {
-        FloatTy::F64 => quote!(f64),
-        FloatTy::F32 => quote!(f32),
-    };
+    let ty = float_ty(f);
     let rt: syn::Path =
         syn::parse_str(&opts.runtime_path).unwrap_or_else(|_| syn::parse_quote!(::mirror_runtime));
     let eo = EmitOptions {
@@ -71,6 +67,69 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         libm_path: format!("{}::libm", quote!(#rt)).replace(' ', ""),
     };
     let name = Ident::new(&design.spec.name, Span::call_site());
+    let consts = consts_block(design, opts);
+    let family = emit_fn(&design.family, "gamma_family", &family_doc(design), &eo);
+    let plant = emit_fn(
+        &design.plant,
+        "plant_rhs",
+        "Plant (7): [θ̇, ω̇, V̇_ap] from (θ, ω, V_ap) and the amplifier command V_sp, with torque (6) from C_ep = C0γ(θ) and C_en = C0γ(−θ) (paper-corrections §3) and the amplifier circuit (R, Cp) of Fig. 3.",
+        &eo,
+    );
+    let law = crate::law::law(design.law).expect("a design's law is registered");
+    let controller = emit_fn(&design.controller, "controller", law.controller_doc(), &eo);
+    let lyap = emit_fn(&design.lyapunov, "lyapunov", law.lyapunov_doc(), &eo);
+    let doc = module_doc(design);
+    quote! {
+        #doc
+        #[allow(dead_code, clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
+        pub mod #name {
+            #consts
+
+            #family
+            #plant
+            #controller
+            #lyap
+
+            /// The device: plant (7) and controller (21) behind the runtime traits.
+            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+            pub struct Device;
+
+            impl #rt::Plant<#ty> for Device {
+                fn rhs(&self, x: &[#ty; 3], v_sp: #ty) -> [#ty; 3] {
+                    plant_rhs(x[0], x[1], x[2], v_sp)
+                }
+                fn bias(&self) -> #ty {
+                    V_B
+                }
+            }
+
+            impl #rt::Controller<#ty> for Device {
+                fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
+                    let o = controller(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
+                    #rt::ControlOutput { u: o[0], z: [o[1], o[2], o[3]], alpha2: o[4] }
+                }
+                fn kappa(&self) -> [#ty; 3] {
+                    KAPPA
+                }
+            }
+        }
+    }
+}
+
+/// The float type's tokens.
+fn float_ty(f: FloatTy) -> TokenStream {
+    match f {
+        FloatTy::F64 => quote!(f64),
+        FloatTy::F32 => quote!(f32),
+    }
+}
+
+/// The module's consts: the parameters, the barrier bounds and weights, the gains and the
+/// series radius, each with its doc comment.
+fn consts_block(design: &Design, opts: &ModuleOptions) -> TokenStream {
+    let p = &design.params;
+    let f = opts.float;
+    let ty = float_ty(f);
     let lit = |x: f64| literal(x, f);
     let arr = |xs: &[f64]| {
         let v: Vec<TokenStream> = xs.iter().map(|&x| literal(x, f)).collect();
@@ -120,8 +179,26 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     let gains = arr(&design.gains.c);
     let radius = design.branch_at_zero().map(|b| b.radius).unwrap_or(0.0);
     let radius_lit = lit(radius);
-    let radius_doc = doc_attrs(&match design.branch_at_zero() {
-        Some(b) if f == FloatTy::F32 => format!(
+    let radius_doc = radius_doc(design, opts);
+    let law = crate::law::law(design.law).expect("a design's law is registered");
+    let gains_doc = doc_attrs(law.gains_doc());
+    quote! {
+        #(#const_items)*
+        /// Barrier bounds [κ1 (rad), κ2 (rad/s), κ3 (V², paper-corrections §9)] of (10), (13), (20).
+        pub const KAPPA: [#ty; 3] = #kappa;
+        /// Barrier weights [k1, k2, k3] of (10), (13), (20).
+        pub const K_BARRIER: [#ty; 3] = #kk;
+        #gains_doc
+        pub const GAINS: [#ty; 3] = #gains;
+        #radius_doc
+        pub const SERIES_RADIUS: #ty = #radius_lit;
+    }
+}
+
+/// The doc comment of `SERIES_RADIUS`: the branch's term count and what it was designed for.
+fn radius_doc(design: &Design, opts: &ModuleOptions) -> TokenStream {
+    doc_attrs(&match design.branch_at_zero() {
+        Some(b) if opts.float == FloatTy::F32 => format!(
             "Radius of γ's Taylor branch at θ = 0 (paper-corrections §2: the closed form is 0/0 there): {} terms, designed for f32 (unit roundoff {:e}; truncation below {:e}, so that the closed form's f32 cancellation at the switch-over is small).",
             b.coeffs.len(),
             opts.eps(),
@@ -133,30 +210,27 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             b.eps
         ),
         None => "γ has no removable singularity at θ = 0, so no series branch (0).".to_string(),
-    });
+    })
+}
+
+/// The doc comment of `gamma_family`: the spec's γ and, if any, its series branch.
+fn family_doc(design: &Design) -> String {
     // Spec text reaches doc comments only through `doc_text` / `doc_code`.
     let gamma_src = doc_code(&design.spec.capacitance.gamma.text);
-    let fam_doc = match design.branch_at_zero() {
+    match design.branch_at_zero() {
         Some(b) => format!(
             "γ(θ), γ′(θ), γ″(θ), γ‴(θ) of {gamma_src}, eq. (2); a Taylor polynomial for |θ| < {:e} rad (removable 0/0 at θ = 0), the closed form elsewhere.",
             b.radius
         ),
         None => format!("γ(θ), γ′(θ), γ″(θ), γ‴(θ) of {gamma_src}, eq. (2)."),
-    };
-    let family = emit_fn(&design.family, "gamma_family", &fam_doc, &eo);
-    let plant = emit_fn(
-        &design.plant,
-        "plant_rhs",
-        "Plant (7): [θ̇, ω̇, V̇_ap] from (θ, ω, V_ap) and the amplifier command V_sp, with torque (6) from C_ep = C0γ(θ) and C_en = C0γ(−θ) (paper-corrections §3) and the amplifier circuit (R, Cp) of Fig. 3.",
-        &eo,
-    );
-    let law = crate::law::law(design.law).expect("a design's law is registered");
-    let controller = emit_fn(&design.controller, "controller", law.controller_doc(), &eo);
-    let lyap = emit_fn(&design.lyapunov, "lyapunov", law.lyapunov_doc(), &eo);
-    let gains_doc = doc_attrs(law.gains_doc());
+    }
+}
+
+/// The module's doc comment: the device name and the spec's description.
+fn module_doc(design: &Design) -> TokenStream {
     let description = doc_text(&design.spec.description);
     let description = description.trim_end();
-    let doc = doc_attrs(&format!(
+    doc_attrs(&format!(
         "Device {}: {}{} Generated by mirror from its spec; do not edit.",
         doc_code(&design.spec.name),
         if description.is_empty() {
@@ -170,50 +244,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         } else {
             "."
         }
-    ));
-    quote! {
-        #doc
-        #[allow(dead_code, clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
-        pub mod #name {
-            #(#const_items)*
-            /// Barrier bounds [κ1 (rad), κ2 (rad/s), κ3 (V², paper-corrections §9)] of (10), (13), (20).
-            pub const KAPPA: [#ty; 3] = #kappa;
-            /// Barrier weights [k1, k2, k3] of (10), (13), (20).
-            pub const K_BARRIER: [#ty; 3] = #kk;
-            #gains_doc
-            pub const GAINS: [#ty; 3] = #gains;
-            #radius_doc
-            pub const SERIES_RADIUS: #ty = #radius_lit;
-
-            #family
-            #plant
-            #controller
-            #lyap
-
-            /// The device: plant (7) and controller (21) behind the runtime traits.
-            #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-            pub struct Device;
-
-            impl #rt::Plant<#ty> for Device {
-                fn rhs(&self, x: &[#ty; 3], v_sp: #ty) -> [#ty; 3] {
-                    plant_rhs(x[0], x[1], x[2], v_sp)
-                }
-                fn bias(&self) -> #ty {
-                    V_B
-                }
-            }
-
-            impl #rt::Controller<#ty> for Device {
-                fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
-                    let o = controller(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
-                    #rt::ControlOutput { u: o[0], z: [o[1], o[2], o[3]], alpha2: o[4] }
-                }
-                fn kappa(&self) -> [#ty; 3] {
-                    KAPPA
-                }
-            }
-        }
-    }
+    ))
 }
 
 /// The module as formatted source (prettyplease), deterministic.

@@ -1,0 +1,230 @@
+//! Lowering named outputs into one CSE'd straight-line [`Program`].
+//!
+//! Sharing comes from two levels: the graph is hash-consed, so equal subexpressions are one
+//! node and lower to one register; and the lowering value-numbers every binary operation,
+//! so equal partial products and sums inside n-ary nodes are computed once too. Kernel
+//! applications (γ⁽ⁿ⁾(a)) are expanded into closed forms for the fallback block and into
+//! Taylor polynomials for the series variants at their removable singularities.
+
+mod builder;
+mod fuse;
+mod series;
+
+pub use fuse::fuse_calls;
+
+use std::collections::HashMap;
+
+use crate::graph::{FnId, Graph, Node, NodeId, SymbolId};
+use crate::program::{Func, Program};
+use crate::series::SeriesBranch;
+
+use builder::lower_block;
+use series::series_variants;
+
+/// Why lowering failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LowerError {
+    /// An output depends on a symbol that is not an input.
+    FreeSymbol(String),
+    /// A kernel is applied to an argument that is not affine in one input.
+    NonAffineKernelArgument(String),
+    /// Two names collide or are not identifiers.
+    BadName(String),
+}
+
+impl std::fmt::Display for LowerError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LowerError::FreeSymbol(s) => {
+                write!(f, "`{s}` is neither an input nor a known parameter")
+            }
+            LowerError::NonAffineKernelArgument(s) => {
+                write!(
+                    f,
+                    "kernel argument `{s}` must be affine in one input for its series branch"
+                )
+            }
+            LowerError::BadName(s) => write!(f, "bad name `{s}`"),
+        }
+    }
+}
+
+impl std::error::Error for LowerError {}
+
+/// Series branches of one kernel (user function) at its removable singularities.
+#[derive(Clone, Debug)]
+pub struct KernelBranches {
+    /// The kernel.
+    pub function: FnId,
+    /// Its body as a sum of parts (in the kernel's variable), each with the branches at its
+    /// own removable points: a part's closed form is used away from its own branches only.
+    pub parts: Vec<KernelPart>,
+}
+
+/// One additive part of a kernel's body and its series branches.
+#[derive(Clone, Debug)]
+pub struct KernelPart {
+    /// The part, an expression in the kernel's variable.
+    pub body: NodeId,
+    /// Its branches, one per removable point of the part.
+    pub branches: Vec<SeriesBranch>,
+}
+
+/// Options of the lowering.
+#[derive(Clone, Debug)]
+pub struct LowerOptions {
+    /// Rewrite `ln(A/B)` as `ln_1p((A−B)/B)` when `A − B` simplifies (exact cancellation),
+    /// `ln(1 + x)` as `ln_1p(x)` and `exp(x) − 1` as `exp_m1(x)`.
+    pub accuracy_rewrites: bool,
+    /// Value-number binary operations (CSE inside n-ary sums and products). Turning this
+    /// off, together with the graph's node sharing, gives the naive baseline.
+    pub cse: bool,
+    /// Run the call-fusion pass on each lowered block ([`fuse_calls`]): sin and cos of one
+    /// argument as one `sin_cos`, tan as sin/cos when either is live, log10 from a live ln.
+    pub fuse: bool,
+}
+
+impl Default for LowerOptions {
+    fn default() -> Self {
+        LowerOptions {
+            accuracy_rewrites: true,
+            cse: true,
+            fuse: true,
+        }
+    }
+}
+
+fn is_ident(s: &str) -> bool {
+    let mut cs = s.chars();
+    matches!(cs.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && cs.all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && syn::parse_str::<syn::Ident>(s).is_ok()
+}
+
+/// Lowers `outputs` over `inputs` into a program with series variants for `kernels`.
+pub fn lower(
+    graph: &mut Graph,
+    inputs: &[(String, SymbolId)],
+    outputs: &[(String, NodeId)],
+    kernels: &[KernelBranches],
+    opts: &LowerOptions,
+) -> Result<Program, LowerError> {
+    check_names(inputs, outputs)?;
+    let input_index: HashMap<SymbolId, u32> = inputs
+        .iter()
+        .enumerate()
+        .map(|(i, (_, s))| (*s, i as u32))
+        .collect();
+    let roots: Vec<NodeId> = outputs.iter().map(|o| o.1).collect();
+
+    // Closed-form block.
+    let closed: Vec<NodeId> = roots.iter().map(|&r| graph.expand_kernels(r)).collect();
+    let closed = prepare(graph, &closed, opts);
+    let fallback = lower_block(graph, &closed, &input_index, opts)?;
+
+    let variants = series_variants(graph, &roots, kernels, &input_index, opts)?;
+    Ok(Program {
+        inputs: inputs.iter().map(|i| i.0.clone()).collect(),
+        outputs: outputs.iter().map(|o| o.0.clone()).collect(),
+        variants,
+        fallback,
+    })
+}
+
+/// Every input and output name is an identifier, and no input name repeats.
+fn check_names(
+    inputs: &[(String, SymbolId)],
+    outputs: &[(String, NodeId)],
+) -> Result<(), LowerError> {
+    let mut names: Vec<&str> = inputs.iter().map(|i| i.0.as_str()).collect();
+    names.extend(outputs.iter().map(|o| o.0.as_str()));
+    for n in &names {
+        if !is_ident(n) {
+            return Err(LowerError::BadName(n.to_string()));
+        }
+    }
+    let mut sorted = inputs.iter().map(|i| i.0.as_str()).collect::<Vec<_>>();
+    sorted.sort();
+    if sorted.windows(2).any(|w| w[0] == w[1]) {
+        return Err(LowerError::BadName("duplicate input".into()));
+    }
+    Ok(())
+}
+
+/// Applies the exact accuracy rewrites to every output.
+fn prepare(graph: &mut Graph, roots: &[NodeId], opts: &LowerOptions) -> Vec<NodeId> {
+    if !opts.accuracy_rewrites {
+        return roots.to_vec();
+    }
+    roots
+        .iter()
+        .map(|&r| {
+            graph.rewrite(r, |g, id| match g.node(id).clone() {
+                Node::Call(Func::Ln, a) => accurate_ln(g, a).unwrap_or(id),
+                Node::Add(ts) => accurate_expm1(g, &ts).unwrap_or(id),
+                _ => id,
+            })
+        })
+        .collect()
+}
+
+/// `ln(1 + x) → ln_1p(x)`; `ln(A/B) → ln_1p((A − B)/B)` when `A − B` is smaller than A.
+fn accurate_ln(g: &mut Graph, a: NodeId) -> Option<NodeId> {
+    match g.node(a).clone() {
+        Node::Add(ts) => {
+            let one = g.constant(1.0);
+            if ts.contains(&one) {
+                let x = g.sub(a, one);
+                return Some(g.call(Func::Ln1p, x));
+            }
+            None
+        }
+        Node::Mul(fs) => {
+            let (num, den): (Vec<NodeId>, Vec<NodeId>) = fs
+                .iter()
+                .partition(|&&f| !matches!(g.node(f), Node::Pow(_, n) if *n < 0));
+            if den.is_empty() || num.is_empty() {
+                return None;
+            }
+            let numer = g.product(&num);
+            let inv = g.product(&den);
+            let denom = g.powi(inv, -1);
+            let diff = g.sub(numer, denom);
+            let terms = |g: &Graph, x: NodeId| match g.node(x) {
+                Node::Add(ts) => ts.len(),
+                _ => 1,
+            };
+            // Exact cancellation (typically of the constant terms) makes A − B shorter.
+            let shrinks = terms(g, diff) < terms(g, numer) + terms(g, denom);
+            if !shrinks || g.as_const(diff).is_some() {
+                return None;
+            }
+            let q = g.div(diff, denom);
+            Some(g.call(Func::Ln1p, q))
+        }
+        _ => None,
+    }
+}
+
+/// `exp(x) − 1 → exp_m1(x)` inside a sum.
+fn accurate_expm1(g: &mut Graph, ts: &[NodeId]) -> Option<NodeId> {
+    let m1 = g.constant(-1.0);
+    if !ts.contains(&m1) {
+        return None;
+    }
+    let e = ts
+        .iter()
+        .copied()
+        .find(|&t| matches!(g.node(t), Node::Call(Func::Exp, _)))?;
+    let Node::Call(_, x) = g.node(e).clone() else {
+        return None;
+    };
+    let em1 = g.call(Func::ExpM1, x);
+    let rest: Vec<NodeId> = ts
+        .iter()
+        .copied()
+        .filter(|&t| t != m1 && t != e)
+        .chain([em1])
+        .collect();
+    Some(g.sum(&rest))
+}
