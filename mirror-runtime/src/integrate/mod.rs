@@ -97,6 +97,29 @@ pub trait Stepper<const N: usize> {
     fn stats(&self) -> Stats;
 }
 
+/// Drives `stepper` to `t_end`, calling `on_step(t, &y)` after every accepted step; returns
+/// the final state and the counters (with the counters so far on failure). The loop of
+/// [`dp45_integrate`] and [`rodas_integrate`].
+pub fn drive<const N: usize, S, F, O>(
+    mut stepper: S,
+    mut f: F,
+    t_end: f64,
+    mut on_step: O,
+) -> Result<([f64; N], Stats), (IntegrateError, Stats)>
+where
+    S: Stepper<N>,
+    F: FnMut(f64, &[f64; N]) -> [f64; N],
+    O: FnMut(f64, &[f64; N]),
+{
+    while stepper.t() != t_end {
+        match stepper.step(&mut f, t_end) {
+            Ok(_) => on_step(stepper.t(), stepper.y()),
+            Err(e) => return Err((e, stepper.stats())),
+        }
+    }
+    Ok((*stepper.y(), stepper.stats()))
+}
+
 /// Cubic Hermite interpolation on `[t0, t1]` from values and derivatives at both ends.
 pub fn hermite<const N: usize>(
     t0: f64,

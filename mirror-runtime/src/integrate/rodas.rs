@@ -379,23 +379,16 @@ impl<const N: usize> Stepper<N> for Rodas<N> {
 /// Integrates from `(t0, y0)` to `t_end` with RODAS4 ([`Rodas`]), calling `on_step(t, &y)`
 /// after every accepted step; returns the final state and the counters.
 pub fn rodas_integrate<const N: usize, F, O>(
-    mut f: F,
+    f: F,
     t0: f64,
     y0: [f64; N],
     t_end: f64,
     opts: Dp45Options<N>,
-    mut on_step: O,
+    on_step: O,
 ) -> Result<([f64; N], Stats), (IntegrateError, Stats)>
 where
     F: FnMut(f64, &[f64; N]) -> [f64; N],
     O: FnMut(f64, &[f64; N]),
 {
-    let mut s = Rodas::new(opts, t0, y0);
-    while s.t() != t_end {
-        match s.step(&mut f, t_end) {
-            Ok(_) => on_step(s.t(), s.y()),
-            Err(e) => return Err((e, s.stats())),
-        }
-    }
-    Ok((*s.y(), s.stats()))
+    super::drive(Rodas::new(opts, t0, y0), f, t_end, on_step)
 }
