@@ -148,10 +148,14 @@ fn floor(key: &str) -> f64 {
 }
 
 fn same(key: &str, a: f64, b: f64) -> bool {
+    // A step count is integrator work, not a figure of the design: a 1-ulp difference of a
+    // platform's libm can move it by a step or two; it must stay within 0.1 %.
+    let steps = key.ends_with(".accepted_steps");
     (a.is_nan() && b.is_nan())
         || a == b
         || (a - b).abs() <= REL * a.abs().max(b.abs())
         || (a - b).abs() <= floor(key)
+        || (steps && (a - b).abs() <= (1e-3 * a.abs()).max(2.0))
 }
 
 #[test]
