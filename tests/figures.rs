@@ -14,18 +14,14 @@ use std::collections::BTreeMap;
 use mirror::analyze::{analyze_design, BiasSweep};
 use mirror::builtin;
 use mirror::paper::{paper_scenarios, run_scenario, RunOptions};
-use mirror_codegen::{builtin_devices, derive, parse_spec, Design};
+use mirror_codegen::{derive, parse_spec, Design};
 use mirror_runtime::{Controller, Plant};
 
 const TABLE: &str = "tests/data/figures.json";
 const REL: f64 = 1e-12;
 
 fn design(name: &str) -> Design {
-    let src = builtin_devices()
-        .iter()
-        .find(|(n, _)| *n == name)
-        .expect("built-in")
-        .1;
+    let src = builtin::source(name).expect("built-in");
     derive(&parse_spec(src).expect("spec")).expect("design")
 }
 

@@ -184,20 +184,25 @@ mod tests {
         assert!(st.accepted < 2000);
     }
 
-    #[test]
-    fn dp45_dense_output() {
-        let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
-        let mut s = Dp45::new(opts, 0.0, [1.0, 0.0]);
+    /// The worst error of `s`'s dense output against cos t on the oscillator over [0, 6],
+    /// sampled at five points of every accepted step.
+    fn worst_dense_error(mut s: impl Stepper<2>) -> f64 {
         let mut f = osc;
         let mut worst: f64 = 0.0;
         while s.t() < 6.0 {
             let info = s.step(&mut f, 6.0).unwrap();
             for k in 0..=4 {
                 let t = info.t_old + (info.t_new - info.t_old) * k as f64 / 4.0;
-                let y = s.dense(t);
-                worst = worst.max((y[0] - libm::cos(t)).abs());
+                worst = worst.max((s.dense(t)[0] - libm::cos(t)).abs());
             }
         }
+        worst
+    }
+
+    #[test]
+    fn dp45_dense_output() {
+        let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
+        let worst = worst_dense_error(Dp45::new(opts, 0.0, [1.0, 0.0]));
         assert!(worst < 1e-8, "{worst}");
     }
 
@@ -270,16 +275,7 @@ mod tests {
     #[test]
     fn rodas_dense_output_and_non_finite() {
         let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
-        let mut s = Rodas::new(opts, 0.0, [1.0, 0.0]);
-        let mut f = osc;
-        let mut worst: f64 = 0.0;
-        while s.t() < 6.0 {
-            let info = s.step(&mut f, 6.0).unwrap();
-            for k in 0..=4 {
-                let t = info.t_old + (info.t_new - info.t_old) * k as f64 / 4.0;
-                worst = worst.max((s.dense(t)[0] - libm::cos(t)).abs());
-            }
-        }
+        let worst = worst_dense_error(Rodas::new(opts, 0.0, [1.0, 0.0]));
         assert!(worst < 1e-7, "{worst}");
         let opts = Dp45Options::<1>::uniform(1e-8, 1e-10);
         let r = rodas_integrate(|_, y| [y[0] * y[0]], 0.0, [1.0], 2.0, opts, |_, _| {});
