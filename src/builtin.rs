@@ -3,7 +3,7 @@
 //! [`DEVICES`] is generated from `mirror_codegen::builtin_devices()`, the one list of
 //! built-ins that the CLI, the tests and `build.rs` all use.
 
-use mirror_runtime::{ControlOutput, Controller, Plant};
+use mirror_runtime::{ControlOutput, Controller, LoopController, Plant};
 
 include!(concat!(env!("OUT_DIR"), "/builtin_devices.rs"));
 
@@ -35,6 +35,16 @@ impl Plant for Builtin {
 
 impl Controller for Builtin {
     fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        self.device.control(x, yd)
+    }
+
+    fn kappa(&self) -> [f64; 3] {
+        self.device.kappa()
+    }
+}
+
+impl LoopController for Builtin {
+    fn control(&self, _xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
         self.device.control(x, yd)
     }
 

@@ -13,9 +13,9 @@ use mirror_runtime::plot;
 use mirror_runtime::reference::{DEFAULT_HOLD, DEFAULT_MOVE};
 use mirror_runtime::trace::Trace;
 use mirror_runtime::{
-    initial_state, inside_barrier, simulate, Controller, Dp45Options, Integrator, Mode, Plant,
-    Reference, SampledMethod, Scan, Setpoint, SetpointError, SimError, SimOptions, SimResult,
-    Start,
+    initial_loop, inside_barrier, simulate_loop, Dp45Options, Integrator, LoopController, Mode,
+    Plant, Reference, SampledMethod, Scan, Setpoint, SetpointError, SimError, SimOptions,
+    SimResult, Start,
 };
 
 /// Capacity (segments) of a scenario's set-point reference: up to 31 targets.
@@ -227,12 +227,14 @@ impl InitialViolation {
 }
 
 /// Checks z(0) against the barrier domain before simulating; `Ok(None)` when inside.
-pub fn check_initial<D: Plant + Controller>(
+pub fn check_initial<D: Plant + LoopController>(
     device: &D,
     scenario: &Scenario,
     start: Start,
 ) -> Result<Option<InitialViolation>, SimError> {
-    let (_, out) = initial_state(device, device, &scenario.reference, start)?;
+    let mut xc = vec![0.0; device.states()];
+    device.initial_state(&mut xc);
+    let (_, out) = initial_loop(device, device, &xc, &scenario.reference, start)?;
     let kappa = device.kappa();
     if inside_barrier(&out.z, &kappa) {
         return Ok(None);
@@ -247,13 +249,16 @@ pub fn check_initial<D: Plant + Controller>(
 }
 
 /// Runs `scenario` on `device` and records the trace.
-pub fn run_scenario<D: Plant + Controller>(
+pub fn run_scenario<D: Plant + LoopController>(
     device: &D,
     scenario: &Scenario,
     opts: &RunOptions,
 ) -> Result<(SimResult, Trace), SimError> {
     let mut trace = Trace::new();
-    let result = simulate(
+    trace.state_names = (0..device.states())
+        .map(|i| device.state_name(i).to_string())
+        .collect();
+    let result = simulate_loop(
         device,
         device,
         &scenario.reference,
@@ -327,7 +332,7 @@ impl std::error::Error for PaperError {}
 /// and writes `<name>.csv` and `<name>.svg` for each into `out_dir` (created if missing),
 /// through [`write_atomic`], never over one of `inputs`. Each figure's title is `label` (the
 /// device) and the scenario.
-pub fn run_paper<D: Plant + Controller>(
+pub fn run_paper<D: Plant + LoopController>(
     device: &D,
     label: &str,
     theta_range: [f64; 2],

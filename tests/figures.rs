@@ -15,7 +15,7 @@ use mirror::analyze::{analyze_design, BiasSweep};
 use mirror::builtin;
 use mirror::paper::{paper_scenarios, run_scenario, RunOptions};
 use mirror_codegen::{derive, parse_spec, Design};
-use mirror_runtime::{Controller, Plant};
+use mirror_runtime::{Controller, LoopController, Plant};
 
 const TABLE: &str = "tests/data/figures.json";
 const REL: f64 = 1e-12;
@@ -93,7 +93,12 @@ fn static_figures(t: &mut Table, name: &str, d: &Design) {
     }
 }
 
-fn scenario_figures<D: Plant + Controller>(t: &mut Table, name: &str, dev: &D, d: &Design) {
+fn scenario_figures<D: Plant + Controller + LoopController>(
+    t: &mut Table,
+    name: &str,
+    dev: &D,
+    d: &Design,
+) {
     let range = [d.params.theta_min, d.params.theta_max];
     for s in paper_scenarios() {
         let (r, _) = run_scenario(dev, &s, &RunOptions::new(range)).expect("runs");

@@ -278,16 +278,23 @@ fn wrappers_and_generator() {
     let spec = parse_spec(mirror::builtin::source("rectangular").unwrap()).unwrap();
     let d = derive(&spec).unwrap();
     let dev = InterpretedDevice::new(&d);
-    use mirror::runtime::{Controller, Plant};
+    use mirror::runtime::{Controller, LoopController, Plant};
     let x = [0.01, 0.0, 250.0];
     let sat = SaturatedPlant::new(&dev, 300.0);
     assert_eq!(sat.rhs(&x, 400.0), dev.rhs(&x, 300.0));
     assert_eq!(sat.rhs(&x, 280.0), dev.rhs(&x, 280.0));
     let yd = [0.01, 0.0, 0.0, 0.0];
     let quiet = NoisyController::new(&dev, [0.0; 3], 1);
-    assert_eq!(quiet.control(&x, &yd), dev.control(&x, &yd));
+    assert_eq!(
+        quiet.control(&[], &x, &yd),
+        Controller::control(&dev, &x, &yd)
+    );
     let noisy = NoisyController::new(&dev, [1e-5, 0.0, 0.0], 1);
-    let o = noisy.control(&x, &yd);
-    assert_eq!(o.z, dev.control(&x, &yd).z, "z is the true error");
-    assert_ne!(o.u, dev.control(&x, &yd).u);
+    let o = noisy.control(&[], &x, &yd);
+    assert_eq!(
+        o.z,
+        Controller::control(&dev, &x, &yd).z,
+        "z is the true error"
+    );
+    assert_ne!(o.u, Controller::control(&dev, &x, &yd).u);
 }

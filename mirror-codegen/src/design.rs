@@ -243,6 +243,34 @@ pub struct Design {
     pub gamma: FnId,
     /// max |g2| over [θ_min, θ_max] (the cross term of the ω and v_ap steps, in (26)).
     pub g2_abs_max: f64,
+    /// Which plant states `[θ, ω, V_ap]` the controller reads.
+    pub measured: [bool; 3],
+    /// The controller's internal states x_c, in order (empty for a static law).
+    pub controller_states: Vec<ControllerState>,
+    /// The controller programs' inputs: the measured states, y_d…y_d‴, then x_c.
+    pub controller_inputs: Vec<String>,
+    /// Controller inputs ↦ ẋ_c (one output per internal state), when there are any.
+    pub controller_state: Option<Program>,
+    /// The observer, when there is one: its kind and ω_o (rad/s).
+    pub observer: Option<(crate::spec::ObserverKind, f64)>,
+    /// (θ, ω, V_ap, y_d…y_d‴, x_c) ↦ (z1, z2, z3, α2) with the true states, for monitoring,
+    /// when the controller's own outputs use estimates (an observer).
+    pub monitor: Option<Program>,
+}
+
+/// One internal state of a design's controller, as generated code and traces name it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerState {
+    /// Identifier, e.g. `omega_hat`.
+    pub name: String,
+    /// x_c(0).
+    pub initial: f64,
+    /// Typical magnitude (the integrator's absolute tolerance on it scales with it).
+    pub scale: f64,
+    /// Unit.
+    pub unit: &'static str,
+    /// What it is.
+    pub doc: String,
 }
 
 /// Names of the controller program's inputs.
@@ -485,31 +513,104 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         )]
     })?;
     let reference = ["yd", "yd1", "yd2", "yd3"].map(|n| g.symbol(n));
+    let measured = spec.measurement.states;
+    if !measured[1] && spec.observer.is_none() {
+        return Err(vec![DesignError::at(
+            "measurement.states",
+            format!(
+                "the `{}` law needs ω, which is not measured; add an observer: `[observer] \
+                 kind = \"high_gain\"` (or `\"extended_state\"`)",
+                law.name()
+            ),
+        )]);
+    }
+    let prepared = spec
+        .observer
+        .as_ref()
+        .map(|o| crate::observer::prepare(&mut g, &form, o));
     let input = LawInput {
         spec,
         params: &act.params,
         states: act.states,
         quantities: crate::actuator::Quantities::Values,
-        form: &form,
+        form: prepared.as_ref().map_or(&form, |(f, _)| f),
         reference,
     };
-    let out = law.derive(&mut g, &input)?;
+    let mut out = law.derive(&mut g, &input)?;
+    let attached = match (&spec.observer, &prepared) {
+        (Some(o), Some((_, syms))) => Some(crate::observer::attach(
+            &mut g,
+            &form,
+            act.states,
+            syms,
+            o,
+            &act.params,
+            &mut out,
+        )?),
+        _ => None,
+    };
+    if let Some(a) = &attached {
+        out.conditions.0.push(a.condition.clone());
+    }
     let mut ctrl_in: Vec<(String, SymbolId)> = act
         .state_names
         .iter()
         .map(|n| n.to_string())
         .zip(act.states)
+        .zip(measured)
+        .filter_map(|(s, m)| m.then_some(s))
         .collect();
     for (n, s) in ["yd", "yd1", "yd2", "yd3"].iter().zip(&reference) {
         ctrl_in.push((n.to_string(), *s));
     }
+    for s in &out.states {
+        ctrl_in.push((s.name.clone(), s.symbol));
+    }
+    check_reads(&g, &act.state_names, act.states, measured, &out)?;
     let lower_opts = LowerOptions::default();
     ensure_budget(&g, &gkey, "the controller's time derivatives and u")?;
     let r = lower(&mut g, &ctrl_in, &out.outputs, &act.branches, &lower_opts);
     let controller = staged(&g, &gkey, "the controller", r, lower_err)?;
+    let controller_state = if out.states.is_empty() {
+        None
+    } else {
+        let ds: Vec<(String, NodeId)> = out
+            .states
+            .iter()
+            .map(|s| (format!("d_{}", s.name), s.derivative))
+            .collect();
+        let r = lower(&mut g, &ctrl_in, &ds, &act.branches, &lower_opts);
+        Some(staged(
+            &g,
+            &gkey,
+            "the controller's state derivative",
+            r,
+            lower_err,
+        )?)
+    };
+    // Monitoring programs read the true states (all three) and x_c.
+    let mut mon_in: Vec<(String, SymbolId)> = act
+        .state_names
+        .iter()
+        .map(|n| n.to_string())
+        .zip(act.states)
+        .collect();
+    mon_in.extend(
+        ctrl_in
+            .iter()
+            .filter(|(n, _)| !act.state_names.contains(&n.as_str()))
+            .cloned(),
+    );
+    let monitor = match &attached {
+        Some(a) => {
+            let r = lower(&mut g, &mon_in, &a.monitor, &act.branches, &lower_opts);
+            Some(staged(&g, &gkey, "the monitored signals", r, lower_err)?)
+        }
+        None => None,
+    };
     let r = lower(
         &mut g,
-        &ctrl_in,
+        &mon_in,
         &[("lyapunov".to_string(), out.lyapunov)],
         &act.branches,
         &lower_opts,
@@ -517,8 +618,26 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let lyapunov = staged(&g, &gkey, "the Lyapunov function", r, lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
     let mut checks = crate::checks::run(&mut g, &act, &static_vap2)?;
+    let controller_states: Vec<ControllerState> = out
+        .states
+        .iter()
+        .map(|s| ControllerState {
+            name: s.name.clone(),
+            initial: s.initial,
+            scale: s.scale,
+            unit: s.unit,
+            doc: s.doc.clone(),
+        })
+        .collect();
+    let mut ctl_eval = mirror_symbolic::Evaluator::new(&controller);
+    let mut ctl_in = Vec::with_capacity(ctrl_in.len());
     checks.law_non_finite = crate::plausible::law_non_finite(
-        &controller,
+        |x7, out5| {
+            let x = [x7[0], x7[1], x7[2]];
+            let yd = [x7[3], x7[4], x7[5], x7[6]];
+            consistent_inputs(measured, &controller_states, &x, &yd, &mut ctl_in);
+            ctl_eval.eval(&ctl_in, out5);
+        },
         &static_vap2,
         &act.params,
         out.gains.c,
@@ -541,7 +660,64 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         graph: g,
         gamma: act.gamma,
         g2_abs_max: form.g2_abs_max,
+        measured,
+        controller_states,
+        controller_inputs: ctrl_in.into_iter().map(|(n, _)| n).collect(),
+        controller_state,
+        observer: attached.map(|a| (spec.observer.expect("attached").kind, a.omega_o)),
+        monitor,
     })
+}
+
+/// The controller programs' inputs at plant state `x` and reference `yd` with every
+/// estimate consistent: θ̂ = θ, ω̂ = ω, d̂ = 0, any other internal state at its initial value.
+pub fn consistent_inputs(
+    measured: [bool; 3],
+    states: &[ControllerState],
+    x: &[f64; 3],
+    yd: &[f64; 4],
+    buf: &mut Vec<f64>,
+) {
+    buf.clear();
+    buf.extend(x.iter().zip(measured).filter_map(|(v, m)| m.then_some(*v)));
+    buf.extend_from_slice(yd);
+    buf.extend(states.iter().map(|s| match s.name.as_str() {
+        "theta_hat" => x[0],
+        "omega_hat" => x[1],
+        "d_hat" => 0.0,
+        _ => s.initial,
+    }));
+}
+
+/// The law's outputs and state derivatives read only measured states, the reference and
+/// the controller's own states.
+fn check_reads(
+    g: &Graph,
+    names: &[&str],
+    states: [SymbolId; 3],
+    measured: [bool; 3],
+    out: &crate::law::LawDesign,
+) -> Result<(), Vec<DesignError>> {
+    let exprs = out
+        .outputs
+        .iter()
+        .map(|(n, e)| (n.as_str(), *e))
+        .chain(out.states.iter().map(|s| (s.name.as_str(), s.derivative)));
+    for (what, e) in exprs {
+        let free = g.free_symbols(e);
+        for i in (0..3).filter(|&i| !measured[i]) {
+            if free.contains(&states[i]) {
+                return Err(vec![DesignError::at(
+                    "measurement.states",
+                    format!(
+                        "the controller's `{what}` reads {}, which is not measured",
+                        names[i]
+                    ),
+                )]);
+            }
+        }
+    }
+    Ok(())
 }
 
 impl Design {

@@ -11,6 +11,7 @@ pub mod explain;
 pub mod interp;
 pub mod law;
 pub mod module;
+pub mod observer;
 pub mod plausible;
 pub mod spec;
 pub mod strict_feedback;

@@ -32,18 +32,17 @@ const STATIC_U_TOLERANCE: f64 = 1e-3;
 /// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
 /// finite. Angles where no static V_ap exists are reported by the static check instead.
 pub(crate) fn law_non_finite(
-    controller: &Program,
+    mut controller: impl FnMut(&[f64; 7], &mut [f64; 5]),
     static_vap2: &Program,
     p: &Params,
     c: [f64; 3],
     barrier_domain: bool,
 ) -> Option<LawSample> {
-    let mut ctl = Evaluator::new(controller);
     let mut st = Evaluator::new(static_vap2);
     let names = crate::design::CONTROLLER_OUTPUTS;
     let mut out = [0.0; 5];
     let mut probe = |x: [f64; 7], out: &mut [f64; 5]| -> Option<LawSample> {
-        ctl.eval(&x, out);
+        controller(&x, out);
         out.iter().position(|v| !v.is_finite()).map(|i| LawSample {
             inputs: x,
             output: names[i],

@@ -35,6 +35,7 @@ pub struct GainSign {
 /// order in which nodes enter the graph is the evaluation order of the emitted code (sums
 /// are sorted by node id), so each stage creates its nodes in derivation order, and the
 /// sign checks work on a scratch copy of the graph.
+#[derive(Clone)]
 pub struct StrictFeedback {
     /// x1 = θ, x2 = ω, x3 = v_ap as expressions of the measured states (θ, ω, V_ap).
     pub x: [NodeId; 3],

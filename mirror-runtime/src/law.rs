@@ -16,7 +16,7 @@
 
 use core::ops::{Add, Div, Mul, Sub};
 
-use crate::traits::Controller;
+use crate::traits::{ControlOutput, Controller};
 
 /// The arithmetic a sampled controller's state update needs: f32 and f64.
 pub trait Real:
@@ -88,6 +88,115 @@ impl<T: Real, C: Controller<T>> StatefulController<T> for C {
     }
 
     fn state_derivative(&self, _xc: &[T], _y: &[T], _yd: &[T; 4], _dxc: &mut [T]) {}
+}
+
+/// The most internal states a controller may have in [`simulate_loop`](crate::sim::simulate_loop)
+/// (the closed loop's state is `[θ, ω, V_ap, x_c]`, at most 3 + this long).
+pub const MAX_CONTROLLER_STATES: usize = 8;
+
+/// A controller as the simulator runs it, with the dimension of its internal state known at
+/// run time (an interpreted law, or a compiled [`StatefulController`] through [`Stateful`]).
+///
+/// The simulator knows the whole plant state and passes it; the controller reads what it
+/// measures. `control` returns u and the signals the simulator monitors: the errors z_i
+/// against the barrier bounds and α2.
+pub trait LoopController {
+    /// Dimension of x_c (at most [`MAX_CONTROLLER_STATES`]).
+    fn states(&self) -> usize {
+        0
+    }
+    /// The name of internal state `i` (as trace columns name it).
+    fn state_name(&self, _i: usize) -> &str {
+        ""
+    }
+    /// x_c(0), written into `xc` (`states()` long).
+    fn initial_state(&self, _xc: &mut [f64]) {}
+    /// A typical magnitude of internal state `i` (its absolute integration tolerance scales
+    /// with it).
+    fn state_scale(&self, _i: usize) -> f64 {
+        1.0
+    }
+    /// u and the monitored signals at internal state `xc`, plant state `x` and reference
+    /// `yd = [y_d, ẏ_d, ÿ_d, y_d‴]`.
+    fn control(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput;
+    /// ẋ_c for the same arguments, written into `dxc` (nothing when there is no state).
+    fn state_derivative(&self, _xc: &[f64], _x: &[f64; 3], _yd: &[f64; 4], _dxc: &mut [f64]) {}
+    /// The barrier bounds `[κ1, κ2, κ3]` the monitored z_i are checked against.
+    fn kappa(&self) -> [f64; 3];
+}
+
+/// A stateless [`Controller`] as a [`LoopController`].
+#[derive(Clone, Copy, Debug)]
+pub struct Static<'a, C: ?Sized>(pub &'a C);
+
+impl<C: Controller + ?Sized> LoopController for Static<'_, C> {
+    fn control(&self, _xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        self.0.control(x, yd)
+    }
+
+    fn kappa(&self) -> [f64; 3] {
+        self.0.kappa()
+    }
+}
+
+/// A compiled [`StatefulController`] whose outputs are `u, z1, z2, z3, alpha2` (every
+/// generated law), as a [`LoopController`], with its initial state and barrier bounds.
+#[derive(Clone, Debug)]
+pub struct Stateful<'a, C, const NC: usize> {
+    /// The law.
+    pub law: &'a C,
+    /// x_c(0).
+    pub initial: [f64; NC],
+    /// Typical magnitudes of x_c.
+    pub scale: [f64; NC],
+    /// Names of x_c.
+    pub names: [&'static str; NC],
+    /// The barrier bounds.
+    pub kappa: [f64; 3],
+}
+
+impl<C: StatefulController<f64>, const NC: usize> LoopController for Stateful<'_, C, NC> {
+    fn states(&self) -> usize {
+        NC
+    }
+    fn state_name(&self, i: usize) -> &str {
+        self.names[i]
+    }
+    fn initial_state(&self, xc: &mut [f64]) {
+        xc.copy_from_slice(&self.initial);
+    }
+    fn state_scale(&self, i: usize) -> f64 {
+        self.scale[i]
+    }
+    fn control(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        let mut y = [0.0; 3];
+        for (k, &i) in C::MEASURED.iter().enumerate() {
+            y[k] = x[i];
+        }
+        let mut out = [0.0; 8];
+        self.law.outputs(
+            xc,
+            &y[..C::MEASURED.len()],
+            yd,
+            &mut out[..C::OUTPUTS.len()],
+        );
+        ControlOutput {
+            u: out[0],
+            z: [out[1], out[2], out[3]],
+            alpha2: out[4],
+        }
+    }
+    fn state_derivative(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], dxc: &mut [f64]) {
+        let mut y = [0.0; 3];
+        for (k, &i) in C::MEASURED.iter().enumerate() {
+            y[k] = x[i];
+        }
+        self.law
+            .state_derivative(xc, &y[..C::MEASURED.len()], yd, dxc);
+    }
+    fn kappa(&self) -> [f64; 3] {
+        self.kappa
+    }
 }
 
 /// A law in sampled-data form: `NC` internal states, `NY` measured states, `NO` outputs.
@@ -178,7 +287,6 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::traits::ControlOutput;
 
     /// u = kp·e + ki·∫e with e = y_d − θ: one internal state, measuring θ only.
     struct Pi {

@@ -21,10 +21,14 @@ pub mod plot;
 pub mod trace;
 
 pub use integrate::{Dp45, Dp45Options, IntegrateError, Rodas, Stats, Stepper};
-pub use law::{Real, Sampled, SampledStateless, StatefulController};
+pub use law::{
+    LoopController, Real, Sampled, SampledStateless, Stateful, StatefulController, Static,
+    MAX_CONTROLLER_STATES,
+};
 pub use reference::{quintic, Scan, Setpoint, SetpointError};
 pub use sim::{
-    initial_state, inside_barrier, simulate, BarrierPolicy, Integrator, Metrics, Mode, NoObserver,
-    Observer, Range, Sample, SampledMethod, SimError, SimOptions, SimResult, Start, StopReason,
+    initial_loop, initial_state, inside_barrier, simulate, simulate_loop, BarrierPolicy,
+    Integrator, Metrics, Mode, NoObserver, Observer, Range, Sample, SampledMethod, SimError,
+    SimOptions, SimResult, Start, StopReason,
 };
 pub use traits::{ControlOutput, Controller, Plant, Reference};

@@ -7,7 +7,7 @@ use mirror::codegen::InterpretedDevice;
 use mirror::codegen::{
     builtin_devices, derive, load_spec, parse_spec, Design, DeviceSpec, SpecLoadError,
 };
-use mirror::runtime::{ControlOutput, Controller, Plant};
+use mirror::runtime::{ControlOutput, Controller, LoopController, Plant};
 
 use super::{CliError, DeviceArgs};
 
@@ -101,16 +101,62 @@ impl Plant for Loaded {
 impl Controller for Loaded {
     fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
         match &self.backend {
-            Backend::Interpreted(d) => d.control(x, yd),
-            Backend::Compiled { device, .. } => device.control(x, yd),
+            Backend::Interpreted(d) => Controller::control(&**d, x, yd),
+            Backend::Compiled { device, .. } => Controller::control(&**device, x, yd),
         }
     }
 
     fn kappa(&self) -> [f64; 3] {
         match &self.backend {
-            Backend::Interpreted(d) => d.kappa(),
-            Backend::Compiled { device, .. } => device.kappa(),
+            Backend::Interpreted(d) => Controller::kappa(&**d),
+            Backend::Compiled { device, .. } => Controller::kappa(&**device),
         }
+    }
+}
+
+impl LoopController for Loaded {
+    fn states(&self) -> usize {
+        match &self.backend {
+            Backend::Interpreted(d) => d.states(),
+            Backend::Compiled { .. } => 0,
+        }
+    }
+
+    fn state_name(&self, i: usize) -> &str {
+        match &self.backend {
+            Backend::Interpreted(d) => d.state_name(i),
+            Backend::Compiled { .. } => "",
+        }
+    }
+
+    fn initial_state(&self, xc: &mut [f64]) {
+        if let Backend::Interpreted(d) = &self.backend {
+            d.initial_state(xc)
+        }
+    }
+
+    fn state_scale(&self, i: usize) -> f64 {
+        match &self.backend {
+            Backend::Interpreted(d) => d.state_scale(i),
+            Backend::Compiled { .. } => 1.0,
+        }
+    }
+
+    fn control(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        match &self.backend {
+            Backend::Interpreted(d) => LoopController::control(&**d, xc, x, yd),
+            Backend::Compiled { device, .. } => Controller::control(&**device, x, yd),
+        }
+    }
+
+    fn state_derivative(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], dxc: &mut [f64]) {
+        if let Backend::Interpreted(d) = &self.backend {
+            d.state_derivative(xc, x, yd, dxc)
+        }
+    }
+
+    fn kappa(&self) -> [f64; 3] {
+        Controller::kappa(self)
     }
 }
 

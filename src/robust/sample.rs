@@ -1,7 +1,7 @@
 //! One sample: the perturbed run of the nominal controller and its outcome.
 
 use mirror_codegen::{derive, Design, InterpretedDevice};
-use mirror_runtime::{simulate, Sample, SimError, StopReason};
+use mirror_runtime::{simulate_loop, Sample, SimError, StopReason};
 use serde_json::{json, Value};
 
 use super::perturb::{perturbed_spec, Factors};
@@ -181,7 +181,7 @@ impl Study<'_> {
                 }
             }
         };
-        let r = match simulate(&sat, &noisy, &s.scenario.reference, &opts, &mut obs) {
+        let r = match simulate_loop(&sat, &noisy, &s.scenario.reference, &opts, &mut obs) {
             Ok(r) => r,
             Err(e) => {
                 let reason = match e {

@@ -1,6 +1,6 @@
 //! Wrappers around the nominal design: measurement noise and the amplifier limit.
 
-use mirror_runtime::{ControlOutput, Controller, Plant};
+use mirror_runtime::{ControlOutput, LoopController, Plant};
 
 use super::random::Rng;
 
@@ -15,7 +15,7 @@ pub struct NoisyController<'a, C> {
     rng: std::cell::RefCell<Rng>,
 }
 
-impl<'a, C: Controller> NoisyController<'a, C> {
+impl<'a, C: LoopController> NoisyController<'a, C> {
     /// Wraps `inner` with noise of standard deviations `sigma` = (θ rad, ω rad/s, V_ap V).
     pub fn new(inner: &'a C, sigma: [f64; 3], seed: u64) -> Self {
         NoisyController {
@@ -26,12 +26,9 @@ impl<'a, C: Controller> NoisyController<'a, C> {
     }
 }
 
-impl<C: Controller> Controller for NoisyController<'_, C> {
-    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
-        let truth = self.inner.control(x, yd);
-        if self.sigma.iter().all(|s| *s == 0.0) {
-            return truth;
-        }
+impl<C: LoopController> NoisyController<'_, C> {
+    /// `x` plus fresh noise draws.
+    fn measure(&self, x: &[f64; 3]) -> [f64; 3] {
         let mut rng = self.rng.borrow_mut();
         let mut xm = *x;
         for (xi, s) in xm.iter_mut().zip(self.sigma) {
@@ -39,12 +36,47 @@ impl<C: Controller> Controller for NoisyController<'_, C> {
                 *xi += s * rng.gauss();
             }
         }
-        let measured = self.inner.control(&xm, yd);
+        xm
+    }
+}
+
+/// The controller's internal states (an observer, estimates) are driven by the noisy
+/// measurement too, with fresh draws at every call.
+impl<C: LoopController> LoopController for NoisyController<'_, C> {
+    fn states(&self) -> usize {
+        self.inner.states()
+    }
+
+    fn state_name(&self, i: usize) -> &str {
+        self.inner.state_name(i)
+    }
+
+    fn initial_state(&self, xc: &mut [f64]) {
+        self.inner.initial_state(xc)
+    }
+
+    fn state_scale(&self, i: usize) -> f64 {
+        self.inner.state_scale(i)
+    }
+
+    fn control(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        let truth = self.inner.control(xc, x, yd);
+        if self.sigma.iter().all(|s| *s == 0.0) {
+            return truth;
+        }
+        let measured = self.inner.control(xc, &self.measure(x), yd);
         ControlOutput {
             u: measured.u,
             z: truth.z,
             alpha2: truth.alpha2,
         }
+    }
+
+    fn state_derivative(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], dxc: &mut [f64]) {
+        if self.sigma.iter().all(|s| *s == 0.0) {
+            return self.inner.state_derivative(xc, x, yd, dxc);
+        }
+        self.inner.state_derivative(xc, &self.measure(x), yd, dxc)
     }
 
     fn kappa(&self) -> [f64; 3] {

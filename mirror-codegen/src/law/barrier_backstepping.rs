@@ -122,6 +122,7 @@ impl ControlLaw for BarrierBackstepping {
             gains,
             conditions,
             steps,
+            states: Vec::new(),
         })
     }
 }

@@ -165,6 +165,7 @@ impl ControlLaw for FlatnessFeedback {
             },
             conditions,
             steps,
+            states: Vec::new(),
         })
     }
 }

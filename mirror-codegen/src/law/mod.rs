@@ -46,6 +46,30 @@ pub struct LawDesign {
     pub conditions: Conditions,
     /// The named steps of the derivation, in order, for [`crate::explain()`].
     pub steps: Vec<LawStep>,
+    /// The controller's internal states (estimates, observer states), in order; empty for a
+    /// static law such as the paper's. The outputs and the derivatives may read these
+    /// symbols, the measured plant states and the reference, nothing else.
+    pub states: Vec<LawState>,
+}
+
+/// One internal state x_c,i of a controller: an estimate or an observer state, with its
+/// derivative ẋ_c,i (the update or observer law) as an expression.
+#[derive(Clone, Debug)]
+pub struct LawState {
+    /// Its identifier, as generated code and trace columns name it (e.g. `omega_hat`).
+    pub name: String,
+    /// Its symbol on the graph, an input of the controller programs.
+    pub symbol: SymbolId,
+    /// ẋ_c,i as an expression of the measured states, the reference and the x_c symbols.
+    pub derivative: NodeId,
+    /// x_c,i(0).
+    pub initial: f64,
+    /// A typical magnitude (sets the integrator's absolute tolerance on it).
+    pub scale: f64,
+    /// Its unit, e.g. `rad/s`.
+    pub unit: &'static str,
+    /// What it is, in a few words (e.g. `estimate of ω`).
+    pub doc: String,
 }
 
 /// One named step of a law's derivation, as [`crate::explain()`] prints it.

@@ -233,6 +233,59 @@ pub struct Controller {
     pub bandwidth_hz: Option<f64>,
 }
 
+/// The `[measurement]` table: which plant states the controller reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Measurement {
+    /// Whether θ, ω and V_ap are measured (all three when the table is absent).
+    pub states: [bool; 3],
+}
+
+impl Default for Measurement {
+    fn default() -> Self {
+        Measurement { states: [true; 3] }
+    }
+}
+
+/// The plant states' names as `[measurement] states` takes them.
+pub const STATE_NAMES: [&str; 3] = ["theta", "omega", "vap"];
+
+/// An observer's structure (`[observer] kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObserverKind {
+    /// High-gain observer of (θ, ω) driven by the torque model (Khalil).
+    HighGain,
+    /// Extended-state observer of (θ, ω) and a lumped torque disturbance d (Han, Gao); the
+    /// law cancels the estimate d̂.
+    ExtendedState,
+}
+
+impl ObserverKind {
+    /// Every kind with its spec name.
+    pub const ALL: [(&'static str, ObserverKind); 2] = [
+        ("high_gain", ObserverKind::HighGain),
+        ("extended_state", ObserverKind::ExtendedState),
+    ];
+
+    /// The spec name (`high_gain`, `extended_state`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ObserverKind::HighGain => "high_gain",
+            ObserverKind::ExtendedState => "extended_state",
+        }
+    }
+}
+
+/// The `[observer]` table: an observer for the unmeasured ω, combined with the law by
+/// certainty equivalence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observer {
+    /// Its structure.
+    pub kind: ObserverKind,
+    /// Its bandwidth (Hz): every observer pole at −2π·bandwidth_hz; when absent, five times
+    /// the law's fastest rate.
+    pub bandwidth_hz: Option<f64>,
+}
+
 /// A parsed and validated device specification, in SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeviceSpec {
@@ -254,6 +307,10 @@ pub struct DeviceSpec {
     pub operation: Operation,
     /// Controller parameters.
     pub controller: Controller,
+    /// What the controller measures.
+    pub measurement: Measurement,
+    /// The observer of the unmeasured states, if any.
+    pub observer: Option<Observer>,
     /// Where each key is written in the source (key path → line, column), for errors found
     /// after parsing (design checks). Empty for specs built in code.
     pub locations: BTreeMap<String, SourceLoc>,

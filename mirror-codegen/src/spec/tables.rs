@@ -50,6 +50,14 @@ impl Cx<'_> {
         let controller = self
             .table(&rt, "controller", true)
             .and_then(|t| self.controller(&t));
+        let measurement = match self.table(&rt, "measurement", false) {
+            Some(t) => self.measurement(&t),
+            None => Some(Measurement::default()),
+        };
+        let observer = match self.table(&rt, "observer", false) {
+            Some(t) => self.observer(&t).map(Some),
+            None => Some(None),
+        };
         Some(DeviceSpec {
             name: name?,
             description: description?,
@@ -60,6 +68,8 @@ impl Cx<'_> {
             electrical: electrical?,
             operation: operation?,
             controller: controller?,
+            measurement: measurement?,
+            observer: observer?,
             locations: BTreeMap::new(),
         })
     }
@@ -517,5 +527,123 @@ impl Cx<'_> {
                 None
             }
         }
+    }
+
+    /// `[measurement] states`, a non-empty list of distinct plant state names that includes θ.
+    pub(super) fn measurement(&mut self, t: &Tbl<'_>) -> Option<Measurement> {
+        self.unknown_keys(t, MEASUREMENT_KEYS);
+        let path = t.key_path("states");
+        let (k, n) = match t.get("states") {
+            None => {
+                self.missing(
+                    t,
+                    "states",
+                    "the measured states, e.g. `[\"theta\", \"vap\"]`",
+                );
+                return None;
+            }
+            Some(kn) => kn,
+        };
+        let items = match &n.value {
+            Raw::Array(items) => items,
+            other => {
+                self.wrong_type(&path, node_span(k, n), "an array of state names", other);
+                return None;
+            }
+        };
+        let mut states = [false; 3];
+        let mut ok = true;
+        for item in items {
+            let span = item.span.clone().unwrap_or_else(|| node_span(k, n));
+            match &item.value {
+                Raw::Str(s) => match STATE_NAMES.iter().position(|m| *m == s.as_str()) {
+                    Some(i) if states[i] => {
+                        self.err(&path, span, format!("state `{s}` is listed twice"));
+                        ok = false;
+                    }
+                    Some(i) => states[i] = true,
+                    None => {
+                        let hint = match did_you_mean(s, &STATE_NAMES) {
+                            Some(m) => format!("did you mean `{m}`?"),
+                            None => "the states are `theta`, `omega` and `vap`".to_string(),
+                        };
+                        self.err(&path, span, format!("unknown state `{s}`; {hint}"));
+                        ok = false;
+                    }
+                },
+                other => {
+                    self.wrong_type(&path, span, "a state name (a string)", other);
+                    ok = false;
+                }
+            }
+        }
+        if ok && !states[0] {
+            self.err(
+                &path,
+                node_span(k, n),
+                "θ must be measured (`\"theta\"` in `measurement.states`): no observer here \
+                 reconstructs the tilt from the other states"
+                    .to_string(),
+            );
+            ok = false;
+        }
+        if ok && !states[2] {
+            self.err(
+                &path,
+                node_span(k, n),
+                "V_ap must be measured (`\"vap\"` in `measurement.states`): the laws cancel \
+                 the electrostatic torque, which needs the applied voltage"
+                    .to_string(),
+            );
+            ok = false;
+        }
+        ok.then_some(Measurement { states })
+    }
+
+    /// `[observer]`: `kind` (required) and `bandwidth_hz`.
+    pub(super) fn observer(&mut self, t: &Tbl<'_>) -> Option<Observer> {
+        self.unknown_keys(t, OBSERVER_KEYS);
+        let names: Vec<&'static str> = ObserverKind::ALL.iter().map(|(n, _)| *n).collect();
+        let kind = match t.get("kind") {
+            None => {
+                self.missing(t, "kind", "`high_gain` or `extended_state`");
+                None
+            }
+            Some((
+                _,
+                Node {
+                    value: Raw::Str(s),
+                    span,
+                },
+            )) => match ObserverKind::ALL.iter().find(|(n, _)| *n == s.as_str()) {
+                Some((_, k)) => Some(*k),
+                None => {
+                    let hint = match did_you_mean(s, &names) {
+                        Some(m) => format!("did you mean `{m}`?"),
+                        None => "the kinds are `high_gain` and `extended_state`".to_string(),
+                    };
+                    self.err(
+                        &t.key_path("kind"),
+                        span.clone().unwrap_or(0..0),
+                        format!("unknown observer kind `{s}`; {hint}"),
+                    );
+                    None
+                }
+            },
+            Some((k, n)) => {
+                self.wrong_type(&t.key_path("kind"), node_span(k, n), "a string", &n.value);
+                None
+            }
+        };
+        let bandwidth_hz = match t.get("bandwidth_hz") {
+            None => Some(None),
+            Some((k, n)) => self
+                .as_number(&t.key_path("bandwidth_hz"), k, n, Bound::Positive)
+                .map(Some),
+        };
+        Some(Observer {
+            kind: kind?,
+            bandwidth_hz: bandwidth_hz?,
+        })
     }
 }

@@ -65,6 +65,8 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "electrical",
     "operation",
     "controller",
+    "measurement",
+    "observer",
 ];
 pub(super) const DEVICE_KEYS: &[&str] = &["name", "description"];
 pub(super) const CAPACITANCE_KEYS: &[&str] = &["gamma", "c0", "normalize"];
@@ -77,6 +79,8 @@ pub(super) const OPERATION_KEYS: &[&str] = &[
     "theta_min_deg",
     "theta_max_deg",
 ];
+pub(super) const MEASUREMENT_KEYS: &[&str] = &["states"];
+pub(super) const OBSERVER_KEYS: &[&str] = &["kind", "bandwidth_hz"];
 pub(super) const CONTROLLER_KEYS: &[&str] = &["law", "kappa", "k", "sigma", "c", "bandwidth_hz"];
 
 pub(super) fn node_span(k: &Key, n: &Node) -> Range<usize> {

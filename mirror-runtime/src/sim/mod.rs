@@ -1,0 +1,349 @@
+//! Closed-loop simulation of a [`Plant`] under a [`Controller`] tracking a [`Reference`].
+//!
+//! Allocation-free: traces go to an [`Observer`] at fixed output times (dense output), and the
+//! run returns a [`SimResult`] with metrics, the initial errors `z(0)` and a [`StopReason`].
+
+use crate::integrate::{Dp45Options, Stats};
+pub use crate::law::MAX_CONTROLLER_STATES;
+
+mod run;
+pub use run::{initial_loop, initial_state, simulate, simulate_loop};
+
+/// How the initial state is chosen (paper-corrections §11).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Start {
+    /// Rest: θ = 0, ω = 0, V_ap = V_B.
+    Rest,
+    /// Pre-charged: θ = 0, ω = 0, V_ap = √α2(0), with α2(0) from the controller at the rest
+    /// state and y_d(0), so that z3(0) = 0. α2(0) ≤ 0 is [`SimError::PrechargeInfeasible`].
+    Precharge,
+    /// An explicit state `[θ, ω, V_ap]`.
+    State([f64; 3]),
+}
+
+/// How the controller is connected to the plant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// u = controller(x, y_d(t)) inside the right-hand side, integrated with
+    /// [`SimOptions::integrator`].
+    Continuous,
+    /// Controller sampled at `rate_hz` with a zero-order hold on u.
+    Sampled {
+        /// Sampling rate F, in Hz.
+        rate_hz: f64,
+        /// Integrator between samples.
+        method: SampledMethod,
+    },
+}
+
+/// Integrator used between controller samples in [`Mode::Sampled`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SampledMethod {
+    /// Fixed-step RK4 with this many steps per sampling period (≥ 1).
+    Rk4 {
+        /// RK4 steps per sampling period.
+        substeps: u32,
+    },
+    /// Adaptive Dormand–Prince 5(4), restarted at every sample.
+    Dp45,
+}
+
+/// The adaptive integrator of the continuous closed loop ([`Mode::Continuous`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Dormand–Prince 5(4), explicit ([`Dp45`]); its steps are bounded by the loop's stiff
+    /// eigenvalues (gains c ≈ 1e5…5e5 1/s).
+    #[default]
+    Dp45,
+    /// RODAS4, Rosenbrock, L-stable ([`Rodas`]), with a finite-difference Jacobian of the
+    /// closed loop ∂(plant ∘ law)/∂x.
+    Rodas,
+}
+
+impl Integrator {
+    /// Stable name (`dp45`, `rodas`), as the CLI's `--integrator` takes it.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Integrator::Dp45 => "dp45",
+            Integrator::Rodas => "rodas",
+        }
+    }
+}
+
+/// What to do when a barrier bound |z_i| < κ_i is violated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BarrierPolicy {
+    /// Record it in the metrics and keep simulating (the default).
+    Flag,
+    /// Stop the run with [`StopReason::BarrierViolated`].
+    Stop,
+}
+
+/// Options of a closed-loop run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimOptions {
+    /// End time (the simulated-time budget), in s.
+    pub t_end: f64,
+    /// Initial-state policy.
+    pub start: Start,
+    /// Continuous or sampled-data control.
+    pub mode: Mode,
+    /// Step-control options (tolerances, step sizes) of the adaptive integrators, DP45 and
+    /// RODAS alike; its `max_steps` is overridden by [`SimOptions::max_steps`].
+    pub dp45: Dp45Options<3>,
+    /// The integrator of the continuous closed loop (sampled runs use [`SampledMethod`]).
+    pub integrator: Integrator,
+    /// Step budget for the whole run (accepted + rejected steps).
+    pub max_steps: u64,
+    /// Observer sample interval, in s; 0 disables samples (metrics then use accepted steps).
+    pub output_interval: f64,
+    /// Allowed tilt range `[θ_min, θ_max]`, in rad; leaving it stops the run.
+    pub theta_range: [f64; 2],
+    /// Reaction to a barrier violation.
+    pub barrier: BarrierPolicy,
+}
+
+impl SimOptions {
+    /// Defaults for a run to `t_end`: pre-charged start, continuous [`Integrator::Dp45`] with
+    /// [`Dp45Options::default`] and `h_max` = 10 µs, 1 µs samples, 10⁷ steps, no θ limit,
+    /// flag-and-continue on barrier violations.
+    pub fn new(t_end: f64) -> Self {
+        Self {
+            t_end,
+            start: Start::Precharge,
+            mode: Mode::Continuous,
+            dp45: Dp45Options {
+                h_max: 1e-5,
+                ..Dp45Options::default()
+            },
+            integrator: Integrator::Dp45,
+            max_steps: 10_000_000,
+            output_interval: 1e-6,
+            theta_range: [f64::NEG_INFINITY, f64::INFINITY],
+            barrier: BarrierPolicy::Flag,
+        }
+    }
+}
+
+/// Why a run ended; [`StopReason::as_str`] gives a stable snake_case name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize))]
+#[cfg_attr(feature = "std", serde(rename_all = "snake_case"))]
+pub enum StopReason {
+    /// Reached `t_end`.
+    Completed,
+    /// A barrier bound was violated and [`BarrierPolicy::Stop`] was chosen.
+    BarrierViolated,
+    /// θ left `theta_range`.
+    ThetaOutOfRange,
+    /// NaN or infinity in the state, the control or the RHS.
+    NonFinite,
+    /// The integrator needed a step below `h_min`.
+    StepSizeUnderflow,
+    /// The step budget was used up.
+    StepBudgetExhausted,
+}
+
+impl StopReason {
+    /// Stable snake_case name (`completed`, `barrier_violated`, ...).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            StopReason::Completed => "completed",
+            StopReason::BarrierViolated => "barrier_violated",
+            StopReason::ThetaOutOfRange => "theta_out_of_range",
+            StopReason::NonFinite => "non_finite",
+            StopReason::StepSizeUnderflow => "step_size_underflow",
+            StopReason::StepBudgetExhausted => "step_budget_exhausted",
+        }
+    }
+}
+
+impl core::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Errors detected before integrating.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SimError {
+    /// [`Start::Precharge`] needs α2(0) > 0.
+    PrechargeInfeasible {
+        /// The α2(0) the controller returned at the rest state, in V².
+        alpha2: f64,
+    },
+    /// An option is out of range (the text says which).
+    InvalidOptions(&'static str),
+}
+
+impl core::fmt::Display for SimError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SimError::PrechargeInfeasible { alpha2 } => {
+                write!(
+                    f,
+                    "cannot pre-charge: α2(0) = {alpha2:e} V² is not positive"
+                )
+            }
+            SimError::InvalidOptions(s) => write!(f, "invalid simulation options: {s}"),
+        }
+    }
+}
+
+/// One trace sample, at an output time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize))]
+pub struct Sample {
+    /// Time, in s.
+    pub t: f64,
+    /// Tilt θ, in rad.
+    pub theta: f64,
+    /// Angular velocity ω, in rad/s.
+    pub omega: f64,
+    /// Actuation voltage V_ap, in V.
+    pub vap: f64,
+    /// Reference y_d, in rad.
+    pub yd: f64,
+    /// Control u (the held value in sampled mode), in V.
+    pub u: f64,
+    /// Tracking error z1, in rad.
+    pub z1: f64,
+    /// Velocity error z2, in rad/s.
+    pub z2: f64,
+    /// Voltage error z3, in V².
+    pub z3: f64,
+}
+
+/// Receives trace samples during a run.
+pub trait Observer {
+    /// Called at every output time, in increasing time order.
+    fn on_sample(&mut self, sample: &Sample);
+    /// Called right after [`Observer::on_sample`] with the controller's internal state x_c
+    /// at that time, when the controller has one.
+    fn on_controller_state(&mut self, _t: f64, _xc: &[f64]) {}
+}
+
+/// An observer that ignores all samples.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoObserver;
+
+impl Observer for NoObserver {
+    fn on_sample(&mut self, _sample: &Sample) {}
+}
+
+/// Any `FnMut(&Sample)` closure is an observer.
+impl<F: FnMut(&Sample)> Observer for F {
+    fn on_sample(&mut self, sample: &Sample) {
+        self(sample)
+    }
+}
+
+/// A closed interval `[min, max]`; empty (`min = +∞, max = −∞`) until something is recorded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize))]
+pub struct Range {
+    /// Smallest value seen.
+    pub min: f64,
+    /// Largest value seen.
+    pub max: f64,
+}
+
+impl Range {
+    /// The empty range.
+    pub const EMPTY: Range = Range {
+        min: f64::INFINITY,
+        max: f64::NEG_INFINITY,
+    };
+
+    /// Widens the range to include `v`.
+    pub fn add(&mut self, v: f64) {
+        self.min = self.min.min(v);
+        self.max = self.max.max(v);
+    }
+}
+
+/// Metrics of a run, taken at accepted steps and output samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize))]
+pub struct Metrics {
+    /// max |θ − y_d|, in rad.
+    pub max_abs_error: f64,
+    /// RMS of θ − y_d over time (trapezoidal on the output grid, or on accepted steps when
+    /// samples are off), in rad.
+    pub rms_error: f64,
+    /// Range of θ, in rad.
+    pub theta: Range,
+    /// Range of ω, in rad/s.
+    pub omega: Range,
+    /// Range of V_ap, in V.
+    pub vap: Range,
+    /// Range of u, in V.
+    pub u: Range,
+    /// max |z_i| over the run.
+    pub max_abs_z: [f64; 3],
+    /// max |z_i| / κ_i over the run (< 1 means inside the barrier domain).
+    pub max_z_over_kappa: [f64; 3],
+    /// Whether |z_i| ≥ κ_i happened at any checked time (including t = 0).
+    pub barrier_violated: bool,
+    /// First time a barrier bound was violated, in s.
+    pub first_violation_t: Option<f64>,
+    /// Integrator work (accepted, rejected steps and RHS evaluations).
+    pub stats: Stats,
+    /// Controller evaluations outside the RHS (monitoring, samples, held controls).
+    pub controller_evals: u64,
+    /// Samples delivered to the observer.
+    pub samples: u64,
+}
+
+impl Metrics {
+    fn new() -> Self {
+        Self {
+            max_abs_error: 0.0,
+            rms_error: 0.0,
+            theta: Range::EMPTY,
+            omega: Range::EMPTY,
+            vap: Range::EMPTY,
+            u: Range::EMPTY,
+            max_abs_z: [0.0; 3],
+            max_z_over_kappa: [0.0; 3],
+            barrier_violated: false,
+            first_violation_t: None,
+            stats: Stats::default(),
+            controller_evals: 0,
+            samples: 0,
+        }
+    }
+}
+
+/// Outcome of [`simulate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize))]
+pub struct SimResult {
+    /// Why the run ended.
+    pub stop_reason: StopReason,
+    /// Time reached, in s.
+    pub t_final: f64,
+    /// Initial state `[θ, ω, V_ap]`.
+    pub x0: [f64; 3],
+    /// Final state.
+    pub x_final: [f64; 3],
+    /// Initial errors z(0) = (z1, z2, z3) at t = 0.
+    pub z0: [f64; 3],
+    /// Whether |z_i(0)| < κ_i for all i (the barrier domain (27)).
+    pub z0_inside: bool,
+    /// α2 at the initial state, in V².
+    pub alpha2_0: f64,
+    /// The controller's barrier bounds κ.
+    pub kappa: [f64; 3],
+    /// The number of the controller's internal states (0 for a static law).
+    pub controller_states: usize,
+    /// The controller's internal state at the end (the first `controller_states` entries).
+    pub xc_final: [f64; MAX_CONTROLLER_STATES],
+    /// Metrics of the run.
+    pub metrics: Metrics,
+}
+
+/// Whether `|z_i| < κ_i` for all three errors.
+pub fn inside_barrier(z: &[f64; 3], kappa: &[f64; 3]) -> bool {
+    z.iter().zip(kappa).all(|(z, k)| z.abs() < *k)
+}
