@@ -77,7 +77,21 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     );
     let law = crate::law::law(design.law).expect("a design's law is registered");
     let controller = emit_fn(&design.controller, "controller", law.controller_doc(), &eo);
-    let lyap = emit_fn(&design.lyapunov, "lyapunov", law.lyapunov_doc(), &eo);
+    let lyap = emit_fn(
+        &design.lyapunov,
+        "lyapunov",
+        &lyapunov_doc(design, law.lyapunov_doc()),
+        &eo,
+    );
+    let state_fn = design.controller_state.as_ref().map(|p| {
+        emit_fn(
+            p,
+            "controller_state",
+            "Derivative ẋ_c of the controller's internal state (`STATE_NAMES` order) from the same inputs as `controller`.",
+            &eo,
+        )
+    });
+    let device_law = device_law_impl(design, &rt, &ty, opts.float);
     let doc = module_doc(design);
     quote! {
         #doc
@@ -88,6 +102,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             #family
             #plant
             #controller
+            #state_fn
             #lyap
 
             /// The device: plant (7) and controller (21) behind the runtime traits.
@@ -103,6 +118,28 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
                 }
             }
 
+            #device_law
+        }
+    }
+}
+
+/// The `lyapunov` function's doc: the law's, plus the order of its inputs when the
+/// controller has internal states.
+fn lyapunov_doc(design: &Design, law_doc: &str) -> String {
+    if design.controller_states.is_empty() {
+        law_doc.to_string()
+    } else {
+        format!("{law_doc} Inputs: the true plant state, the reference and the controller's internal state x_c.")
+    }
+}
+
+/// The `Device`'s law: `Controller` for a static law that measures θ, ω and V_ap (the
+/// paper's form), else `StatefulController` with its dimensions, measurement and outputs,
+/// plus the consts `STATES`, `STATE_NAMES`, `INITIAL_STATE` and `MEASURED`.
+fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy) -> TokenStream {
+    let nc = design.controller_states.len();
+    if nc == 0 && design.measured == [true; 3] {
+        return quote! {
             impl #rt::Controller<#ty> for Device {
                 fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
                     let o = controller(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
@@ -111,6 +148,79 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
                 fn kappa(&self) -> [#ty; 3] {
                     KAPPA
                 }
+            }
+        };
+    }
+    let un = proc_macro2::Literal::usize_unsuffixed;
+    let measured: Vec<proc_macro2::Literal> =
+        (0..3).filter(|&i| design.measured[i]).map(un).collect();
+    let measured_idx: Vec<usize> = (0..3).filter(|&i| design.measured[i]).collect();
+    let ny = un(measured.len());
+    let y_args = (0..measured.len()).map(|k| {
+        let k = un(k);
+        quote!(y[#k])
+    });
+    let xc_args: Vec<TokenStream> = (0..nc)
+        .map(|k| {
+            let k = un(k);
+            quote!(xc[#k])
+        })
+        .collect();
+    let nc_lit = un(nc);
+    let args = quote!(#(#y_args,)* yd[0], yd[1], yd[2], yd[3] #(, #xc_args)*);
+    let names = design.controller_states.iter().map(|s| s.name.as_str());
+    let init: Vec<TokenStream> = design
+        .controller_states
+        .iter()
+        .map(|s| literal(s.initial, f))
+        .collect();
+    let state_docs = design
+        .controller_states
+        .iter()
+        .map(|s| format!("`{}`: {} ({})", s.name, s.doc, s.unit))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let names_doc = doc_attrs(&format!(
+        "Names of the controller's internal states: {state_docs}."
+    ));
+    let measured_doc = doc_attrs(&format!(
+        "The plant states the controller reads, as indices into [θ, ω, V_ap]: {}.",
+        measured_idx
+            .iter()
+            .map(|&i| crate::spec::STATE_NAMES[i])
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    let derivative = if nc > 0 {
+        quote! {
+            let d = controller_state(#args);
+            dxc[..#nc_lit].copy_from_slice(&d);
+        }
+    } else {
+        quote!(let _ = (xc, y, yd, dxc);)
+    };
+    quote! {
+        /// Number of the controller's internal states.
+        pub const STATES: usize = #nc_lit;
+        #names_doc
+        pub const STATE_NAMES: [&str; #nc_lit] = [#(#names),*];
+        /// The controller's initial internal state x_c(0).
+        pub const INITIAL_STATE: [#ty; #nc_lit] = [#(#init),*];
+        #measured_doc
+        pub const MEASURED: [usize; #ny] = [#(#measured),*];
+
+        impl #rt::StatefulController<#ty> for Device {
+            const STATES: usize = STATES;
+            const MEASURED: &'static [usize] = &MEASURED;
+            const OUTPUTS: &'static [&'static str] = &["u", "z1", "z2", "z3", "alpha2"];
+
+            fn outputs(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], out: &mut [#ty]) {
+                let o = controller(#args);
+                out[..5].copy_from_slice(&o);
+            }
+
+            fn state_derivative(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], dxc: &mut [#ty]) {
+                #derivative
             }
         }
     }

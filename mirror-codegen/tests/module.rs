@@ -175,3 +175,65 @@ fn flatness_feedback_module_and_report() {
     insta::assert_snapshot!("module_rectangular_flatness", code);
     insta::assert_snapshot!("report_rectangular_flatness", report(&d));
 }
+
+/// A controller with internal states: the flatness law reading θ and V_ap only, with an
+/// extended-state observer. The module carries `controller_state`, the consts `STATES`,
+/// `STATE_NAMES`, `INITIAL_STATE`, `MEASURED`, and a `StatefulController` impl; the
+/// observer's gains are those of (s + ω_o)³.
+#[test]
+fn observer_module_is_stateful() {
+    let src = builtin_devices()[0].1.replace(
+        "sigma = [0.5, 0.5]",
+        "law = \"flatness_feedback\"\nbandwidth_hz = 5000.0\n\n[measurement]\nstates = [\"theta\", \"vap\"]\n\n[observer]\nkind = \"extended_state\"\nbandwidth_hz = 16000.0",
+    );
+    let d = derive(&parse_spec(&src).expect("spec")).expect("design");
+    assert!(d.failures().is_empty(), "{:?}", d.failures());
+    assert_eq!(d.measured, [true, false, true]);
+    let names: Vec<&str> = d
+        .controller_states
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    assert_eq!(names, ["theta_hat", "omega_hat", "d_hat"]);
+    assert_eq!(
+        d.controller_inputs,
+        [
+            "theta",
+            "vap",
+            "yd",
+            "yd1",
+            "yd2",
+            "yd3",
+            "theta_hat",
+            "omega_hat",
+            "d_hat"
+        ]
+    );
+    let (_, wo) = d.observer.expect("an observer");
+    assert!((wo - 2.0 * std::f64::consts::PI * 16000.0).abs() < 1e-9 * wo);
+    // ẋ_c at θ̂ = θ + e (ω̂ = 0, d̂ = 0 at rest): the innovation terms are l_i·e with
+    // (s + ω_o)³ = s³ + 3ω_o s² + 3ω_o² s + ω_o³.
+    let mut ev = mirror_symbolic::Evaluator::new(d.controller_state.as_ref().expect("ẋ_c"));
+    let e = 1e-7;
+    let vb = d.params.v_bias;
+    let mut at = |th_hat: f64| {
+        let mut out = [0.0; 3];
+        ev.eval(&[0.0, vb, 0.0, 0.0, 0.0, 0.0, th_hat, 0.0, 0.0], &mut out);
+        out
+    };
+    let (base, moved) = (at(0.0), at(-e));
+    let want = [3.0 * wo, 3.0 * wo * wo, wo.powi(3)];
+    for k in 0..3 {
+        let l = (moved[k] - base[k]) / e;
+        assert!(
+            (l - want[k]).abs() < 1e-6 * want[k],
+            "l{} = {l:e}, want {:e}",
+            k + 1,
+            want[k]
+        );
+    }
+    let code = emit_module(&d, &ModuleOptions::default()).expect("emits");
+    assert!(code.contains("impl ::mirror_runtime::StatefulController<f64> for Device"));
+    assert!(!code.contains("impl ::mirror_runtime::Controller<f64> for Device"));
+    insta::assert_snapshot!("module_rectangular_observer", code);
+}

@@ -84,6 +84,7 @@ pub fn emit_fn(program: &Program, name: &str, doc: &str, opts: &EmitOptions) -> 
             clippy::neg_multiply,
             clippy::many_single_char_names,
             clippy::too_many_lines,
+            clippy::too_many_arguments,
             clippy::suboptimal_flops
         )]
         pub fn #name(#(#params),*) -> [#ty; #n] {

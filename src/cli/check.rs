@@ -126,6 +126,9 @@ pub fn report_json(dev: &Loaded) -> Value {
             "source": match g.source { GainSource::Synthesised => "synthesised", GainSource::Given => "given" },
         },
         "law": d.law,
+        "measured_states": (0..3).filter(|&i| d.measured[i]).map(|i| mirror::codegen::spec::STATE_NAMES[i]).collect::<Vec<_>>(),
+        "observer": d.observer.map(|(k, wo)| json!({"kind": k.as_str(), "omega_o_rad_s": wo})),
+        "controller_states": d.controller_states.iter().map(|c| json!({"name": c.name, "unit": c.unit, "initial": c.initial, "doc": c.doc})).collect::<Vec<_>>(),
         "conditions": co.iter().map(|c| (cond_key(c), Value::Bool(c.holds))).collect::<serde_json::Map<_, _>>(),
         "condition_details": co.iter().map(|c| (cond_key(c), cond_json(c))).collect::<serde_json::Map<_, _>>(),
         "vap_static_range_v": ch.vap_static_range,
@@ -140,6 +143,7 @@ pub fn report_json(dev: &Loaded) -> Value {
         },
         "op_counts": {
             "controller": ops_json(&d.controller),
+            "controller_state": d.controller_state.as_ref().map(ops_json),
             "plant": ops_json(&d.plant),
             "gamma_family": ops_json(&d.family),
         },
@@ -273,6 +277,31 @@ pub fn report_text(dev: &Loaded) -> String {
     }
     let _ = writeln!(s, "\ncontroller");
     let _ = writeln!(s, "  {:<30}{}", "law", d.law);
+    if d.measured != [true; 3] || !d.controller_states.is_empty() {
+        let names = ["θ", "ω", "V_ap"];
+        let read: Vec<&str> = (0..3)
+            .filter(|&i| d.measured[i])
+            .map(|i| names[i])
+            .collect();
+        let _ = writeln!(s, "  {:<30}{}", "measures", read.join(", "));
+    }
+    if let Some((kind, wo)) = d.observer {
+        let _ = writeln!(
+            s,
+            "  {:<30}{} (ω_o = {wo:.6e} rad/s = {:.1} Hz)",
+            "observer",
+            kind.as_str(),
+            wo / (2.0 * std::f64::consts::PI)
+        );
+    }
+    if !d.controller_states.is_empty() {
+        let st: Vec<String> = d
+            .controller_states
+            .iter()
+            .map(|c| format!("{} ({})", c.name, c.unit))
+            .collect();
+        let _ = writeln!(s, "  {:<30}{}", "internal states", st.join(", "));
+    }
     let split = |l: &'static str| l.split_once(' ').unwrap_or((l, ""));
     let one_unit = g.labels.iter().all(|l| split(l).1 == split(g.labels[0]).1);
     let mut gains = (0..3)
@@ -328,11 +357,13 @@ pub fn report_text(dev: &Loaded) -> String {
         s,
         "\nprograms (closed-form block; op counts, transcendental calls before → after fusion)"
     );
-    for (name, prog) in [
-        ("controller", &d.controller),
-        ("plant", &d.plant),
-        ("γ family", &d.family),
-    ] {
+    let programs = [
+        Some(("controller", &d.controller)),
+        d.controller_state.as_ref().map(|p| ("ctrl state", p)),
+        Some(("plant", &d.plant)),
+        Some(("γ family", &d.family)),
+    ];
+    for (name, prog) in programs.into_iter().flatten() {
         let c = prog.fallback.op_counts();
         let calls = c
             .calls

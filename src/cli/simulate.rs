@@ -184,14 +184,19 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         );
     }
     if let Some(rate) = opts.sample_rate_hz {
-        let c_max = gains.iter().copied().fold(0.0, f64::max);
+        // The fastest rate of the controller: the law's gains, or its observer.
+        let d = &dev.design;
+        let (c_max, what) = match d.observer {
+            Some((_, wo)) if wo > d.gains.loop_rate => (wo, "the observer's ω_o"),
+            _ => (d.gains.loop_rate, "the law's fastest rate"),
+        };
         if (result.stop_reason != StopReason::Completed || result.metrics.barrier_violated)
             && rate < 2.0 * c_max
         {
             eprintln!(
                 "note: sampled-data control at {rate} Hz holds u for 1/F = {:.3e} s, long against the \
-                 controller's time scale 1/max c_i = {:.3e} s; try --sample-rate-hz ≥ {:.3e} (2·max c_i) \
-                 or continuous control (no --sample-rate-hz)",
+                 controller's time scale 1/r = {:.3e} s ({what}, r = {c_max:.3e} 1/s); try \
+                 --sample-rate-hz ≥ {:.3e} (2·r) or continuous control (no --sample-rate-hz)",
                 1.0 / rate,
                 1.0 / c_max,
                 2.0 * c_max

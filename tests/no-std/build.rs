@@ -1,14 +1,17 @@
 //! Generates every built-in device twice, as `no_std` code: `devices_f64.rs` and
 //! `devices_f32.rs` (the f32 one with series branches re-derived for f32), and with them
 //! `hostile.toml`, a device whose description and γ comment try to become code, and
-//! `rectangular_flatness.toml`, the paper's mirror under the `flatness_feedback` law.
+//! `rectangular_flatness.toml`, the paper's mirror under the `flatness_feedback` law, and
+//! `rectangular_observer.toml`, the same law reading θ and V_ap only, with an
+//! extended-state observer (a controller with internal states).
 fn main() {
-    const DEVICES: [&str; 5] = [
+    const DEVICES: [&str; 6] = [
         "../../geometries/rectangular.toml",
         "../../geometries/parallel_plate.toml",
         "../../geometries/partial_electrode.toml",
         "hostile.toml",
         "rectangular_flatness.toml",
+        "rectangular_observer.toml",
     ];
     for (f32, file) in [(false, "devices_f64.rs"), (true, "devices_f32.rs")] {
         DEVICES

@@ -50,3 +50,64 @@ fn the_f32_module_steps_too() {
     assert!(u.abs() < 1e-2, "u = {u}");
     assert_eq!(law.signal("z3").map(f32::is_finite), Some(true));
 }
+
+/// Runs the observer-based law of `rectangular_observer.toml` as firmware: one `step()` per
+/// sample at `rate_hz`, reading θ and V_ap only; the plant is integrated by RK4 between
+/// samples with u held. Returns (max |θ − y_d|, max |ω̂ − ω|, peak |ω|, final θ).
+fn observer_firmware_run<T, D>(dev: D, init: [T; 3], rate_hz: f64) -> (f64, f64, f64, f64)
+where
+    T: mirror_runtime::Real + Into<f64> + From<f32>,
+    D: StatefulController<T> + Copy,
+    f64dev::rectangular_observer::Device: Plant<f64>,
+{
+    use mirror_runtime::Sampled;
+    let plant = f64dev::rectangular_observer::Device;
+    let mut law = Sampled::<D, T, 3, 2, 5>::new(dev, init);
+    let reference = Setpoint::<16>::paper(0.0, 0.5f64.to_radians()).expect("set-point");
+    let mut x = [0.0, 0.0, plant.bias()];
+    let dt = 1.0 / rate_hz;
+    let steps = (reference.duration() / dt) as usize;
+    let (mut worst, mut worst_obs, mut peak_omega) = (0.0f64, 0.0f64, 0.0f64);
+    let cast = |v: f64| T::from(v as f32);
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let yd = reference.eval(t);
+        let ydt = [cast(yd[0]), cast(yd[1]), cast(yd[2]), cast(yd[3])];
+        let u: f64 = law.step(&[cast(x[0]), cast(x[2])], &ydt, cast(dt)).into();
+        assert!(u.is_finite(), "sample {k}: u = {u}");
+        let v_sp = u + plant.bias();
+        let mut f = |_t: f64, s: &[f64; 3]| plant.rhs(s, v_sp);
+        x = rk4_step(&mut f, t, &x, dt);
+        worst = worst.max((x[0] - yd[0]).abs());
+        let omega_hat: f64 = law.state()[1].into();
+        worst_obs = worst_obs.max((omega_hat - x[1]).abs());
+        peak_omega = peak_omega.max(x[1].abs());
+    }
+    (worst, worst_obs, peak_omega, x[0])
+}
+
+/// Output feedback at a firmware rate: the flatness law with an extended-state observer,
+/// reading θ and V_ap only (no ω sensor), stepped at 200 kHz in f64 and f32, tracks the
+/// 0 → 0.5° → 0 set-point time line and its ω̂ follows ω.
+#[test]
+fn the_observer_based_law_runs_at_200_khz_reading_theta_and_vap_only() {
+    use f64dev::rectangular_observer as m64;
+    assert_eq!(m64::MEASURED, [0, 2]);
+    assert_eq!(m64::STATE_NAMES, ["theta_hat", "omega_hat", "d_hat"]);
+    let (e64, o64, w64, end64) = observer_firmware_run(m64::Device, m64::INITIAL_STATE, 2e5);
+    use f32dev::rectangular_observer as m32;
+    let (e32, o32, w32, end32) = observer_firmware_run(m32::Device, m32::INITIAL_STATE, 2e5);
+    // Measured: max |θ − y_d| = 6.35e-5 rad (κ1/55), |ω̂ − ω| ≤ 0.33 rad/s of a 4.3 rad/s peak.
+    for (e, o, w, end) in [(e64, o64, w64, end64), (e32, o32, w32, end32)] {
+        assert!(e < 1e-4, "max |θ − y_d| = {e:e}");
+        assert!(
+            o < 0.1 * w,
+            "max |ω̂ − ω| = {o:e} against a peak |ω| of {w:e}"
+        );
+        assert!(end.abs() < 1e-8, "final θ = {end:e}");
+    }
+    assert!(
+        (e32 - e64).abs() < 1e-3 * e64,
+        "f32 {e32:e} against f64 {e64:e}"
+    );
+}
