@@ -805,7 +805,11 @@ impl Design {
         };
         for c in self.conditions.iter().filter(|c| !c.holds) {
             push(
-                gains_key,
+                if c.label == "(obs)" {
+                    "observer.bandwidth_hz"
+                } else {
+                    gains_key
+                },
                 format!(
                     "gain condition {} fails: {:.6e} < required {:.6e}",
                     c.label, c.value, c.bound

@@ -81,6 +81,9 @@ cases = {
  "gamma_exp_overflow": sub(G, 'gamma = "sin(theta) / theta * exp(800.0 + theta)"'),
  "gamma_negative_in_range": sub(G, 'gamma = "1.0 - 30.0 * theta"'),
  "cr_only": "\r",
+ "measurement_unknown_state": base + '\n[measurement]\nstates = ["theta", "omgea", "vap"]\n',
+ "measurement_omega_without_observer": base + '\n[measurement]\nstates = ["theta", "vap"]\n',
+ "observer_unknown_kind": base + '\n[measurement]\nstates = ["theta", "vap"]\n\n[observer]\nkind = "extended"\n',
 }
 for name, text in cases.items():
     open(f"tests/bad-inputs/{name}.toml", "w").write(text)

@@ -544,6 +544,7 @@ impl Cx<'_> {
             }
             Some(kn) => kn,
         };
+        self.note(&path, k, n);
         let items = match &n.value {
             Raw::Array(items) => items,
             other => {
@@ -610,13 +611,16 @@ impl Cx<'_> {
                 None
             }
             Some((
-                _,
-                Node {
+                k,
+                n @ Node {
                     value: Raw::Str(s),
                     span,
                 },
             )) => match ObserverKind::ALL.iter().find(|(n, _)| *n == s.as_str()) {
-                Some((_, k)) => Some(*k),
+                Some((_, kind)) => {
+                    self.note(&t.key_path("kind"), k, n);
+                    Some(*kind)
+                }
                 None => {
                     let hint = match did_you_mean(s, &names) {
                         Some(m) => format!("did you mean `{m}`?"),
