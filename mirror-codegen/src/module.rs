@@ -92,6 +92,15 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         )
     });
     let device_law = device_law_impl(design, &rt, &ty, opts.float);
+    let sampling = design.spec.controller.sample_rate_hz.map(|r| {
+        let (rl, tl) = (literal(r, f), literal(1.0 / r, f));
+        quote! {
+            /// The declared firmware sample rate, `[controller] sample_rate_hz`, in Hz.
+            pub const SAMPLE_RATE_HZ: #ty = #rl;
+            /// The sample period T = 1/`SAMPLE_RATE_HZ` to pass to `Sampled::step`, in s.
+            pub const SAMPLE_PERIOD: #ty = #tl;
+        }
+    });
     let doc = module_doc(design);
     quote! {
         #doc
@@ -119,6 +128,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             }
 
             #device_law
+            #sampling
         }
     }
 }

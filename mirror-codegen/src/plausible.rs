@@ -21,6 +21,15 @@ pub struct LawSample {
     pub expected: Option<f64>,
 }
 
+/// Largest rate × sampling period at which the sampled controller keeps its continuous-time
+/// accuracy (ZOH on u, one RK4 step of x_c per sample with the measurement held). Measured on
+/// the built-in rectangular mirror under the flatness law (r·T = 0.47) with an extended-state
+/// observer, sampled at 200 kHz on the 0 → 0.5° → 0 set-points: ω_o·T = 0.47 tracks to
+/// 3.3e-5 rad, 0.50 to 6.4e-5 rad, 0.79 to 2.3e-4 rad, and at 1.26 the set-point is lost. The
+/// error grows with the measurement's hold over the sample, not with RK4's own accuracy
+/// (RK4 is unstable only beyond |λT| = 2.785).
+pub const MAX_RATE_TIMES_PERIOD: f64 = 0.6;
+
 /// Largest one-electrode holding voltage that is plausible for an electrostatic micro-mirror, V.
 const MAX_PLAUSIBLE_VOLTAGE: f64 = 1e5;
 
@@ -412,7 +421,8 @@ impl Design {
     }
 
     /// Warnings (the design still works): geometry parameters and helpers that neither γ nor
-    /// C0 uses, at the key that defines them.
+    /// C0 uses, at the key that defines them, and a declared sample rate too slow for the law
+    /// or its observer.
     pub fn warnings(&self) -> Vec<DesignError> {
         let spec = &self.spec;
         let mut roots = vec![spec.capacitance.gamma.text.as_str()];
@@ -431,6 +441,30 @@ impl Design {
                     ),
                     location: Some((p.loc.line, p.loc.column)),
                 });
+            }
+        }
+        if let Some(rate) = spec.controller.sample_rate_hz {
+            let t = 1.0 / rate;
+            let mut fast = vec![("the law's fastest rate", self.gains.loop_rate)];
+            if let Some((_, wo)) = self.observer {
+                fast.push(("the observer's ω_o", wo));
+            }
+            for (what, r) in fast {
+                if r * t > MAX_RATE_TIMES_PERIOD {
+                    v.push(DesignError {
+                        key: "controller.sample_rate_hz".into(),
+                        message: format!(
+                            "{what} r = {r:.3e} 1/s is fast for sampling at {rate} Hz: r·T = {:.2} > \
+                             {MAX_RATE_TIMES_PERIOD} (the sampled law holds u and steps its state by \
+                             one RK4 step of T = {t:.3e} s); sample at ≥ {:.3e} Hz or lower the rate",
+                            r * t,
+                            r / MAX_RATE_TIMES_PERIOD
+                        ),
+                        location: spec
+                            .location("controller.sample_rate_hz")
+                            .map(|l| (l.line, l.column)),
+                    });
+                }
             }
         }
         for h in &spec.helpers {

@@ -198,7 +198,11 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     }
     super::device::print_warnings(&src.label, &design);
     let range = [design.params.theta_min, design.params.theta_max];
-    let s = settings(a, range, &src.label)?;
+    let mut s = settings(a, range, &src.label)?;
+    if s.sample_rate_hz.is_none() {
+        s.sample_rate_hz = design.spec.controller.sample_rate_hz;
+        s.rate_from_spec = s.sample_rate_hz.is_some();
+    }
     if (s.tol[5] > 0.0 || s.scale[5] != 1.0) && !robust::has_gap(&design.spec) {
         return Err(CliError::input(format!(
             "{}: error: the device has no geometry parameter `d`; --d-tol and --scale d=F need one",

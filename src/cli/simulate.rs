@@ -128,6 +128,10 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     opts.output_interval = args.output_us * 1e-6;
     let dev = load(&args.device)?;
     opts.theta_range = dev.theta_range();
+    if opts.sample_rate_hz.is_none() {
+        // A declared firmware rate makes the run sampled unless --sample-rate-hz says otherwise.
+        opts.sample_rate_hz = dev.design.spec.controller.sample_rate_hz;
+    }
     let sc = args
         .reference
         .scenario(args.scenario, dev.theta_range(), &dev.label)?;
@@ -165,9 +169,18 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         write_output(p, svg.as_bytes(), &args.device.inputs())?;
     }
     let gains = dev.design.gains.c;
+    let control = match (opts.sample_rate_hz, args.sample_rate_hz) {
+        (None, _) => "continuous".to_string(),
+        (Some(r), Some(_)) => format!("sampled at {r} Hz (--sample-rate-hz), zero-order hold"),
+        (Some(r), None) => {
+            format!("sampled at {r} Hz ([controller] sample_rate_hz), zero-order hold")
+        }
+    };
     if args.json {
         let mut v = result_json(&result, gains, &sc, dev.backend_name());
         v["broken_constraints"] = broken_constraints(&result, opts.theta_range).into();
+        v["control"] = control.into();
+        v["sample_rate_hz"] = opts.sample_rate_hz.into();
         print_json(&v);
     } else {
         print_text(
@@ -176,6 +189,7 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
             dev.backend_name(),
             opts.duration.unwrap_or(sc.duration),
         );
+        outln!("  control              {control}");
     }
     if result.stop_reason != StopReason::Completed {
         eprintln!(

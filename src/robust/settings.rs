@@ -26,6 +26,8 @@ pub struct Settings {
     /// Sampled-data control at this rate (Hz); `None` is continuous control, unless noise is on
     /// (then [`DEFAULT_NOISE_RATE_HZ`]).
     pub sample_rate_hz: Option<f64>,
+    /// Whether `sample_rate_hz` came from the spec's `[controller] sample_rate_hz`.
+    pub rate_from_spec: bool,
     /// Amplifier limit |V_sp| ≤ V_max, in V.
     pub vmax: Option<f64>,
     /// Worker threads (≥ 1).
@@ -46,6 +48,7 @@ impl Settings {
             scale: [1.0; NPARAMS],
             noise: [0.0; 3],
             sample_rate_hz: None,
+            rate_from_spec: false,
             vmax: None,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             integrator: Integrator::default(),
@@ -162,6 +165,7 @@ impl Settings {
             "mode": if rate.is_some() { "sampled" } else { "continuous" },
             "sample_rate_hz": rate,
             "sample_rate_source": match (self.sample_rate_hz, rate) {
+                (Some(_), _) if self.rate_from_spec => "the spec's [controller] sample_rate_hz",
                 (Some(_), _) => "given",
                 (None, Some(_)) => "default for measurement noise",
                 (None, None) => "none (continuous control)",

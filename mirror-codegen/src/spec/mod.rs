@@ -231,6 +231,10 @@ pub struct Controller {
     pub law: &'static str,
     /// Closed-loop bandwidth of `flatness_feedback` (Hz), if given.
     pub bandwidth_hz: Option<f64>,
+    /// The rate (Hz) the controller is sampled at in firmware, if declared: simulations and
+    /// `robust` run it sampled by default, and `check` warns when a rate of the law or the
+    /// observer is too fast for it.
+    pub sample_rate_hz: Option<f64>,
 }
 
 /// The `[measurement]` table: which plant states the controller reads.

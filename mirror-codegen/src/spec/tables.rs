@@ -466,6 +466,12 @@ impl Cx<'_> {
                 .as_number(&t.key_path("bandwidth_hz"), k, n, Bound::Positive)
                 .map(Some),
         };
+        let sample_rate_hz = match t.get("sample_rate_hz") {
+            None => Some(None),
+            Some((k, n)) => self
+                .as_number(&t.key_path("sample_rate_hz"), k, n, Bound::Positive)
+                .map(Some),
+        };
         let backstepping = law == Some("barrier_backstepping");
         if backstepping && t.get("sigma").is_none() && t.get("c").is_none() {
             self.err(
@@ -485,6 +491,7 @@ impl Cx<'_> {
             c: c?,
             law: law?,
             bandwidth_hz: bandwidth_hz?,
+            sample_rate_hz: sample_rate_hz?,
         })
     }
 

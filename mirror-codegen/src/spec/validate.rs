@@ -81,7 +81,15 @@ pub(super) const OPERATION_KEYS: &[&str] = &[
 ];
 pub(super) const MEASUREMENT_KEYS: &[&str] = &["states"];
 pub(super) const OBSERVER_KEYS: &[&str] = &["kind", "bandwidth_hz"];
-pub(super) const CONTROLLER_KEYS: &[&str] = &["law", "kappa", "k", "sigma", "c", "bandwidth_hz"];
+pub(super) const CONTROLLER_KEYS: &[&str] = &[
+    "law",
+    "kappa",
+    "k",
+    "sigma",
+    "c",
+    "bandwidth_hz",
+    "sample_rate_hz",
+];
 
 pub(super) fn node_span(k: &Key, n: &Node) -> Range<usize> {
     n.span.clone().or_else(|| k.span.clone()).unwrap_or(0..0)

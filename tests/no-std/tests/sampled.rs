@@ -94,9 +94,11 @@ fn the_observer_based_law_runs_at_200_khz_reading_theta_and_vap_only() {
     use f64dev::rectangular_observer as m64;
     assert_eq!(m64::MEASURED, [0, 2]);
     assert_eq!(m64::STATE_NAMES, ["theta_hat", "omega_hat", "d_hat"]);
-    let (e64, o64, w64, end64) = observer_firmware_run(m64::Device, m64::INITIAL_STATE, 2e5);
+    assert_eq!(m64::SAMPLE_RATE_HZ, 2e5);
+    let rate = m64::SAMPLE_RATE_HZ;
+    let (e64, o64, w64, end64) = observer_firmware_run(m64::Device, m64::INITIAL_STATE, rate);
     use f32dev::rectangular_observer as m32;
-    let (e32, o32, w32, end32) = observer_firmware_run(m32::Device, m32::INITIAL_STATE, 2e5);
+    let (e32, o32, w32, end32) = observer_firmware_run(m32::Device, m32::INITIAL_STATE, rate);
     // Measured: max |θ − y_d| = 6.35e-5 rad (κ1/55), |ω̂ − ω| ≤ 0.33 rad/s of a 4.3 rad/s peak.
     for (e, o, w, end) in [(e64, o64, w64, end64), (e32, o32, w32, end32)] {
         assert!(e < 1e-4, "max |θ − y_d| = {e:e}");
