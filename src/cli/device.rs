@@ -200,6 +200,34 @@ pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
             src.builtin = None;
         }
     }
+    if let Some(kind) = &args.observer {
+        use mirror::codegen::spec::{Measurement, Observer, ObserverKind};
+        let kind = ObserverKind::ALL
+            .iter()
+            .find(|(n, _)| *n == kind.as_str())
+            .map(|(_, k)| *k)
+            .ok_or_else(|| {
+                CliError::input(format!(
+                    "error: unknown observer kind `{kind}` for --observer (kinds: high_gain, extended_state)"
+                ))
+            })?;
+        if let Some(hz) = args.observer_bandwidth_hz {
+            if !(hz.is_finite() && hz > 0.0) {
+                return Err(CliError::input(format!(
+                    "error: --observer-bandwidth-hz must be finite and > 0, found {hz}"
+                )));
+            }
+        }
+        src.spec.observer = Some(Observer {
+            kind,
+            bandwidth_hz: args.observer_bandwidth_hz,
+        });
+        src.spec.measurement = Measurement {
+            states: [true, false, true],
+        };
+        // The compiled built-in has no observer: the design is interpreted.
+        src.builtin = None;
+    }
     Ok(src)
 }
 

@@ -144,6 +144,13 @@ pub struct DeviceArgs {
     /// Control law, overriding the spec's `[controller] law` (`mirror laws` lists them).
     #[arg(long, value_name = "LAW")]
     pub law: Option<String>,
+    /// Output feedback: read θ and V_ap only and estimate ω with this observer
+    /// (`high_gain` or `extended_state`), overriding the spec's `[observer]`.
+    #[arg(long, value_name = "KIND")]
+    pub observer: Option<String>,
+    /// The observer's bandwidth in Hz (with --observer; default: 5 × the law's fastest rate).
+    #[arg(long, value_name = "HZ", requires = "observer")]
+    pub observer_bandwidth_hz: Option<f64>,
 }
 
 impl DeviceArgs {

@@ -35,6 +35,8 @@ impl Default for PaperArgs {
                 file: None,
                 device: None,
                 law: None,
+                observer: None,
+                observer_bandwidth_hz: None,
             },
             out: PathBuf::from("out"),
             integrator: IntegratorKind::default(),
