@@ -1069,3 +1069,55 @@ fn explain_prints_the_libraries_explanation() {
         );
     }
 }
+
+/// Output feedback from the command line: `--observer` reads θ and V_ap only, `check`
+/// reports the observer and the internal states, `simulate` tracks the paper's scan with the
+/// observer's states as CSV columns, and an unknown kind is a one-line input error.
+#[test]
+fn observer_flag_runs_output_feedback() {
+    let c = json(&["check", "--observer", "extended_state", "--json"], 0);
+    assert_eq!(c["observer"]["kind"], "extended_state");
+    assert_eq!(c["measured_states"], serde_json::json!(["theta", "vap"]));
+    let names: Vec<&str> = c["controller_states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["theta_hat", "omega_hat", "d_hat"]);
+    assert_eq!(c["conditions"]["obs"], true);
+    let dir = scratch("observer");
+    let csv = dir.join("trace.csv");
+    let v = json(
+        &[
+            "simulate",
+            "--observer",
+            "high_gain",
+            "--json",
+            "--csv",
+            csv.to_str().unwrap(),
+        ],
+        0,
+    );
+    assert_eq!(v["stop_reason"], "completed");
+    assert!(f(&v["max_tracking_error_rad"]) < 1e-9, "{v}");
+    assert_eq!(v["control"], "continuous");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(header.ends_with(",theta_hat,omega_hat"), "{header}");
+    // ω̂ follows ω on the nominal plant: column 2 (ω) against the last (ω̂).
+    let worst = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (c[2] - c[c.len() - 1]).abs()
+        })
+        .fold(0.0, f64::max);
+    // Measured 2.3e-5 rad/s of a 6.9 rad/s peak (integration tolerance, rtol 1e-9).
+    assert!(worst < 1e-4, "max |ω̂ − ω| = {worst:e} rad/s");
+    assert_bad_input(
+        &["check", "--observer", "kalman"],
+        "unknown observer kind `kalman`",
+    );
+}
