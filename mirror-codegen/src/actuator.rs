@@ -245,17 +245,20 @@ pub(crate) fn build(
 /// terms). Both go through the same stage code, so the explanation is the derivation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Quantities {
-    /// Constants: the design.
+    /// Named constants bound to their values ([`Graph::named_constant`]): the design. The
+    /// simplifier folds nothing into them, so the emitted code names them (the module's
+    /// consts) and a changed parameter changes its const, not the temporaries using it.
     Values,
     /// Symbols named after the quantities: the explanation.
     Symbols,
 }
 
 impl Quantities {
-    /// The quantity `name` of value `value`: the constant `value`, or the symbol `name`.
+    /// The quantity `name` of value `value`: the named constant `name` bound to `value`, or
+    /// the free symbol `name`.
     pub fn node(self, g: &mut Graph, name: &str, value: f64) -> NodeId {
         match self {
-            Quantities::Values => g.constant(value),
+            Quantities::Values => g.named_constant(name, value),
             Quantities::Symbols => g.var(name),
         }
     }

@@ -292,7 +292,12 @@ pub(crate) fn build_expressions(
 ) -> Result<(NodeId, f64, Scope), Vec<DesignError>> {
     let mut scope = Scope::new();
     for p in &spec.geometry {
-        let c = geometry.node(g, &format!("{GEOMETRY_PREFIX}{}", p.name), p.value);
+        // The geometry is γ's: constants (folded into γ's series) or, for the explanation,
+        // symbols.
+        let c = match geometry {
+            crate::actuator::Quantities::Values => g.constant(p.value),
+            crate::actuator::Quantities::Symbols => g.var(&format!("{GEOMETRY_PREFIX}{}", p.name)),
+        };
         scope.insert(p.name.clone(), c);
     }
     let theta = g.var("theta");

@@ -119,7 +119,7 @@ pub(crate) fn domain_problem(
             let v = match node {
                 Node::Const(b) => f64::from_bits(*b),
                 Node::Sym(s) if *s == var => x,
-                Node::Sym(_) => f64::NAN,
+                Node::Sym(s) => g.named_value(*s).unwrap_or(f64::NAN),
                 Node::Add(_) => args.iter().sum(),
                 Node::Mul(_) => args.iter().product(),
                 Node::Pow(_, n) => args[0].powi(*n),

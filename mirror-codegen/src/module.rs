@@ -2,6 +2,8 @@
 //! series branch, the plant, the controller, the Lyapunov function, and a `Device` type
 //! implementing the runtime's `Plant` and `Controller` traits.
 
+use std::collections::BTreeMap;
+
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
 
@@ -65,6 +67,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         },
         // From the parsed path, so that an invalid `runtime_path` falls back consistently.
         libm_path: format!("{}::libm", quote!(#rt)).replace(' ', ""),
+        constants: const_names(design),
     };
     let name = Ident::new(&design.spec.name, Span::call_site());
     let consts = consts_block(design, opts);
@@ -114,6 +117,37 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             }
         }
     }
+}
+
+/// The module const each named quantity of the design is written as in the emitted code:
+/// the parameters by their consts, κ_i and k_i as `KAPPA[i − 1]` and `K_BARRIER[i − 1]`, and
+/// the law's gains (named by the first word of their labels, e.g. `c1`, `k0`) as `GAINS[i]`.
+/// So the bodies name the spec's quantities, and a changed σ or κ changes the consts block
+/// (and what truly depends on the value), not the temporaries.
+pub fn const_names(design: &Design) -> BTreeMap<String, String> {
+    let mut m: BTreeMap<String, String> = [
+        ("C0", "C0"),
+        ("k", "K"),
+        ("J", "J"),
+        ("b", "B"),
+        ("R", "R"),
+        ("Cp", "CP"),
+        ("V_B", "V_B"),
+    ]
+    .into_iter()
+    .map(|(a, b)| (a.to_string(), b.to_string()))
+    .collect();
+    for i in 0..3 {
+        m.insert(format!("κ{}", i + 1), format!("KAPPA[{i}]"));
+        m.insert(format!("k{}", i + 1), format!("K_BARRIER[{i}]"));
+    }
+    // A law's gain names win over the barrier weights' (the flatness law's k1, k2).
+    for (i, label) in design.gains.labels.iter().enumerate() {
+        if let Some(name) = label.split_whitespace().next() {
+            m.insert(name.to_string(), format!("GAINS[{i}]"));
+        }
+    }
+    m
 }
 
 /// The float type's tokens.

@@ -36,7 +36,7 @@ fn report(d: &Design) -> String {
          gains c = [{:.6e}, {:.6e}, {:.6e}], sigma = [{}, {}], {:?}\n\
          {conds}\n\
          series branch: {}\n\
-         controller closed form: {} arithmetic ops, {} transcendental calls (before → after fusion) {:?}\n\
+         controller closed form: {} arithmetic ops (and {} on named constants alone, const items evaluated at compile time), {} transcendental calls (before → after fusion) {:?}\n\
          controller variants {}\n",
         c.gamma_at_zero[0],
         c.gamma_at_zero[1],
@@ -72,6 +72,7 @@ fn report(d: &Design) -> String {
             None => "none".into(),
         },
         ops.arithmetic(),
+        ops.constant,
         ops.transcendental_label(),
         ops.calls,
         d.controller.variants.len(),

@@ -5,7 +5,8 @@
 //! and compiles warning-free under `-D warnings` (the fn carries a short `allow` list for
 //! clippy's literal and style lints that machine-written arithmetic trips).
 
-use std::collections::BTreeSet;
+use std::cell::RefCell;
+use std::collections::{BTreeMap, BTreeSet};
 
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
@@ -42,6 +43,10 @@ pub struct EmitOptions {
     pub math: MathLib,
     /// The path of the `libm` crate for [`MathLib::Libm`], e.g. `::mirror_runtime::libm`.
     pub libm_path: String,
+    /// The Rust expression (e.g. `GAINS[0]`, a const in scope of the float type) each named
+    /// constant ([`Program::constants`]) is written as; a name not listed is written as its
+    /// value's literal.
+    pub constants: BTreeMap<String, String>,
 }
 
 impl Default for EmitOptions {
@@ -50,6 +55,7 @@ impl Default for EmitOptions {
             float: FloatTy::F64,
             math: MathLib::Std,
             libm_path: "libm".to_string(),
+            constants: BTreeMap::new(),
         }
     }
 }
@@ -62,8 +68,9 @@ impl Default for EmitOptions {
 ///
 /// # Panics
 ///
-/// If `name` or an input name is not a valid Rust identifier, or `opts.libm_path` is not a
-/// valid path while `opts.math` is [`MathLib::Libm`].
+/// If `name` or an input name is not a valid Rust identifier, `opts.libm_path` is not a
+/// valid path while `opts.math` is [`MathLib::Libm`], or an entry of `opts.constants` is not
+/// an expression.
 pub fn emit_fn(program: &Program, name: &str, doc: &str, opts: &EmitOptions) -> TokenStream {
     let cx = Cx::new(program, opts);
     let name = ident(name);
@@ -234,6 +241,8 @@ struct Cx<'p> {
     inputs: Vec<Ident>,
     prefix: String,
     libm: Option<TokenStream>,
+    /// The registers of the block being emitted that are `const` items.
+    constant_regs: RefCell<BTreeSet<u32>>,
 }
 
 impl<'p> Cx<'p> {
@@ -263,6 +272,7 @@ impl<'p> Cx<'p> {
             inputs,
             prefix,
             libm,
+            constant_regs: RefCell::new(BTreeSet::new()),
         }
     }
 
@@ -273,8 +283,30 @@ impl<'p> Cx<'p> {
         }
     }
 
+    /// A register's name: `t12`, or `T12` for a `const` item ([`Block::constant_lets`]).
     fn reg(&self, r: u32) -> Ident {
-        format_ident!("{}{}", self.prefix, r)
+        if self.constant_regs.borrow().contains(&r) {
+            format_ident!("{}{}", self.prefix.to_uppercase(), r)
+        } else {
+            format_ident!("{}{}", self.prefix, r)
+        }
+    }
+
+    /// A named constant as the expression `opts.constants` gives, or its value's literal.
+    fn named(&self, i: u32) -> TokenStream {
+        let c = &self.program.constants[i as usize];
+        match self.opts.constants.get(&c.name) {
+            Some(e) => {
+                let e: syn::Expr = syn::parse_str(e).unwrap_or_else(|err| {
+                    panic!(
+                        "EmitOptions::constants: {:?} for `{}` is not an expression: {err}",
+                        e, c.name
+                    )
+                });
+                quote!(#e)
+            }
+            None => self.constant(c.value),
+        }
     }
 
     /// A literal (or constant path) for `c`, possibly with a leading unary minus.
@@ -287,8 +319,17 @@ impl<'p> Cx<'p> {
     }
 
     /// Whether an operand prints with a leading unary minus.
-    fn is_negative(o: Operand) -> bool {
-        matches!(o, Operand::Const(c) if c.is_sign_negative() && !c.is_nan())
+    fn is_negative(&self, o: Operand) -> bool {
+        match o {
+            Operand::Const(c) => c.is_sign_negative() && !c.is_nan(),
+            Operand::Named(i) => {
+                let c = &self.program.constants[i as usize];
+                !self.opts.constants.contains_key(&c.name)
+                    && c.value.is_sign_negative()
+                    && !c.value.is_nan()
+            }
+            _ => false,
+        }
     }
 
     /// An operand as an expression usable on either side of a binary operator.
@@ -303,13 +344,14 @@ impl<'p> Cx<'p> {
                 quote!(#i)
             }
             Operand::Const(c) => self.constant(c),
+            Operand::Named(i) => self.named(i),
         }
     }
 
     /// An operand as a method receiver (parenthesised when it has a unary minus).
     fn receiver(&self, o: Operand) -> TokenStream {
         let t = self.operand(o);
-        if Self::is_negative(o) {
+        if self.is_negative(o) {
             quote!((#t))
         } else {
             t
@@ -393,8 +435,12 @@ impl<'p> Cx<'p> {
                 // −c is exact: fold it rather than print `--c`.
                 Operand::Const(c) => self.constant(-c),
                 a => {
-                    let a = self.operand(a);
-                    quote!(-#a)
+                    let t = self.operand(a);
+                    if self.is_negative(a) {
+                        quote!(-(#t))
+                    } else {
+                        quote!(-#t)
+                    }
                 }
             },
             Op::Powi(a, n) => match self.libm {
@@ -463,7 +509,12 @@ impl<'p> Cx<'p> {
                 acc
             }
         };
-        out.push(quote!(let #d = #rhs;));
+        if self.constant_regs.borrow().contains(&dst) {
+            let ty = self.ty();
+            out.push(quote!(const #d: #ty = #rhs;));
+        } else {
+            out.push(quote!(let #d = #rhs;));
+        }
     }
 
     /// `a^n` as the multiplication chain of compiler-rt's `__powidf2` (so it matches
@@ -520,6 +571,13 @@ impl<'p> Cx<'p> {
     fn block(&self, block: &Block) -> TokenStream {
         let live = live_lets(block);
         let read = read_regs(block);
+        *self.constant_regs.borrow_mut() = block
+            .lets
+            .iter()
+            .zip(block.constant_lets())
+            .filter(|(_, c)| *c)
+            .map(|(l, _)| l.dst)
+            .collect();
         let mut stmts = Vec::new();
         for (l, &is_live) in block.lets.iter().zip(&live) {
             if is_live {

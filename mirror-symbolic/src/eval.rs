@@ -87,15 +87,35 @@ impl Builder<'_> {
                 continue;
             }
             for o in op_operands(&l.op) {
-                if let Operand::Const(c) = o {
+                if let Some(c) = self.literal(o) {
                     self.constant(c);
                 }
             }
         }
         for &o in &block.outputs {
-            if let Operand::Const(c) = o {
+            if let Some(c) = self.literal(o) {
                 self.constant(c);
             }
+        }
+    }
+
+    /// The value of a literal or named-constant operand.
+    fn literal(&self, o: Operand) -> Option<f64> {
+        match o {
+            Operand::Const(c) => Some(c),
+            Operand::Named(i) => Some(
+                self.program
+                    .constants
+                    .get(i as usize)
+                    .unwrap_or_else(|| {
+                        panic!(
+                            "Evaluator::new: named constant {i} out of range (the program has {})",
+                            self.program.constants.len()
+                        )
+                    })
+                    .value,
+            ),
+            Operand::Reg(_) | Operand::Input(_) => None,
         }
     }
 
@@ -126,7 +146,10 @@ impl Builder<'_> {
                     );
                     i
                 }
-                Operand::Const(c) => const_base + b.constant(c),
+                Operand::Const(_) | Operand::Named(_) => {
+                    let c = b.literal(o).unwrap_or(f64::NAN);
+                    const_base + b.constant(c)
+                }
                 Operand::Reg(r) => *reg_slot.get(&r).unwrap_or_else(|| {
                     panic!("Evaluator::new: register {r} is used before it is defined in the {what} block")
                 }),

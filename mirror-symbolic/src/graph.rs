@@ -97,6 +97,7 @@ pub struct Graph {
     symbols: Vec<String>,
     symbol_index: HashMap<String, SymbolId>,
     functions: Vec<FnDef>,
+    named: BTreeMap<SymbolId, f64>,
     pub(crate) diff_memo: HashMap<(NodeId, SymbolId), NodeId>,
     operands: usize,
     node_budget: usize,
@@ -112,6 +113,7 @@ impl Default for Graph {
             symbols: Vec::new(),
             symbol_index: HashMap::new(),
             functions: Vec::new(),
+            named: BTreeMap::new(),
             diff_memo: HashMap::new(),
             operands: 0,
             node_budget: DEFAULT_NODE_BUDGET,
@@ -650,8 +652,29 @@ impl Graph {
         (order.len(), depth.get(&root).copied().unwrap_or(0))
     }
 
+    /// A named constant: the symbol `name` bound to `value`. The simplifier treats it as a
+    /// symbol (nothing is folded into it, so the emitted code names it), every evaluator of
+    /// the graph and lowering use the value (a lowered program refers to it by name,
+    /// [`crate::Operand::Named`]). Binding a name again rebinds it.
+    pub fn named_constant(&mut self, name: &str, value: f64) -> NodeId {
+        let s = self.symbol(name);
+        self.named.insert(s, value);
+        self.sym(s)
+    }
+
+    /// The value a named constant's symbol is bound to ([`Graph::named_constant`]).
+    pub fn named_value(&self, s: SymbolId) -> Option<f64> {
+        self.named.get(&s).copied()
+    }
+
+    /// Whether any named constant is bound ([`Graph::named_constant`]).
+    pub fn has_named_constants(&self) -> bool {
+        !self.named.is_empty()
+    }
+
     /// Evaluates `ids` at f64 with `env` giving each symbol's value (kernels expanded on the
-    /// fly). Missing symbols evaluate to NaN.
+    /// fly); a named constant not in `env` has its bound value. Missing symbols evaluate to
+    /// NaN.
     pub fn eval_many(&mut self, ids: &[NodeId], env: &BTreeMap<SymbolId, f64>) -> Vec<f64> {
         let expanded: Vec<NodeId> = ids.iter().map(|&i| self.expand_kernels(i)).collect();
         let order = self.topo_order(&expanded);
@@ -659,7 +682,11 @@ impl Graph {
         for id in order {
             let v = match self.node(id) {
                 Node::Const(b) => f64::from_bits(*b),
-                Node::Sym(s) => env.get(s).copied().unwrap_or(f64::NAN),
+                Node::Sym(s) => env
+                    .get(s)
+                    .or_else(|| self.named.get(s))
+                    .copied()
+                    .unwrap_or(f64::NAN),
                 Node::Add(ts) => ts.iter().map(|t| val[t]).sum(),
                 Node::Mul(fs) => fs.iter().map(|f| val[f]).product(),
                 Node::Pow(a, n) => val[a].powi(*n),

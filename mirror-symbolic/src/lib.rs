@@ -24,7 +24,7 @@ pub use family::{design_kernel, family_program, KernelDesign};
 pub use graph::{FnId, Graph, Node, NodeId, SymbolId};
 pub use lower::{fuse_calls, lower, KernelBranches, KernelPart, LowerError, LowerOptions};
 pub use parse::{parse_expr, parse_str, ExprError, Scope};
-pub use program::{Block, Func, Guard, Let, Op, OpCounts, Operand, Program, Variant};
+pub use program::{Block, Func, Guard, Let, NamedConst, Op, OpCounts, Operand, Program, Variant};
 pub use series::{
     breakdown_points, design_branch, taylor, BranchTarget, Breakdown, BreakdownKind, Series,
     SeriesBranch, SeriesError,

@@ -143,6 +143,9 @@ pub enum Operand {
     Input(u32),
     /// A literal constant.
     Const(f64),
+    /// The program's named constant with this index ([`Program::constants`]): the emitted
+    /// code refers to it by name, the evaluator uses its value.
+    Named(u32),
 }
 
 /// One operation.
@@ -233,6 +236,17 @@ pub struct Program {
     pub variants: Vec<Variant>,
     /// The closed-form block, taken when no variant's guard holds.
     pub fallback: Block,
+    /// The named constants the blocks refer to ([`Operand::Named`]), in order of first use.
+    pub constants: Vec<NamedConst>,
+}
+
+/// A named constant of a program: a spec parameter or a gain, bound to its value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NamedConst {
+    /// The quantity's name in the derivation (e.g. `J`, `c1`, `κ1`).
+    pub name: String,
+    /// Its value.
+    pub value: f64,
 }
 
 /// Operation counts of a block.
@@ -256,6 +270,9 @@ pub struct OpCounts {
     pub calls: BTreeMap<&'static str, usize>,
     /// Transcendental calls removed by the fusion pass ([`Block::fused_calls`]).
     pub fused: usize,
+    /// Arithmetic on constants alone (named or literal, [`Block::constant_lets`]): folded at
+    /// compile time, so counted here and in no other field.
+    pub constant: usize,
 }
 
 impl OpCounts {
@@ -296,13 +313,45 @@ impl OpCounts {
 }
 
 impl Block {
+    /// Which lets compute a constant: + − × ÷ or negation whose operands are literals, named
+    /// constants or registers of such lets. The emitter writes them as `const` items, so
+    /// they are evaluated at compile time (IEEE arithmetic, the same values as at run time).
+    pub fn constant_lets(&self) -> Vec<bool> {
+        let mut regs = std::collections::BTreeSet::new();
+        let mut out = Vec::with_capacity(self.lets.len());
+        for l in &self.lets {
+            let c = |o: &Operand| match o {
+                Operand::Const(_) | Operand::Named(_) => true,
+                Operand::Reg(r) => regs.contains(r),
+                Operand::Input(_) => false,
+            };
+            let k = match &l.op {
+                Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) => c(a) && c(b),
+                Op::Neg(a) => c(a),
+                _ => false,
+            };
+            if k {
+                regs.insert(l.dst);
+            }
+            out.push(k);
+        }
+        out
+    }
+
     /// Counts the operations of this block; a `Poly` of n coefficients counts n−1 × and +.
+    /// Arithmetic on constants alone is counted apart ([`OpCounts::constant`]): it costs
+    /// nothing at run time.
     pub fn op_counts(&self) -> OpCounts {
         let mut c = OpCounts {
             fused: self.fused_calls,
             ..OpCounts::default()
         };
-        for l in &self.lets {
+        let constant = self.constant_lets();
+        for (l, k) in self.lets.iter().zip(constant) {
+            if k {
+                c.constant += 1;
+                continue;
+            }
             match &l.op {
                 Op::Add(..) => c.add += 1,
                 Op::Sub(..) => c.sub += 1,

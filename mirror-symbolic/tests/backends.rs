@@ -26,6 +26,7 @@ fn names(n: &[&str]) -> Vec<String> {
 /// is `PI` exactly, negative constants and one dead let.
 fn arith() -> Program {
     Program {
+        constants: Vec::new(),
         inputs: names(&["x", "y"]),
         outputs: names(&["a", "b", "c", "d", "e"]),
         variants: vec![],
@@ -77,6 +78,7 @@ fn funcs() -> Program {
     outputs.push(C(-3.25));
     outputs.push(I(0));
     Program {
+        constants: Vec::new(),
         inputs: names(&["u"]),
         outputs: (0..outputs.len()).map(|k| format!("f{k}")).collect(),
         variants: vec![],
@@ -100,6 +102,7 @@ const SERIES: [f64; 5] = [1.0, 0.0, -1.0 / 6.0, 0.0, 1.0 / 120.0];
 /// a Poly, powi, an unused input `k` and `θ³`-scaled second output.
 fn sinc() -> Program {
     Program {
+        constants: Vec::new(),
         inputs: names(&["theta", "k"]),
         outputs: names(&["sinc", "cube"]),
         variants: vec![
@@ -160,6 +163,7 @@ fn sinc_direct(t: f64) -> Vec<f64> {
 /// Inputs named like the default register prefix force another one.
 fn clash() -> Program {
     Program {
+        constants: Vec::new(),
         inputs: names(&["t0", "t1x"]),
         outputs: names(&["s"]),
         variants: vec![],
@@ -176,6 +180,7 @@ fn clash() -> Program {
 fn sincos() -> Program {
     let l = |dst, op| Let { dst, op };
     Program {
+        constants: Vec::new(),
         inputs: names(&["x"]),
         outputs: names(&["s", "c", "t", "st", "ch"]),
         variants: vec![],
@@ -315,6 +320,7 @@ fn evaluator_panics_on_output_length() {
 #[should_panic(expected = "register 5 is used before it is defined")]
 fn evaluator_rejects_undefined_register() {
     let p = Program {
+        constants: Vec::new(),
         inputs: names(&["x"]),
         outputs: names(&["y"]),
         variants: vec![],
@@ -465,6 +471,7 @@ fn emitter_literals_and_paths() {
     assert!(expr.starts_with('{'), "{expr}");
     // Non-finite constants are emitted as paths, never as panics or bare text.
     let nonfinite = Program {
+        constants: Vec::new(),
         inputs: names(&["x"]),
         outputs: names(&["a", "b", "c"]),
         variants: vec![],

@@ -28,8 +28,10 @@ pub fn unfolded_ops(block: &Block) -> f64 {
         Operand::Reg(r) => cost.get(r).copied().unwrap_or(0.0),
         _ => 0.0,
     };
-    for l in &block.lets {
+    for (l, constant) in block.lets.iter().zip(block.constant_lets()) {
         let own = match &l.op {
+            // Arithmetic on constants alone is folded at compile time.
+            _ if constant => 0.0,
             Op::Poly(_, k) => 2.0 * k.len().saturating_sub(1) as f64,
             _ => 1.0,
         };
@@ -69,6 +71,11 @@ pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String
                 .copied()
                 .ok_or(format!("input {i} undefined")),
             Operand::Const(c) => Ok(g.constant(c)),
+            Operand::Named(i) => program
+                .constants
+                .get(i as usize)
+                .map(|c| g.named_constant(&c.name, c.value))
+                .ok_or(format!("named constant {i} undefined")),
         }
     };
     // The sin register of each `sin_cos`, with its argument.
@@ -148,6 +155,7 @@ pub(super) fn naive_baseline(
         outputs: prog.outputs.clone(),
         variants: Vec::new(),
         fallback: prog.fallback.clone(),
+        constants: prog.constants.clone(),
     };
     let mut ev = Evaluator::new(&closed);
     let mut out = [0.0; 5];

@@ -13,6 +13,7 @@ pub(super) enum Key {
     Reg(u32),
     Input(u32),
     Const(u64),
+    Named(u32),
 }
 
 pub(super) fn key(o: Operand) -> Key {
@@ -20,6 +21,7 @@ pub(super) fn key(o: Operand) -> Key {
         Operand::Reg(r) => Key::Reg(r),
         Operand::Input(i) => Key::Input(i),
         Operand::Const(c) => Key::Const(c.to_bits()),
+        Operand::Named(n) => Key::Named(n),
     }
 }
 
@@ -37,8 +39,10 @@ enum OpKey {
 struct Builder<'g, 'i> {
     graph: &'g mut Graph,
     inputs: &'i HashMap<SymbolId, u32>,
+    named: &'i mut Vec<SymbolId>,
     lets: Vec<Let>,
     node_memo: HashMap<NodeId, Operand>,
+    constant_memo: HashMap<NodeId, bool>,
     op_memo: HashMap<OpKey, Operand>,
     cse: bool,
 }
@@ -47,13 +51,16 @@ pub(super) fn lower_block(
     graph: &mut Graph,
     roots: &[NodeId],
     inputs: &HashMap<SymbolId, u32>,
+    named: &mut Vec<SymbolId>,
     opts: &LowerOptions,
 ) -> Result<Block, LowerError> {
     let mut b = Builder {
         graph,
         inputs,
+        named,
         lets: Vec::new(),
         node_memo: HashMap::new(),
+        constant_memo: HashMap::new(),
         op_memo: HashMap::new(),
         cse: opts.cse,
     };
@@ -97,6 +104,41 @@ impl Builder<'_, '_> {
         o
     }
 
+    /// Whether `id` is made of literals and named constants alone (memoised).
+    fn is_constant(&mut self, id: NodeId) -> bool {
+        if !self.graph.has_named_constants() {
+            return self.graph.as_const(id).is_some();
+        }
+        if let Some(&c) = self.constant_memo.get(&id) {
+            return c;
+        }
+        let c = match self.graph.node(id).clone() {
+            Node::Const(_) => true,
+            Node::Sym(s) => self.graph.named_value(s).is_some(),
+            Node::Apply(..) => false,
+            _ => self
+                .graph
+                .children(id)
+                .into_iter()
+                .all(|k| self.is_constant(k)),
+        };
+        self.constant_memo.insert(id, c);
+        c
+    }
+
+    /// The terms of a sum with its constant terms (literals and named constants), when
+    /// there are two or more of them and not only them, summed into one term: one constant
+    /// computed at compile time.
+    fn group_constant_terms(&mut self, ts: &[NodeId]) -> Vec<NodeId> {
+        let (c, mut rest): (Vec<NodeId>, Vec<NodeId>) =
+            ts.iter().partition(|&&t| self.is_constant(t));
+        if c.len() < 2 || rest.is_empty() {
+            return ts.to_vec();
+        }
+        rest.push(self.graph.sum(&c));
+        rest
+    }
+
     fn node(&mut self, id: NodeId) -> Result<Operand, LowerError> {
         if let Some(&o) = self.node_memo.get(&id) {
             if self.cse {
@@ -113,6 +155,16 @@ impl Builder<'_, '_> {
             Node::Const(b) => Operand::Const(f64::from_bits(b)),
             Node::Sym(s) => match self.inputs.get(&s) {
                 Some(&i) => Operand::Input(i),
+                None if self.graph.named_value(s).is_some() => {
+                    let i = match self.named.iter().position(|&n| n == s) {
+                        Some(i) => i,
+                        None => {
+                            self.named.push(s);
+                            self.named.len() - 1
+                        }
+                    };
+                    Operand::Named(i as u32)
+                }
                 None => {
                     return Err(LowerError::FreeSymbol(
                         self.graph.symbol_name(s).to_string(),
@@ -120,6 +172,7 @@ impl Builder<'_, '_> {
                 }
             },
             Node::Add(ts) => {
+                let ts = self.group_constant_terms(&ts);
                 let mut pos = Vec::new();
                 let mut neg = Vec::new();
                 for &t in ts.iter() {
@@ -135,9 +188,14 @@ impl Builder<'_, '_> {
                     }
                 }
                 // Constants last: `x + c` reads better and shares prefixes.
-                let is_c = |g: &Graph, n: &NodeId| g.as_const(*n).is_some();
-                pos.sort_by_key(|n| is_c(self.graph, n));
-                neg.sort_by_key(|n| is_c(self.graph, n));
+                let mut pos: Vec<(bool, NodeId)> =
+                    pos.into_iter().map(|n| (self.is_constant(n), n)).collect();
+                let mut neg: Vec<(bool, NodeId)> =
+                    neg.into_iter().map(|n| (self.is_constant(n), n)).collect();
+                pos.sort_by_key(|p| p.0);
+                neg.sort_by_key(|p| p.0);
+                let pos = pos.into_iter().map(|p| p.1);
+                let neg: Vec<NodeId> = neg.into_iter().map(|p| p.1).collect();
                 let mut acc: Option<Operand> = None;
                 for t in pos {
                     let v = self.node(t)?;
@@ -172,12 +230,34 @@ impl Builder<'_, '_> {
                 let mut coeff = 1.0;
                 let mut num = Vec::new();
                 let mut den = Vec::new();
+                let (mut cnum, mut cden, mut constant) = (Vec::new(), Vec::new(), Vec::new());
                 for &f in fs.iter() {
+                    if self.graph.as_const(f).is_some() || self.is_constant(f) {
+                        constant.push(f);
+                    }
                     match self.graph.node(f).clone() {
                         Node::Const(b) => coeff *= f64::from_bits(b),
-                        Node::Pow(b, n) if n < 0 => den.push(self.graph.powi(b, -n)),
+                        Node::Pow(b, n) if n < 0 => {
+                            let p = self.graph.powi(b, -n);
+                            if self.is_constant(b) {
+                                cden.push(p);
+                            } else {
+                                den.push(p);
+                            }
+                        }
+                        _ if self.is_constant(f) => cnum.push(f),
                         _ => num.push(f),
                     }
+                }
+                if (cnum.is_empty() && cden.is_empty()) || (num.is_empty() && den.is_empty()) {
+                    num.extend(cnum);
+                    den.extend(cden);
+                } else {
+                    // Named constants: their product with the coefficient is one constant
+                    // (computed at compile time), which then scales the rest.
+                    let k = self.graph.product(&constant);
+                    coeff = 1.0;
+                    num.insert(0, k);
                 }
                 let mut acc: Option<Operand> = None;
                 for f in num {

@@ -15,7 +15,7 @@ pub use fuse::fuse_calls;
 use std::collections::HashMap;
 
 use crate::graph::{FnId, Graph, Node, NodeId, SymbolId};
-use crate::program::{Func, Program};
+use crate::program::{Func, NamedConst, Program};
 use crate::series::SeriesBranch;
 
 use builder::lower_block;
@@ -120,14 +120,23 @@ pub fn lower(
     // Closed-form block.
     let closed: Vec<NodeId> = roots.iter().map(|&r| graph.expand_kernels(r)).collect();
     let closed = prepare(graph, &closed, opts);
-    let fallback = lower_block(graph, &closed, &input_index, opts)?;
+    let mut named = Vec::new();
+    let fallback = lower_block(graph, &closed, &input_index, &mut named, opts)?;
 
-    let variants = series_variants(graph, &roots, kernels, &input_index, opts)?;
+    let variants = series_variants(graph, &roots, kernels, &input_index, &mut named, opts)?;
+    let constants = named
+        .iter()
+        .map(|&s| NamedConst {
+            name: graph.symbol_name(s).to_string(),
+            value: graph.named_value(s).unwrap_or(f64::NAN),
+        })
+        .collect();
     Ok(Program {
         inputs: inputs.iter().map(|i| i.0.clone()).collect(),
         outputs: outputs.iter().map(|o| o.0.clone()).collect(),
         variants,
         fallback,
+        constants,
     })
 }
 

@@ -38,6 +38,7 @@ pub(super) fn series_variants(
     roots: &[NodeId],
     kernels: &[KernelBranches],
     input_index: &HashMap<SymbolId, u32>,
+    named: &mut Vec<SymbolId>,
     opts: &LowerOptions,
 ) -> Result<Vec<Variant>, LowerError> {
     let apps = applications(graph, roots);
@@ -58,7 +59,7 @@ pub(super) fn series_variants(
             })
             .collect();
         let outs = prepare(graph, &outs, opts);
-        let block = lower_block(graph, &outs, input_index, opts)?;
+        let block = lower_block(graph, &outs, input_index, named, opts)?;
         let (t, r) = (0.5 * (seg.lo + seg.hi), 0.5 * (seg.hi - seg.lo));
         variants.push(Variant {
             guard: Guard {

@@ -41,7 +41,8 @@ impl PointEval {
             .map(|&id| match graph.node(id) {
                 Node::Const(b) => EvalOp::Const(f64::from_bits(*b)),
                 Node::Sym(s) if *s == var => EvalOp::Var,
-                Node::Sym(_) | Node::Apply(..) => EvalOp::Nan,
+                Node::Sym(s) => graph.named_value(*s).map_or(EvalOp::Nan, EvalOp::Const),
+                Node::Apply(..) => EvalOp::Nan,
                 Node::Add(ts) => EvalOp::Add(ts.iter().map(|t| pos[t]).collect()),
                 Node::Mul(fs) => EvalOp::Mul(fs.iter().map(|t| pos[t]).collect()),
                 Node::Pow(b, n) => EvalOp::Pow(pos[b], *n),
