@@ -507,6 +507,7 @@ fn snapshot_f32_libm() {
         float: FloatTy::F32,
         math: MathLib::Libm,
         libm_path: "::mirror_runtime::libm".to_string(),
+        ..EmitOptions::default()
     };
     let text = format_items(&emit_fn(&sinc(), "sinc", "sin θ / θ.", &opts)).unwrap();
     assert!(
@@ -552,6 +553,7 @@ fn sin_cos_emits_one_call_and_binds_unread_halves_to_underscore() {
         float: FloatTy::F32,
         math: MathLib::Libm,
         libm_path: "::mirror_runtime::libm".to_string(),
+        ..EmitOptions::default()
     };
     let f32 = format_items(&emit_fn(&sincos(), "f", "", &opts)).unwrap();
     assert!(
@@ -581,4 +583,37 @@ fn rect_reference_csv_parses() {
     }
     assert_eq!(rows[0][0], 0.0);
     assert_eq!(rows[11][0], 0.0471);
+}
+
+#[test]
+fn named_constants_are_written_by_name_and_evaluated_by_value() {
+    // y = (c·d)·x: c·d is arithmetic on constants alone, a const item; c and d by name.
+    let mut g = mirror_symbolic::Graph::new();
+    let x = g.var("x");
+    let c = g.named_constant("c", 3.0);
+    let d = g.named_constant("d", 0.1);
+    let y = g.product(&[x, c, d]);
+    let xs = g.symbol("x");
+    let p = mirror_symbolic::lower(
+        &mut g,
+        &[("x".to_string(), xs)],
+        &[("y".to_string(), y)],
+        &[],
+        &mirror_symbolic::LowerOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(p.constants.len(), 2, "{p:?}");
+    let ops = p.fallback.op_counts();
+    assert_eq!((ops.arithmetic(), ops.constant), (1, 1), "{ops:?}");
+    let mut opts = EmitOptions::default();
+    opts.constants.insert("c".into(), "C".into());
+    opts.constants.insert("d".into(), "D[1]".into());
+    let text = format_items(&emit_fn(&p, "f", "", &opts)).unwrap();
+    assert!(text.contains("const T0: f64 = C * D[1];"), "{text}");
+    assert!(text.contains("T0 * x"), "{text}");
+    // Without names the values are written, and the evaluator uses them: (3·0.1)·2.
+    let plain = format_items(&emit_fn(&p, "f", "", &EmitOptions::default())).unwrap();
+    assert!(plain.contains("3.0_f64 * 0.1_f64"), "{plain}");
+    let v = Evaluator::new(&p).eval_vec(&[2.0])[0];
+    assert_eq!(v, (3.0 * 0.1) * 2.0);
 }
