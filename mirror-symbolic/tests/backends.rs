@@ -26,6 +26,7 @@ fn names(n: &[&str]) -> Vec<String> {
 /// is `PI` exactly, negative constants and one dead let.
 fn arith() -> Program {
     Program {
+        constants: Vec::new(),
         inputs: names(&["x", "y"]),
         outputs: names(&["a", "b", "c", "d", "e"]),
         variants: vec![],
@@ -77,6 +78,7 @@ fn funcs() -> Program {
     outputs.push(C(-3.25));
     outputs.push(I(0));
     Program {
+        constants: Vec::new(),
         inputs: names(&["u"]),
         outputs: (0..outputs.len()).map(|k| format!("f{k}")).collect(),
         variants: vec![],
@@ -100,6 +102,7 @@ const SERIES: [f64; 5] = [1.0, 0.0, -1.0 / 6.0, 0.0, 1.0 / 120.0];
 /// a Poly, powi, an unused input `k` and `θ³`-scaled second output.
 fn sinc() -> Program {
     Program {
+        constants: Vec::new(),
         inputs: names(&["theta", "k"]),
         outputs: names(&["sinc", "cube"]),
         variants: vec![
@@ -160,6 +163,7 @@ fn sinc_direct(t: f64) -> Vec<f64> {
 /// Inputs named like the default register prefix force another one.
 fn clash() -> Program {
     Program {
+        constants: Vec::new(),
         inputs: names(&["t0", "t1x"]),
         outputs: names(&["s"]),
         variants: vec![],
@@ -176,6 +180,7 @@ fn clash() -> Program {
 fn sincos() -> Program {
     let l = |dst, op| Let { dst, op };
     Program {
+        constants: Vec::new(),
         inputs: names(&["x"]),
         outputs: names(&["s", "c", "t", "st", "ch"]),
         variants: vec![],
@@ -315,6 +320,7 @@ fn evaluator_panics_on_output_length() {
 #[should_panic(expected = "register 5 is used before it is defined")]
 fn evaluator_rejects_undefined_register() {
     let p = Program {
+        constants: Vec::new(),
         inputs: names(&["x"]),
         outputs: names(&["y"]),
         variants: vec![],
@@ -465,6 +471,7 @@ fn emitter_literals_and_paths() {
     assert!(expr.starts_with('{'), "{expr}");
     // Non-finite constants are emitted as paths, never as panics or bare text.
     let nonfinite = Program {
+        constants: Vec::new(),
         inputs: names(&["x"]),
         outputs: names(&["a", "b", "c"]),
         variants: vec![],
@@ -500,6 +507,7 @@ fn snapshot_f32_libm() {
         float: FloatTy::F32,
         math: MathLib::Libm,
         libm_path: "::mirror_runtime::libm".to_string(),
+        ..EmitOptions::default()
     };
     let text = format_items(&emit_fn(&sinc(), "sinc", "sin θ / θ.", &opts)).unwrap();
     assert!(
@@ -545,6 +553,7 @@ fn sin_cos_emits_one_call_and_binds_unread_halves_to_underscore() {
         float: FloatTy::F32,
         math: MathLib::Libm,
         libm_path: "::mirror_runtime::libm".to_string(),
+        ..EmitOptions::default()
     };
     let f32 = format_items(&emit_fn(&sincos(), "f", "", &opts)).unwrap();
     assert!(
@@ -574,4 +583,37 @@ fn rect_reference_csv_parses() {
     }
     assert_eq!(rows[0][0], 0.0);
     assert_eq!(rows[11][0], 0.0471);
+}
+
+#[test]
+fn named_constants_are_written_by_name_and_evaluated_by_value() {
+    // y = (c·d)·x: c·d is arithmetic on constants alone, a const item; c and d by name.
+    let mut g = mirror_symbolic::Graph::new();
+    let x = g.var("x");
+    let c = g.named_constant("c", 3.0);
+    let d = g.named_constant("d", 0.1);
+    let y = g.product(&[x, c, d]);
+    let xs = g.symbol("x");
+    let p = mirror_symbolic::lower(
+        &mut g,
+        &[("x".to_string(), xs)],
+        &[("y".to_string(), y)],
+        &[],
+        &mirror_symbolic::LowerOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(p.constants.len(), 2, "{p:?}");
+    let ops = p.fallback.op_counts();
+    assert_eq!((ops.arithmetic(), ops.constant), (1, 1), "{ops:?}");
+    let mut opts = EmitOptions::default();
+    opts.constants.insert("c".into(), "C".into());
+    opts.constants.insert("d".into(), "D[1]".into());
+    let text = format_items(&emit_fn(&p, "f", "", &opts)).unwrap();
+    assert!(text.contains("const T0: f64 = C * D[1];"), "{text}");
+    assert!(text.contains("T0 * x"), "{text}");
+    // Without names the values are written, and the evaluator uses them: (3·0.1)·2.
+    let plain = format_items(&emit_fn(&p, "f", "", &EmitOptions::default())).unwrap();
+    assert!(plain.contains("3.0_f64 * 0.1_f64"), "{plain}");
+    let v = Evaluator::new(&p).eval_vec(&[2.0])[0];
+    assert_eq!(v, (3.0 * 0.1) * 2.0);
 }
