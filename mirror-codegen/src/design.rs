@@ -253,6 +253,8 @@ pub struct Design {
     pub controller_state: Option<Program>,
     /// The observer, when there is one: its kind and ω_o (rad/s).
     pub observer: Option<(crate::spec::ObserverKind, f64)>,
+    /// The observer's gains l1, l2 (, l3) of (s + ω_o)ⁿ (empty without an observer).
+    pub observer_gains: Vec<f64>,
     /// (θ, ω, V_ap, y_d…y_d‴, x_c) ↦ (z1, z2, z3, α2) with the true states, for monitoring,
     /// when the controller's own outputs use estimates (an observer).
     pub monitor: Option<Program>,
@@ -669,6 +671,10 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         controller_states,
         controller_inputs: ctrl_in.into_iter().map(|(n, _)| n).collect(),
         controller_state,
+        observer_gains: attached
+            .as_ref()
+            .map(|a| a.gains.clone())
+            .unwrap_or_default(),
         observer: attached.map(|a| (spec.observer.expect("attached").kind, a.omega_o)),
         monitor,
     })

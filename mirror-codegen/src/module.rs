@@ -212,7 +212,33 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
     } else {
         quote!(let _ = (xc, y, yd, dxc);)
     };
+    let observer = design.observer.map(|(kind, wo)| {
+        let n = un(design.observer_gains.len());
+        let ls: Vec<TokenStream> = design
+            .observer_gains
+            .iter()
+            .map(|&l| literal(l, f))
+            .collect();
+        let wo = literal(wo, f);
+        let doc = doc_attrs(&format!(
+            "Observer gains [l1, l2{}] of the `{}` observer: (s + ω_o)ⁿ, n = {}.",
+            if design.observer_gains.len() > 2 {
+                ", l3"
+            } else {
+                ""
+            },
+            kind.as_str(),
+            design.observer_gains.len()
+        ));
+        quote! {
+            /// Observer bandwidth ω_o = 2π·`[observer] bandwidth_hz`, in rad/s.
+            pub const OMEGA_O: #ty = #wo;
+            #doc
+            pub const OBSERVER_GAINS: [#ty; #n] = [#(#ls),*];
+        }
+    });
     quote! {
+        #observer
         /// Number of the controller's internal states.
         pub const STATES: usize = #nc_lit;
         #names_doc
@@ -260,6 +286,9 @@ pub fn const_names(design: &Design) -> BTreeMap<String, String> {
     for i in 0..3 {
         m.insert(format!("κ{}", i + 1), format!("KAPPA[{i}]"));
         m.insert(format!("k{}", i + 1), format!("K_BARRIER[{i}]"));
+    }
+    for i in 0..design.observer_gains.len() {
+        m.insert(format!("l{}", i + 1), format!("OBSERVER_GAINS[{i}]"));
     }
     // A law's gain names win over the barrier weights' (the flatness law's k1, k2).
     for (i, label) in design.gains.labels.iter().enumerate() {

@@ -81,6 +81,8 @@ pub(crate) struct Attached {
     pub condition: Condition,
     /// ω_o, rad/s.
     pub omega_o: f64,
+    /// The observer gains l1, l2 (, l3).
+    pub gains: Vec<f64>,
 }
 
 /// Adds the observer's states to `law`, replaces ω (and d) in the law's outputs by the
@@ -143,8 +145,11 @@ pub(crate) fn attach(
     };
     let le: Vec<NodeId> = l
         .iter()
-        .map(|&li| {
-            let c = g.constant(li);
+        .zip(names.iter())
+        .map(|(&li, name)| {
+            // Named, so that generated code reads `OBSERVER_GAINS[i]` and a bandwidth change
+            // diffs as the consts it changes.
+            let c = crate::actuator::Quantities::Values.node(g, name, li);
             g.mul(c, e)
         })
         .collect();
@@ -203,5 +208,6 @@ pub(crate) fn attach(
             inputs,
         },
         omega_o,
+        gains: l,
     })
 }
