@@ -251,6 +251,11 @@ pub struct Design {
     pub controller_inputs: Vec<String>,
     /// Controller inputs ↦ ẋ_c (one output per internal state), when there are any.
     pub controller_state: Option<Program>,
+    /// Controller inputs and `dt` ↦ the controller's outputs, then x_c after one classical
+    /// RK4 step of `dt` with the measurement and the reference held
+    /// (`StatefulController::sample`): one program per sample, so that what depends only on
+    /// the measurement is computed once.
+    pub controller_step: Option<Program>,
     /// The observer, when there is one: its kind and ω_o (rad/s).
     pub observer: Option<(crate::spec::ObserverKind, f64)>,
     /// The observer's gains l1, l2 (, l3) of (s + ω_o)ⁿ (empty without an observer).
@@ -595,6 +600,31 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
             lower_err,
         )?)
     };
+    let controller_step = if out.states.is_empty() {
+        None
+    } else {
+        let dt = g.symbol("dt");
+        let next = rk4_step(&mut g, &out.states, dt);
+        let mut step_in = ctrl_in.clone();
+        step_in.push(("dt".to_string(), dt));
+        // The law's outputs first, then x_c one step on: one program per sample.
+        let mut named = out.outputs.clone();
+        named.extend(
+            out.states
+                .iter()
+                .zip(next)
+                .map(|(s, e)| (format!("next_{}", s.name), e)),
+        );
+        ensure_budget(&g, &gkey, "the controller's RK4 state update")?;
+        let r = lower(&mut g, &step_in, &named, &act.branches, &lower_opts);
+        Some(staged(
+            &g,
+            &gkey,
+            "the controller's RK4 state update",
+            r,
+            lower_err,
+        )?)
+    };
     // Monitoring programs read the true states (all three) and x_c.
     let mut mon_in: Vec<(String, SymbolId)> = act
         .state_names
@@ -671,6 +701,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         controller_states,
         controller_inputs: ctrl_in.into_iter().map(|(n, _)| n).collect(),
         controller_state,
+        controller_step,
         observer_gains: attached
             .as_ref()
             .map(|a| a.gains.clone())
@@ -698,6 +729,37 @@ pub fn consistent_inputs(
         "d_hat" => 0.0,
         _ => s.initial,
     }));
+}
+
+/// x_c + dt/6·(k1 + 2k2 + 2k3 + k4), the classical RK4 step of the states' derivatives with
+/// everything else held, as expressions of the states' symbols and `dt`.
+fn rk4_step(g: &mut Graph, states: &[crate::law::LawState], dt: SymbolId) -> Vec<NodeId> {
+    let dtn = g.sym(dt);
+    let x: Vec<NodeId> = states.iter().map(|s| g.sym(s.symbol)).collect();
+    let f: Vec<NodeId> = states.iter().map(|s| s.derivative).collect();
+    let at = |g: &mut Graph, k: &[NodeId], h: f64| -> Vec<NodeId> {
+        let hdt = g.scale(h, dtn);
+        let mut map = BTreeMap::new();
+        for (i, s) in states.iter().enumerate() {
+            let step = g.mul(hdt, k[i]);
+            map.insert(s.symbol, g.add(x[i], step));
+        }
+        f.iter().map(|e| g.substitute(*e, &map)).collect()
+    };
+    let k1 = f.clone();
+    let k2 = at(g, &k1, 0.5);
+    let k3 = at(g, &k2, 0.5);
+    let k4 = at(g, &k3, 1.0);
+    let sixth = g.scale(1.0 / 6.0, dtn);
+    (0..states.len())
+        .map(|i| {
+            let two_k2 = g.scale(2.0, k2[i]);
+            let two_k3 = g.scale(2.0, k3[i]);
+            let sum = g.sum(&[k1[i], two_k2, two_k3, k4[i]]);
+            let inc = g.mul(sixth, sum);
+            g.add(x[i], inc)
+        })
+        .collect()
 }
 
 /// The law's outputs and state derivatives read only measured states, the reference and

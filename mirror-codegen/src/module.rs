@@ -94,6 +94,14 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             &eo,
         )
     });
+    let step_fn = design.controller_step.as_ref().map(|p| {
+        emit_fn(
+            p,
+            "controller_sample",
+            "One sample (`StatefulController::sample`): the five outputs of `controller`, then x_c after one classical RK4 step of `dt` with the measurement and the reference held, from the inputs of `controller` and `dt`; what depends only on the measurement is computed once.",
+            &eo,
+        )
+    });
     let device_law = device_law_impl(design, &rt, &ty, opts.float);
     let sampling = design.spec.controller.sample_rate_hz.map(|r| {
         let (rl, tl) = (literal(r, f), literal(1.0 / r, f));
@@ -115,6 +123,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             #plant
             #controller
             #state_fn
+            #step_fn
             #lyap
 
             /// The device: plant (7) and controller (21) behind the runtime traits.
@@ -204,6 +213,20 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
             .collect::<Vec<_>>()
             .join(", ")
     ));
+    let advance = (nc > 0).then(|| {
+        quote! {
+            fn advance(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty) {
+                let r = controller_sample(#args, dt);
+                xc[..#nc_lit].copy_from_slice(&r[5..]);
+            }
+
+            fn sample(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty, out: &mut [#ty]) {
+                let r = controller_sample(#args, dt);
+                out[..5].copy_from_slice(&r[..5]);
+                xc[..#nc_lit].copy_from_slice(&r[5..]);
+            }
+        }
+    });
     let derivative = if nc > 0 {
         quote! {
             let d = controller_state(#args);
@@ -261,6 +284,8 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
             fn state_derivative(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], dxc: &mut [#ty]) {
                 #derivative
             }
+
+            #advance
         }
     }
 }

@@ -63,6 +63,25 @@ pub trait StatefulController<T: Real = f64> {
     /// ẋ_c for the same arguments, written into `dxc` (nothing when `STATES` is 0).
     fn state_derivative(&self, xc: &[T], y: &[T], yd: &[T; 4], dxc: &mut [T]);
 
+    /// Advances `xc` by one classical RK4 step of `dt` with `y` and `yd` held, the update
+    /// [`Sampled::step`] makes once per sample. The default evaluates
+    /// [`StatefulController::state_derivative`] four times; generated laws override it with
+    /// one fused program in which everything that depends only on the held measurement
+    /// (γ(θ) and its derivatives, the torque model) is computed once.
+    fn advance(&self, xc: &mut [T], y: &[T], yd: &[T; 4], dt: T) {
+        rk4_advance(xc, dt, |x, d| self.state_derivative(x, y, yd, d));
+    }
+
+    /// One sample: the outputs at `xc` into `out`, then `xc` advanced by
+    /// [`StatefulController::advance`]. Generated laws override it with one program for
+    /// both, so that γ(θ) of the measurement is evaluated once per sample.
+    fn sample(&self, xc: &mut [T], y: &[T], yd: &[T; 4], dt: T, out: &mut [T]) {
+        self.outputs(xc, y, yd, out);
+        if Self::STATES > 0 {
+            self.advance(xc, y, yd, dt);
+        }
+    }
+
     /// The index of output `name` in `OUTPUTS`.
     fn output_index(name: &str) -> Option<usize>
     where
@@ -88,6 +107,34 @@ impl<T: Real, C: Controller<T>> StatefulController<T> for C {
     }
 
     fn state_derivative(&self, _xc: &[T], _y: &[T], _yd: &[T; 4], _dxc: &mut [T]) {}
+}
+
+/// One classical RK4 step of `dt` of `x` under `f(x, dx)` (x at most
+/// [`MAX_CONTROLLER_STATES`] long), in place.
+pub fn rk4_advance<T: Real>(x: &mut [T], dt: T, mut f: impl FnMut(&[T], &mut [T])) {
+    let n = x.len();
+    assert!(
+        n <= MAX_CONTROLLER_STATES,
+        "at most MAX_CONTROLLER_STATES states"
+    );
+    let mut k = [[T::ZERO; MAX_CONTROLLER_STATES]; 4];
+    let mut tmp = [T::ZERO; MAX_CONTROLLER_STATES];
+    let half = dt / T::TWO;
+    for s in 0..4 {
+        let h = match s {
+            0 => T::ZERO,
+            3 => dt,
+            _ => half,
+        };
+        for i in 0..n {
+            tmp[i] = if s == 0 { x[i] } else { x[i] + h * k[s - 1][i] };
+        }
+        let (tmp, ks) = (&tmp[..n], &mut k[s][..n]);
+        f(tmp, ks);
+    }
+    for i in 0..n {
+        x[i] = x[i] + dt / T::SIX * (k[0][i] + T::TWO * k[1][i] + T::TWO * k[2][i] + k[3][i]);
+    }
 }
 
 /// The most internal states a controller may have in [`simulate_loop`](crate::sim::simulate_loop)
@@ -236,30 +283,7 @@ where
     /// One sample: the outputs at the current state (u is returned and held for `dt`), then
     /// x_c advanced by one RK4 step of `dt` with `y` and `yd` held.
     pub fn step(&mut self, y: &[T; NY], yd: &[T; 4], dt: T) -> T {
-        self.law.outputs(&self.xc, y, yd, &mut self.out);
-        if NC > 0 {
-            let f = |x: &[T; NC]| {
-                let mut d = [T::ZERO; NC];
-                self.law.state_derivative(x, y, yd, &mut d);
-                d
-            };
-            let half = dt / T::TWO;
-            let add = |x: &[T; NC], k: &[T; NC], h: T| {
-                let mut r = *x;
-                for i in 0..NC {
-                    r[i] = x[i] + h * k[i];
-                }
-                r
-            };
-            let k1 = f(&self.xc);
-            let k2 = f(&add(&self.xc, &k1, half));
-            let k3 = f(&add(&self.xc, &k2, half));
-            let k4 = f(&add(&self.xc, &k3, dt));
-            for i in 0..NC {
-                self.xc[i] =
-                    self.xc[i] + dt / T::SIX * (k1[i] + T::TWO * k2[i] + T::TWO * k3[i] + k4[i]);
-            }
-        }
+        self.law.sample(&mut self.xc, y, yd, dt, &mut self.out);
         self.out[0]
     }
 

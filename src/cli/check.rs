@@ -144,6 +144,7 @@ pub fn report_json(dev: &Loaded) -> Value {
         "op_counts": {
             "controller": ops_json(&d.controller),
             "controller_state": d.controller_state.as_ref().map(ops_json),
+            "controller_step": d.controller_step.as_ref().map(ops_json),
             "plant": ops_json(&d.plant),
             "gamma_family": ops_json(&d.family),
         },
@@ -360,6 +361,7 @@ pub fn report_text(dev: &Loaded) -> String {
     let programs = [
         Some(("controller", &d.controller)),
         d.controller_state.as_ref().map(|p| ("ctrl state", p)),
+        d.controller_step.as_ref().map(|p| ("per sample", p)),
         Some(("plant", &d.plant)),
         Some(("γ family", &d.family)),
     ];

@@ -335,7 +335,7 @@ fn widen<const N: usize, L: LoopController + ?Sized>(
 }
 
 /// One RK4 step of `dt` of the controller's state with the measurement `x` and the
-/// reference `yd` held.
+/// reference `yd` held (what [`Sampled::step`](crate::Sampled::step) does in firmware).
 fn advance_controller<L: LoopController + ?Sized>(
     ctrl: &L,
     xc: &mut [f64],
@@ -343,23 +343,7 @@ fn advance_controller<L: LoopController + ?Sized>(
     yd: &[f64; 4],
     dt: f64,
 ) {
-    let n = xc.len();
-    let mut k = [[0.0; MAX_CONTROLLER_STATES]; 4];
-    let mut tmp = [0.0; MAX_CONTROLLER_STATES];
-    let weights = [0.0, 0.5, 0.5, 1.0];
-    for s in 0..4 {
-        for i in 0..n {
-            tmp[i] = if s == 0 {
-                xc[i]
-            } else {
-                xc[i] + weights[s] * dt * k[s - 1][i]
-            };
-        }
-        ctrl.state_derivative(&tmp[..n], x, yd, &mut k[s][..n]);
-    }
-    for i in 0..n {
-        xc[i] += dt / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-    }
+    crate::law::rk4_advance(xc, dt, |s, d| ctrl.state_derivative(s, x, yd, d));
 }
 
 fn core<const N: usize, P, L, R, O>(
