@@ -60,6 +60,7 @@ pub(crate) fn params(spec: &DeviceSpec, c0: f64) -> Params {
         r: spec.electrical.r,
         cp: spec.electrical.cp,
         v_bias: o.v_bias,
+        bias_electrode: spec.fixed_electrode().is_some(),
         theta_min: o.theta_min,
         theta_max: o.theta_max,
         kappa: spec.controller.kappa,
@@ -289,21 +290,29 @@ pub(crate) fn plant_equations(
     let v = g.sym(v_s);
     let vsp = g.sym(vsp_s);
     let c0n = q.node(g, "C0", p.c0);
-    let mth = g.neg(th);
+    // The drive layout: the amplifier electrode C_ep(θ) = C0 γ(θ) at V_ap, and the fixed
+    // one, if any, C_en(θ) = C0 γ(−θ) at V_B (paper-corrections §3). The nodes are created
+    // in the same order as the paper's two-electrode layout always was.
+    let mth = p.bias_electrode.then(|| g.neg(th));
     let gp = g.apply(gamma, 0, th);
-    let gn = g.apply(gamma, 0, mth);
-    let cep = g.mul(c0n, gp); // C_ep(θ) = C0 γ(θ)
-    let cen = g.mul(c0n, gn); // C_en(θ) = C0 γ(−θ)   (paper-corrections §3)
+    let gn = mth.map(|m| g.apply(gamma, 0, m));
+    let cep = g.mul(c0n, gp);
+    let cen = gn.map(|n| g.mul(c0n, n));
     let dcep = g.derivative(cep, theta_s);
-    let dcen = g.derivative(cen, theta_s);
-    let vb = q.node(g, "V_B", p.v_bias);
+    let dcen = cen.map(|c| g.derivative(c, theta_s));
+    let vb = dcen.map(|_| q.node(g, "V_B", p.v_bias));
     let half = g.constant(0.5);
-    // (6): T_e = ½ (C_ep′ V_ap² + C_en′ V_B²)
+    // (6): T_e = ½ Σ C_i′ V_i² = ½ (C_ep′ V_ap² + C_en′ V_B²)
     let v2 = g.powi(v, 2);
-    let vb2 = g.powi(vb, 2);
+    let vb2 = vb.map(|vb| g.powi(vb, 2));
     let t1 = g.mul(dcep, v2);
-    let t2 = g.mul(dcen, vb2);
-    let tsum = g.add(t1, t2);
+    let tsum = match (dcen, vb2) {
+        (Some(dcen), Some(vb2)) => {
+            let t2 = g.mul(dcen, vb2);
+            g.add(t1, t2)
+        }
+        _ => t1,
+    };
     let torque = g.mul(half, tsum);
     // (1): J θ̈ = −b ω − k θ + T_e
     let b = q.node(g, "b", p.b);

@@ -93,8 +93,10 @@ pub struct Params {
     pub r: f64,
     /// Cp, F.
     pub cp: f64,
-    /// V_B, V.
+    /// V_B, V: the fixed electrode's voltage (0 when the layout has none).
     pub v_bias: f64,
+    /// Whether the layout has a fixed (bias) electrode, C0·γ(−θ) at V_B.
+    pub bias_electrode: bool,
     /// θ_min, rad.
     pub theta_min: f64,
     /// θ_max, rad.
@@ -570,6 +572,18 @@ impl Design {
             });
         };
         let ch = &self.checks;
+        // One-sided: θ = 0 is held by V_ap = 0, where the drive gain g3 ∝ V_ap vanishes,
+        // and no θ < 0 can be held at all (the only torque pulls towards θ > 0).
+        let one_sided_at_flat = !self.params.bias_electrode && self.params.theta_min <= 0.0;
+        if one_sided_at_flat {
+            push(
+                "operation.theta_min",
+                format!(
+                    "θ_min = {:.4}°: without a fixed (bias) electrode the flat position θ = 0 is held by V_ap = 0, where the drive gain g3 = ∂v̇_ap/∂V_sp vanishes (the laws divide by it), and no θ < 0 can be held; operate on θ_min > 0 (a bias electrode, `drive = \"fixed\"` with `mirror_of`, buys the range around θ = 0)",
+                    self.params.theta_min.to_degrees()
+                ),
+            );
+        }
         if !ch.structural_assumption_holds {
             let key = if self.params.theta_max >= -self.params.theta_min {
                 "operation.theta_max"
@@ -637,22 +651,31 @@ impl Design {
             );
         }
         let vap_sign = &self.gain_signs[1];
-        if !vap_sign.holds {
+        if !vap_sign.holds && !one_sided_at_flat {
             push(
                 "electrical.cp",
                 format!(
                     "the drive gain g3 = ∂v̇_ap/∂V_sp (state v_ap) must be finite and positive on \
-                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = V_B)",
+                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = {})",
                     vap_sign.first_failure.unwrap_or(f64::NAN).to_degrees(),
                     vap_sign.range[0],
-                    vap_sign.range[1]
+                    vap_sign.range[1],
+                    if self.params.bias_electrode {
+                        "V_B"
+                    } else {
+                        "the static V_ap(θ)"
+                    }
                 ),
             );
         }
         // A γ that is not positive or not finite is the culprit, not the bias.
-        if ch.infeasible_static_angles > 0 && gamma_positive && ch.domain.is_none() {
+        if ch.infeasible_static_angles > 0
+            && gamma_positive
+            && ch.domain.is_none()
+            && !one_sided_at_flat
+        {
             push(
-                "operation.v_bias",
+                &self.spec.bias_key(),
                 format!(
                     "{} angles of the range cannot be held statically at V_B = {} V (no real V_ap)",
                     ch.infeasible_static_angles, self.params.v_bias

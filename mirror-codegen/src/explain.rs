@@ -365,8 +365,12 @@ fn plant_sections(
 ) {
     // 2. Torques.
     t.line("");
-    t.line("2. Electrode torques (6): T_e = ½·(C_ep′(θ)·V_ap² + C_en′(θ)·V_B²), the second electrode's");
-    t.line("   sign from the chain rule on C0·γ(−θ) (paper-corrections §3)");
+    if design.params.bias_electrode {
+        t.line("2. Electrode torques (6): T_e = ½·(C_ep′(θ)·V_ap² + C_en′(θ)·V_B²), the second electrode's");
+        t.line("   sign from the chain rule on C0·γ(−θ) (paper-corrections §3)");
+    } else {
+        t.line("2. Electrode torque (6), one-sided layout (no fixed electrode): T_e = ½·C_ep′(θ)·V_ap²");
+    }
     t.formula("T_e", eq.torque);
 
     // 3. Plant.
@@ -396,9 +400,14 @@ fn plant_sections(
         )
     };
     t.line(&format!(
-        "  on the range: g2 ∈ {}, max|g2| = {}; g3 at V_ap = V_B ∈ {}",
+        "  on the range: g2 ∈ {}, max|g2| = {}; g3 at V_ap = {} ∈ {}",
         sign(&design.gain_signs[0]),
         num(design.g2_abs_max),
+        if design.params.bias_electrode {
+            "V_B"
+        } else {
+            "the static V_ap(θ)"
+        },
         sign(&design.gain_signs[1])
     ));
 }

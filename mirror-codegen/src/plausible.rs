@@ -29,7 +29,7 @@ const STATIC_U_TOLERANCE: f64 = 1e-3;
 
 /// Evaluates the control law (u, z, α2) over the operating range at the static states
 /// (ω = 0, V_ap holding θ at the bias, y_d = θ), at the states with z_i = ±κ_i/2 around them,
-/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
+/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B; with a bias electrode); returns the first state where an output is not
 /// finite. Angles where no static V_ap exists are reported by the static check instead.
 pub(crate) fn law_non_finite(
     controller: &Program,
@@ -64,12 +64,16 @@ pub(crate) fn law_non_finite(
             expected: Some(want),
         })
     };
-    let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
-    if let Some(s) = probe(rest, &mut out) {
-        return Some(s);
-    }
-    if let Some(s) = static_u(rest, out[0]) {
-        return Some(s);
+    // Rest is an operating state only with a bias electrode (one-sided, V_ap = 0 holds
+    // θ = 0 and the drive gain vanishes there: the range check names that instead).
+    if p.bias_electrode {
+        let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
+        if let Some(s) = probe(rest, &mut out) {
+            return Some(s);
+        }
+        if let Some(s) = static_u(rest, out[0]) {
+            return Some(s);
+        }
     }
     let n = 32;
     let half = p.kappa.map(|k| 0.5 * k);

@@ -91,7 +91,7 @@ pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, V
             "v̇_ap is not affine in the drive V_sp: not a strict-feedback form",
         )]);
     }
-    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, form.g[1], g3)?;
+    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, [form.f[1], form.g[1]], g3)?;
     form.signs = signs;
     form.g2_abs_max = g2_abs_max;
     Ok(form)
@@ -157,17 +157,30 @@ pub(crate) fn symbolic(
     })
 }
 
-/// The signs of g2(θ) and g3(θ, V_B) over the range grid, and max |g2|.
+/// The signs of g2(θ) and g3(θ, V_B) (one-sided: g3 at the static V_ap(θ)) over the range
+/// grid, and max |g2|.
 fn gain_signs(
     g: &mut Graph,
     act: &Actuator,
-    g2: NodeId,
+    [f2, g2]: [NodeId; 2],
     g3: NodeId,
 ) -> Result<([GainSign; 2], f64), Vec<DesignError>> {
     let [theta_s, om_s, v_s] = act.states;
     let p = &act.params;
-    let vb = g.constant(p.v_bias);
     let zero = g.constant(0.0);
+    // g3 ∝ V_ap: at V_ap = V_B with a bias electrode; without one, V_B = 0 would make it
+    // vanish everywhere, so at the static V_ap(θ) = √(−f2/g2) that holds θ (ω = 0).
+    let vb = if p.bias_electrode {
+        g.constant(p.v_bias)
+    } else {
+        let mut at_rest = BTreeMap::new();
+        at_rest.insert(om_s, zero);
+        let f2 = g.substitute(f2, &at_rest);
+        let nf = g.neg(f2);
+        let v2 = g.div(nf, g2);
+        let half = g.constant(0.5);
+        g.powf(v2, half)
+    };
     let mut at = BTreeMap::new();
     at.insert(v_s, vb);
     at.insert(om_s, zero);

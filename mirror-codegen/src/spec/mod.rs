@@ -14,6 +14,7 @@ use std::fmt;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
+mod electrodes;
 mod tables;
 mod tree;
 mod validate;
@@ -159,6 +160,40 @@ pub struct Capacitance {
     pub normalize: bool,
 }
 
+/// What an electrode's capacitance scaling is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ElectrodeShape {
+    /// Its own γ: the amplifier electrode's is [`DeviceSpec::capacitance`].
+    Gamma,
+    /// The mirror image γ(−θ) of the named electrode (same C0).
+    MirrorOf(String),
+}
+
+/// How an electrode is driven.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Drive {
+    /// Through the amplifier (R, Cp): the controlled electrode, voltage V_ap.
+    Amplifier,
+    /// Held at a fixed voltage (V), e.g. the bias V_B.
+    Fixed(f64),
+}
+
+/// One electrode of the drive layout (`[[electrode]]`, or the shorthand `[capacitance]` +
+/// `v_bias`, which desugars into an amplifier electrode `positive` with γ and a fixed
+/// electrode `negative`, the mirror of `positive`, at V_B).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Electrode {
+    /// Its name (`name = "…"`).
+    pub name: String,
+    /// Its capacitance scaling.
+    pub shape: ElectrodeShape,
+    /// Its drive.
+    pub drive: Drive,
+    /// The key path of the table that declared it (`electrode[1]`, or `capacitance` /
+    /// `operation.v_bias` for the shorthand).
+    pub key: String,
+}
+
 /// Which inertia parameter the file gave.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InertiaInput {
@@ -244,8 +279,10 @@ pub struct DeviceSpec {
     pub geometry: Vec<Named<f64>>,
     /// Named intermediate expressions in file order.
     pub helpers: Vec<Named<ExprSource>>,
-    /// The capacitance model.
+    /// The capacitance model of the amplifier electrode (γ, C0, normalisation).
     pub capacitance: Capacitance,
+    /// The drive layout: exactly one amplifier electrode (first), then the fixed ones.
+    pub electrodes: Vec<Electrode>,
     /// Mechanical parameters.
     pub mechanics: Mechanics,
     /// Electrical parameters.
@@ -273,6 +310,27 @@ impl DeviceSpec {
                     .map(|(_, l)| l)
             })
             .copied()
+    }
+
+    /// The fixed electrode, if the layout has one (the bias electrode at V_B).
+    pub fn fixed_electrode(&self) -> Option<&Electrode> {
+        self.electrodes
+            .iter()
+            .find(|e| matches!(e.drive, Drive::Fixed(_)))
+    }
+
+    /// The key that sets the bias V_B: `operation.v_bias` in the shorthand, the fixed
+    /// electrode's `voltage` in an `[[electrode]]` layout, the amplifier electrode's table
+    /// when there is no fixed electrode (V_B = 0).
+    pub fn bias_key(&self) -> String {
+        match self.fixed_electrode() {
+            Some(e) if e.key.starts_with("electrode") => format!("{}.voltage", e.key),
+            Some(_) => "operation.v_bias".to_string(),
+            None => self
+                .electrodes
+                .first()
+                .map_or("operation.v_bias".to_string(), |e| format!("{}.drive", e.key)),
+        }
     }
 
     /// The value of geometry parameter `name`, if defined.
@@ -384,6 +442,10 @@ pub fn builtin_devices() -> &'static [(&'static str, &'static str)] {
         (
             "partial_electrode",
             include_str!("../../../geometries/partial_electrode.toml"),
+        ),
+        (
+            "one_sided",
+            include_str!("../../../geometries/one_sided.toml"),
         ),
     ];
     BUILTINS

@@ -35,9 +35,33 @@ impl Cx<'_> {
             Some(t) => self.helpers(&t, geometry.as_deref().unwrap_or(&[])),
             None => Some(Vec::new()),
         };
-        let capacitance = self
-            .table(&rt, "capacitance", true)
-            .and_then(|t| self.capacitance(&t));
+        // The drive layout: `[[electrode]]`, or the shorthand `[capacitance]` + `v_bias`.
+        let layout = rt.get("electrode");
+        let capacitance = match layout {
+            Some((k, n)) => {
+                if let Some((ck, cn)) = rt.get("capacitance") {
+                    self.err(
+                        "capacitance",
+                        key_span(ck, cn),
+                        "give either [capacitance] (with `operation.v_bias`, the shorthand) or \
+                         [[electrode]] tables, not both; with [[electrode]], γ and C0 go into \
+                         the amplifier electrode"
+                            .into(),
+                    );
+                    None
+                } else {
+                    self.electrodes(k, n)
+                }
+            }
+            None => self
+                .table(&rt, "capacitance", true)
+                .and_then(|t| self.capacitance(&t))
+                .map(|c| (c, Vec::new())),
+        };
+        let layout_form = layout.is_some();
+        let has_fixed = capacitance
+            .as_ref()
+            .is_none_or(|(_, e)| !layout_form || e.iter().any(|e| e.drive != Drive::Amplifier));
         let mechanics = self
             .table(&rt, "mechanics", true)
             .and_then(|t| self.mechanics(&t));
@@ -46,19 +70,34 @@ impl Cx<'_> {
             .and_then(|t| self.electrical(&t));
         let operation = self
             .table(&rt, "operation", true)
-            .and_then(|t| self.operation(&t));
+            .and_then(|t| self.operation(&t, layout_form, has_fixed));
         let controller = self
             .table(&rt, "controller", true)
             .and_then(|t| self.controller(&t));
+        let (capacitance, electrodes) = capacitance?;
+        let mut operation = operation?;
+        let electrodes = if layout_form {
+            operation.v_bias = electrodes
+                .iter()
+                .find_map(|e| match e.drive {
+                    Drive::Fixed(v) => Some(v),
+                    Drive::Amplifier => None,
+                })
+                .unwrap_or(0.0);
+            electrodes
+        } else {
+            electrodes::shorthand(operation.v_bias)
+        };
         Some(DeviceSpec {
             name: name?,
             description: description?,
             geometry: geometry?,
             helpers: helpers?,
-            capacitance: capacitance?,
+            capacitance,
+            electrodes,
             mechanics: mechanics?,
             electrical: electrical?,
-            operation: operation?,
+            operation,
             controller: controller?,
             locations: BTreeMap::new(),
         })
@@ -243,8 +282,12 @@ impl Cx<'_> {
         ok.then_some(out)
     }
 
+    /// `[capacitance]`, or the amplifier electrode's γ, C0 and `normalize` (whose table's
+    /// keys are checked by its own reader).
     pub(super) fn capacitance(&mut self, t: &Tbl<'_>) -> Option<Capacitance> {
-        self.unknown_keys(t, CAPACITANCE_KEYS);
+        if t.path == "capacitance" {
+            self.unknown_keys(t, CAPACITANCE_KEYS);
+        }
         let gamma = match t.get("gamma") {
             None => {
                 self.missing(t, "gamma", "the scaling γ(θ) as an expression string");
@@ -395,9 +438,30 @@ impl Cx<'_> {
         Some((rad, path, span))
     }
 
-    pub(super) fn operation(&mut self, t: &Tbl<'_>) -> Option<Operation> {
+    /// `[operation]`; in an `[[electrode]]` layout (`layout`) the bias is the fixed
+    /// electrode's `voltage`, and without a fixed electrode (`has_fixed` false) the range
+    /// may exclude θ = 0 (it must: there V_ap = 0 and the drive gain vanishes).
+    pub(super) fn operation(
+        &mut self,
+        t: &Tbl<'_>,
+        layout: bool,
+        has_fixed: bool,
+    ) -> Option<Operation> {
         self.unknown_keys(t, OPERATION_KEYS);
-        let v_bias = self.number(t, "v_bias", Bound::NonNegative, "bias voltage in V");
+        let v_bias = if !layout {
+            self.number(t, "v_bias", Bound::NonNegative, "bias voltage in V")
+        } else if let Some((k, n)) = t.get("v_bias") {
+            self.err(
+                &t.key_path("v_bias"),
+                key_span(k, n),
+                "with [[electrode]] tables the bias is the fixed electrode's `voltage`; \
+                 `operation.v_bias` belongs to the [capacitance] shorthand"
+                    .into(),
+            );
+            None
+        } else {
+            Some(0.0)
+        };
         let lo = self.angle(t, "theta_min");
         let hi = self.angle(t, "theta_max");
         let (v_bias, (lo, lo_path, lo_span), (hi, hi_path, hi_span)) = (v_bias?, lo?, hi?);
@@ -410,7 +474,7 @@ impl Cx<'_> {
             );
             ok = false;
         } else {
-            if lo > 0.0 {
+            if lo > 0.0 && has_fixed {
                 self.err(
                     &lo_path,
                     lo_span,

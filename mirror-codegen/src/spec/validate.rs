@@ -65,6 +65,7 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "electrical",
     "operation",
     "controller",
+    "electrode",
 ];
 pub(super) const DEVICE_KEYS: &[&str] = &["name", "description"];
 pub(super) const CAPACITANCE_KEYS: &[&str] = &["gamma", "c0", "normalize"];
