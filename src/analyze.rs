@@ -1,17 +1,19 @@
-//! Static analyses of a device from its γ family: the one-electrode pull-in, the biased static
-//! voltage–angle curve, spring softening by the bias, and the paper's Fig. 5 (dynamic range of
-//! the static control against the bias).
+//! Static analyses of a device: the one-electrode pull-in, the biased static voltage–angle
+//! curve, spring softening by the bias, and the paper's Fig. 5 (dynamic range of the static
+//! control against the bias).
 //!
-//! Conventions (paper-corrections §3, §4, §12, §13):
-//! - positive electrode torque (C0/2)·γ′(θ)·V_ap², negative electrode capacitance C0·γ(−θ), so
-//!   its torque is (C0/2)·d/dθ[γ(−θ)]·V_B² = −(C0/2)·γ′(−θ)·V_B²;
-//! - the static balance is kθ = (C0/2)(γ′(θ)V_ap² − γ′(−θ)V_B²) (ω = 0, V_ap = V_sp = u + V_B);
+//! No torque balance is written here: every static quantity is evaluated from the design's
+//! statics program (`Design::statics`, `mirror_codegen::statics`), which the actuator stage
+//! derives with the fixed electrode's voltage V_B as an input: the static v_ap = −f2/g2 at
+//! ω = 0, the stiffness −J·∂ω̇/∂θ with V_ap held, and with V_ap = V_B. For the paper's layout
+//! that is the balance kθ = (C0/2)(γ′(θ)V_ap² − γ′(−θ)V_B²) (paper-corrections §3, §4, §13);
+//! for a one-sided layout (no fixed electrode) the V_B terms are absent.
 //! - γ is used as declared by the device (not normalised to γ(0) = 1, paper-corrections §1);
-//! - the pull-in is the classic one: one electrode, no bias, static; the values are the model's,
-//!   not the paper's measured ~1°/~280 V (paper-corrections §12).
+//! - the pull-in is the classic one: one electrode, no bias, static (the statics at V_B = 0);
+//!   the values are the model's, not the paper's measured ~1°/~280 V (paper-corrections §12).
 //!
-//! Every analysis takes the family θ ↦ [γ, γ′, γ″, γ‴] as a closure, so compiled built-in
-//! devices and interpreted designs ([`analyze_design`]) feed the same code ([`analyze`]).
+//! The γ family θ ↦ [γ, γ′, γ″, γ‴] (compiled or interpreted) is used only for γ itself:
+//! the touch angles and γ at rest.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -23,6 +25,10 @@ use serde_json::{json, Value};
 
 /// The γ family θ ↦ [γ, γ′, γ″, γ‴], shareable between threads.
 pub type Family<'a> = &'a (dyn Fn(f64) -> [f64; 4] + Sync);
+
+/// The statics (θ, V_B) ↦ [v_ap*, held stiffness, stiffness at V_ap = V_B, softening per
+/// V_B²] (`mirror_codegen::statics::STATICS_OUTPUTS`), shareable between threads.
+pub type Statics<'a> = &'a (dyn Fn(f64, f64) -> [f64; 4] + Sync);
 
 /// Points of the static curve over the operating range (in the JSON output).
 pub const STATIC_CURVE_POINTS: usize = 201;
@@ -48,6 +54,8 @@ pub struct StaticParams {
     pub theta_min: f64,
     /// Upper end of the operating range, rad.
     pub theta_max: f64,
+    /// Whether the layout has a fixed (bias) electrode (one-sided: no).
+    pub bias_electrode: bool,
 }
 
 impl From<&Params> for StaticParams {
@@ -58,6 +66,7 @@ impl From<&Params> for StaticParams {
             v_bias: p.v_bias,
             theta_min: p.theta_min,
             theta_max: p.theta_max,
+            bias_electrode: p.bias_electrode,
         }
     }
 }
@@ -265,25 +274,18 @@ fn par_map<T: Sync, R: Send>(items: &[T], min_chunk: usize, f: impl Fn(&T) -> R 
     })
 }
 
-/// Static v_ap = V_ap² holding θ at bias `vb`, from γ′(θ) = `gp` and γ′(−θ) = `gm`.
-fn static_vap2(p: &StaticParams, theta: f64, gp: f64, gm: f64, vb: f64) -> f64 {
-    (2.0 * p.k * theta / p.c0 + gm * vb * vb) / gp
-}
-
 /// V_ap from V_ap², `None` if not real.
 fn real_sqrt(v2: f64) -> Option<f64> {
     (v2.is_finite() && v2 >= 0.0).then(|| v2.sqrt())
 }
 
-/// The one-electrode, unbiased static pull-in of `family` (touch angle `limit`, if known).
-pub fn pull_in(family: Family, p: &StaticParams, limit: Option<f64>) -> Option<PullIn> {
+/// The one-electrode, unbiased static pull-in (touch angle `limit`, if known): where the
+/// stiffness of the static equilibrium at V_B = 0 first vanishes.
+pub fn pull_in(statics: Statics, limit: Option<f64>) -> Option<PullIn> {
     let end = 0.99 * limit.unwrap_or(std::f64::consts::FRAC_PI_2);
-    let stable = |t: f64| {
-        let g = family(t);
-        g[1] - t * g[2] > 0.0
-    };
+    let stable = |t: f64| statics(t, 0.0)[1] > 0.0;
     let angle = first_loss(0.0, end, BRACKET_SCAN_POINTS, stable)?;
-    let voltage = real_sqrt(2.0 * p.k * angle / (p.c0 * family(angle)[1]))?;
+    let voltage = real_sqrt(statics(angle, 0.0)[0])?;
     Some(PullIn {
         angle_rad: angle,
         voltage_v: voltage,
@@ -292,11 +294,9 @@ pub fn pull_in(family: Family, p: &StaticParams, limit: Option<f64>) -> Option<P
 }
 
 /// The static curve at bias `vb` on `points` angles over [θ_min, θ_max].
-pub fn static_curve(family: Family, p: &StaticParams, vb: f64, points: usize) -> StaticCurve {
+pub fn static_curve(statics: Statics, p: &StaticParams, vb: f64, points: usize) -> StaticCurve {
     let theta = linspace(p.theta_min, p.theta_max, points);
-    let vap = par_map(&theta, 256, |&t| {
-        real_sqrt(static_vap2(p, t, family(t)[1], family(-t)[1], vb))
-    });
+    let vap = par_map(&theta, 256, |&t| real_sqrt(statics(t, vb)[0]));
     StaticCurve {
         bias_v: vb,
         theta_rad: theta,
@@ -309,25 +309,23 @@ pub fn static_curve(family: Family, p: &StaticParams, vb: f64, points: usize) ->
 /// boundary crossed between grid angles, where V_ap = 0). Parallel when the work is large;
 /// `progress(done, total)` is called after each bias (in completion order).
 pub fn bias_sweep(
-    family: Family,
+    statics: Statics,
     p: &StaticParams,
     sweep: &BiasSweep,
     progress: Progress,
 ) -> Vec<SweepPoint> {
-    let theta = linspace(p.theta_min, p.theta_max, SWEEP_GRID_POINTS);
-    // The family is the expensive part: evaluate it once per angle, in parallel.
-    let grid: Vec<(f64, f64, f64)> = par_map(&theta, 128, |&t| (t, family(t)[1], family(-t)[1]));
+    let grid = linspace(p.theta_min, p.theta_max, SWEEP_GRID_POINTS);
     let biases = sweep.biases();
     let done = AtomicUsize::new(0);
     let n = biases.len();
-    let min_chunk = (1usize << 16) / grid.len().max(1);
+    let min_chunk = (1usize << 14) / grid.len().max(1);
     par_map(&biases, min_chunk.max(1), |&vb| {
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
         let mut infeasible = 0;
         let mut prev: Option<f64> = None;
-        for &(t, gp, gm) in &grid {
-            let v2 = static_vap2(p, t, gp, gm, vb);
+        for &t in &grid {
+            let v2 = statics(t, vb)[0];
             // Between grid angles where V_ap² changes sign, V_ap = 0 (u = −V_B) holds the
             // boundary angle of the feasible set: include it, so the range does not depend on
             // how close a grid angle happens to come to that boundary.
@@ -365,14 +363,16 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
 /// A [`Progress`] that reports nothing.
 pub fn no_progress(_done: usize, _total: usize) {}
 
-/// All static analyses of a device given its γ family (compiled or interpreted); silent.
-pub fn analyze(family: Family, p: &StaticParams, sweep: &BiasSweep) -> Analysis {
-    analyze_with_progress(family, p, sweep, &no_progress)
+/// All static analyses of a device given its γ family (compiled or interpreted, for the
+/// touch angles and γ at rest) and its statics program; silent.
+pub fn analyze(family: Family, statics: Statics, p: &StaticParams, sweep: &BiasSweep) -> Analysis {
+    analyze_with_progress(family, statics, p, sweep, &no_progress)
 }
 
 /// [`analyze`], calling `progress(done, total)` after each bias of the sweep.
 pub fn analyze_with_progress(
     family: Family,
+    statics: Statics,
     p: &StaticParams,
     sweep: &BiasSweep,
     progress: Progress,
@@ -380,27 +380,28 @@ pub fn analyze_with_progress(
     let g0 = family(0.0);
     let touch = first_nonfinite(family, 1.0);
     let touch_neg = first_nonfinite(family, -1.0);
-    let pull = pull_in(family, p, touch);
+    let pull = pull_in(statics, touch);
 
     let end = 0.99 * touch.unwrap_or(p.theta_max.abs().max(f64::MIN_POSITIVE));
     let one_electrode_curve = (1..=ONE_ELECTRODE_POINTS)
         .map(|i| {
             let t = end * i as f64 / ONE_ELECTRODE_POINTS as f64;
-            let v = real_sqrt(2.0 * p.k * t / (p.c0 * family(t)[1])).unwrap_or(f64::NAN);
+            let v = real_sqrt(statics(t, 0.0)[0]).unwrap_or(f64::NAN);
             (t, v)
         })
         .collect();
 
     let vb = p.v_bias;
-    let curve = static_curve(family, p, vb, STATIC_CURVE_POINTS);
+    let curve = static_curve(statics, p, vb, STATIC_CURVE_POINTS);
 
-    // Spring softening: d/dθ[kθ − (C0/2)(γ′(θ) − γ′(−θ))V_B²] at 0 = k − C0·V_B²·γ″(0).
-    let k_eff_over_k = 1.0 - p.c0 * vb * vb * g0[2] / p.k;
-    let critical_bias_v = (g0[2] > 0.0).then(|| (p.k / (p.c0 * g0[2])).sqrt());
-    let slope = |t: f64| {
-        let (a, b) = (family(t), family(-t));
-        p.k - 0.5 * p.c0 * vb * vb * (a[2] + b[2])
-    };
+    // Spring softening: the stiffness at θ = 0 with V_ap = V_B, k_eff = k − s·V_B², against
+    // k (the stiffness at V_B = 0); a bias electrode softens the spring until k_eff = 0.
+    let k_rest = statics(0.0, 0.0)[2];
+    let k_eff_over_k = statics(0.0, vb)[2] / k_rest;
+    let softening = statics(0.0, 1.0)[3];
+    let critical_bias_v =
+        (p.bias_electrode && softening > 0.0).then(|| (k_rest / softening).sqrt());
+    let slope = |t: f64| statics(t, vb)[2];
     let both = touch
         .unwrap_or(std::f64::consts::FRAC_PI_2)
         .min(touch_neg.unwrap_or(std::f64::consts::FRAC_PI_2));
@@ -415,14 +416,9 @@ pub fn analyze_with_progress(
     // k − (C0/2)(γ″(θ)V_ap² + γ″(−θ)V_B²) of the net restoring torque reaches 0.
     let biased_pull_in = if k_eff_over_k > 0.0 {
         let end = 0.99 * touch.unwrap_or(std::f64::consts::FRAC_PI_2);
-        let held = |t: f64| {
-            let (a, b) = (family(t), family(-t));
-            let v2 = static_vap2(p, t, a[1], b[1], vb);
-            p.k - 0.5 * p.c0 * (a[2] * v2 + b[2] * vb * vb) > 0.0
-        };
+        let held = |t: f64| statics(t, vb)[1] > 0.0;
         first_loss(0.0, end, BRACKET_SCAN_POINTS, held).and_then(|t| {
-            let v2 = static_vap2(p, t, family(t)[1], family(-t)[1], vb);
-            real_sqrt(v2).map(|v| BiasedPullIn {
+            real_sqrt(statics(t, vb)[0]).map(|v| BiasedPullIn {
                 angle_rad: t,
                 vap_v: v,
             })
@@ -443,7 +439,7 @@ pub fn analyze_with_progress(
         k_eff_over_k,
         critical_bias_v,
         open_loop_stable_range_rad,
-        bias_sweep: bias_sweep(family, p, sweep, progress),
+        bias_sweep: bias_sweep(statics, p, sweep, progress),
     }
 }
 
@@ -476,11 +472,42 @@ impl InterpretedFamily {
     }
 }
 
-/// [`analyze`] for a derived design, on its interpreted γ family and its parameters.
+/// A thread-safe statics program over an interpreted design ([`Statics`]): a pool of
+/// evaluators of `design.statics`, one per thread in use.
+pub struct InterpretedStatics {
+    template: Evaluator,
+    pool: Mutex<Vec<Evaluator>>,
+}
+
+impl InterpretedStatics {
+    /// Prepares the evaluator of `design.statics`.
+    pub fn new(design: &Design) -> Self {
+        InterpretedStatics {
+            template: Evaluator::new(&design.statics),
+            pool: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// The statics at θ and bias V_B.
+    pub fn eval(&self, theta: f64, vb: f64) -> [f64; 4] {
+        let popped = self.pool.lock().ok().and_then(|mut p| p.pop());
+        let mut ev = popped.unwrap_or_else(|| self.template.clone());
+        let mut out = [0.0; 4];
+        ev.eval(&[theta, vb], &mut out);
+        if let Ok(mut p) = self.pool.lock() {
+            p.push(ev);
+        }
+        out
+    }
+}
+
+/// [`analyze`] for a derived design, on its interpreted γ family, statics and parameters.
 pub fn analyze_design(design: &Design, sweep: &BiasSweep) -> Analysis {
     let fam = InterpretedFamily::new(design);
+    let st = InterpretedStatics::new(design);
     let f = |t: f64| fam.eval(t);
-    analyze(&f, &StaticParams::from(&design.params), sweep)
+    let s = |t: f64, vb: f64| st.eval(t, vb);
+    analyze(&f, &s, &StaticParams::from(&design.params), sweep)
 }
 
 fn num(x: f64) -> Value {

@@ -119,7 +119,10 @@ fn figures() -> BTreeMap<String, f64> {
         let d = design(b.name);
         design_figures(&mut t, b.name, &d);
         static_figures(&mut t, b.name, &d);
-        scenario_figures(&mut t, b.name, b, &d);
+        // The paper's scenarios start at θ = 0, outside a one-sided device's range.
+        if d.params.theta_min <= 0.0 {
+            scenario_figures(&mut t, b.name, b, &d);
+        }
     }
     t.0
 }

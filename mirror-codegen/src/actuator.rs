@@ -250,6 +250,9 @@ pub enum Quantities {
     Values,
     /// Symbols named after the quantities: the explanation.
     Symbols,
+    /// Constants, except the one named, which is a symbol (a program input, e.g. `V_B` for
+    /// the statics over a bias sweep).
+    ValuesExcept(&'static str),
 }
 
 impl Quantities {
@@ -258,6 +261,8 @@ impl Quantities {
         match self {
             Quantities::Values => g.constant(value),
             Quantities::Symbols => g.var(name),
+            Quantities::ValuesExcept(n) if n == name => g.var(name),
+            Quantities::ValuesExcept(_) => g.constant(value),
         }
     }
 }

@@ -239,6 +239,10 @@ pub struct Design {
     pub lyapunov: Program,
     /// θ ↦ v_ap*(θ), the static v_ap = V_ap² holding θ at the bias (may be negative).
     pub static_vap2: Program,
+    /// (θ, V_B) ↦ the statics ([`crate::statics::STATICS_OUTPUTS`]): static v_ap, the
+    /// stiffness with V_ap held and at V_ap = V_B, the bias's softening, derived from the
+    /// actuator stage with V_B as an input.
+    pub statics: Program,
     /// The graph every program came from (for further derivations, e.g. statics).
     pub graph: Graph,
     /// γ as a kernel of the graph.
@@ -519,6 +523,8 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let lyapunov = staged(&g, &gkey, "the Lyapunov function", r, lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
     let mut checks = crate::checks::run(&mut g, &act, &static_vap2)?;
+    // On a scratch copy: the statics add nothing to the graph the modules are emitted from.
+    let statics = crate::statics::derive(&mut g.clone(), &act)?;
     checks.law_non_finite = crate::plausible::law_non_finite(
         &controller,
         &static_vap2,
@@ -540,6 +546,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         controller,
         lyapunov,
         static_vap2,
+        statics,
         graph: g,
         gamma: act.gamma,
         g2_abs_max: form.g2_abs_max,

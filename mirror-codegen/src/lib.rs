@@ -13,6 +13,7 @@ pub mod law;
 pub mod module;
 pub mod plausible;
 pub mod spec;
+pub mod statics;
 pub mod strict_feedback;
 pub mod write;
 

@@ -40,9 +40,11 @@ pub struct AnalyzeArgs {
 /// sweep's progress on stderr when `progress`.
 pub fn analysis(dev: &Loaded, sweep: &BiasSweep, progress: bool) -> Analysis {
     let fam = dev.family();
+    let st = dev.statics();
     let report = super::progress_printer("bias sweep", progress);
     analyze::analyze_with_progress(
         &*fam,
+        &*st,
         &StaticParams::from(&dev.design.params),
         sweep,
         &report,

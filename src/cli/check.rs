@@ -1,7 +1,7 @@
 //! `mirror check`: the design report.
 
 use clap::Args;
-use mirror::analyze::{self, StaticParams};
+use mirror::analyze;
 use mirror::codegen::design::{Condition, GainSource};
 use mirror::codegen::Design;
 use mirror::symbolic::Program;
@@ -77,9 +77,8 @@ fn cond_key(c: &Condition) -> String {
 
 /// The one-electrode, unbiased, static pull-in (model value, paper-corrections §12), as JSON.
 fn pull_in_json(dev: &Loaded) -> Value {
-    let fam = dev.family();
-    let p = StaticParams::from(&dev.design.params);
-    match analyze::pull_in(&*fam, &p, dev.design.checks.touch_angle) {
+    let st = dev.statics();
+    match analyze::pull_in(&*st, dev.design.checks.touch_angle) {
         Some(pi) => json!({
             "angle_rad": pi.angle_rad,
             "angle_deg": pi.angle_rad.to_degrees(),
@@ -228,8 +227,8 @@ pub fn report_text(dev: &Loaded) -> String {
         ch.infeasible_static_angles
     );
     {
-        let fam = dev.family();
-        match analyze::pull_in(&*fam, &StaticParams::from(p), ch.touch_angle) {
+        let st = dev.statics();
+        match analyze::pull_in(&*st, ch.touch_angle) {
             Some(pi) => {
                 let _ = writeln!(
                     s,

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mirror::analyze::InterpretedFamily;
+use mirror::analyze::{InterpretedFamily, InterpretedStatics};
 use mirror::codegen::InterpretedDevice;
 use mirror::codegen::{
     builtin_devices, derive, load_spec, parse_spec, Design, DeviceSpec, SpecLoadError,
@@ -69,6 +69,13 @@ impl Loaded {
                 Box::new(move |t| fam.eval(t))
             }
         }
+    }
+
+    /// The statics of the design ([`mirror::analyze::Statics`]): always the interpreted
+    /// statics program, derived from the actuator stage (compiled modules do not carry it).
+    pub fn statics(&self) -> Box<dyn Fn(f64, f64) -> [f64; 4] + Sync + '_> {
+        let st = InterpretedStatics::new(&self.design);
+        Box::new(move |t, vb| st.eval(t, vb))
     }
 
     /// The device as a figure title names it: `name (law law)`.
