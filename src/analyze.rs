@@ -183,7 +183,7 @@ pub struct Analysis {
     /// Interval around 0 where, with V_ap = V_B held, the net torque's slope stays positive, rad
     /// (`None` if k_eff ≤ 0 at the bias).
     pub open_loop_stable_range_rad: Option<[f64; 2]>,
-    /// Fig. 5, one entry per bias.
+    /// Fig. 5, one entry per bias (empty for a layout without a fixed electrode).
     pub bias_sweep: Vec<SweepPoint>,
 }
 
@@ -439,7 +439,12 @@ pub fn analyze_with_progress(
         k_eff_over_k,
         critical_bias_v,
         open_loop_stable_range_rad,
-        bias_sweep: bias_sweep(statics, p, sweep, progress),
+        // Without a fixed electrode there is no bias to sweep (V_B changes nothing).
+        bias_sweep: if p.bias_electrode {
+            bias_sweep(statics, p, sweep, progress)
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -539,10 +544,17 @@ impl Analysis {
             |b| json!({"angle_rad": num(b.angle_rad), "vap_v": num(b.vap_v)}),
         );
         let sw = &self.bias_sweep;
-        json!({
-            "conventions": "gamma as declared (not normalised); positive electrode torque \
+        let conventions = if p.bias_electrode {
+            "gamma as declared (not normalised); positive electrode torque \
                 (C0/2) gamma'(theta) V_ap^2, negative electrode -(C0/2) gamma'(-theta) V_B^2; \
-                pull-in: one electrode, no bias, static",
+                pull-in: one electrode, no bias, static"
+        } else {
+            "gamma as declared (not normalised); one-sided layout: electrode torque \
+                (C0/2) gamma'(theta) V_ap^2, no fixed electrode (V_B = 0, no bias sweep); \
+                pull-in: one electrode, no bias, static"
+        };
+        json!({
+            "conventions": conventions,
             "params": {
                 "k": num(p.k), "c0": num(p.c0), "v_bias": num(p.v_bias),
                 "theta_min_rad": num(p.theta_min), "theta_max_rad": num(p.theta_max),

@@ -119,6 +119,54 @@ fn interpreted_family_matches_direct_f64() {
     assert!(rel(fam(0.0)[0], 1.0 - l_e / (2.0 * l_m)) < 1e-13);
 }
 
+/// The statics program (derived from the actuator stage) against the torque balance written
+/// out by hand from the compiled γ family, kθ = (C0/2)(γ′(θ)V_ap² − γ′(−θ)V_B²) with the
+/// V_B term only where the layout has a bias electrode, and the stiffness with V_ap held,
+/// k − (C0/2)(γ″(θ)V_ap² + γ″(−θ)V_B²), over the range at three biases.
+#[test]
+fn statics_program_is_the_torque_balance_of_the_layout() {
+    for (name, _) in builtin_devices() {
+        let d = design(name);
+        let fam = mirror::builtin::gamma_family(name).expect("compiled built-in");
+        let st = mirror::analyze::InterpretedStatics::new(&d);
+        let p = &d.params;
+        let bias = if p.bias_electrode { 1.0 } else { 0.0 };
+        for vb in [0.0, 120.0, 250.0] {
+            for i in 0..=50 {
+                let t = p.theta_min + (p.theta_max - p.theta_min) * i as f64 / 50.0;
+                let (a, b) = (fam(t), fam(-t));
+                let v2 = (2.0 * p.k * t / p.c0 + bias * b[1] * vb * vb) / a[1];
+                let held = p.k - 0.5 * p.c0 * (a[2] * v2 + bias * b[2] * vb * vb);
+                let s = st.eval(t, vb);
+                assert!(
+                    (s[0] - v2).abs() <= 1e-12 * v2.abs().max(1.0),
+                    "{name} θ={t} vb={vb}: {} vs {v2}",
+                    s[0]
+                );
+                assert!(
+                    (s[1] - held).abs() <= 1e-9 * p.k,
+                    "{name} θ={t} vb={vb}: {} vs {held}",
+                    s[1]
+                );
+            }
+        }
+        // At V_B = 0 the stiffness at rest is k; the bias softens it by C0·γ″(0)·V_B² with a
+        // bias electrode, by half that (one electrode) without.
+        let s0 = st.eval(0.0, 0.0);
+        assert!(
+            (s0[2] - p.k).abs() <= 1e-12 * p.k,
+            "{name}: {} vs k = {}",
+            s0[2],
+            p.k
+        );
+        let soft = p.c0 * fam(0.0)[2] * if p.bias_electrode { 1.0 } else { 0.5 };
+        assert!(
+            (st.eval(0.0, 1.0)[3] - soft).abs() <= 1e-12 * soft,
+            "{name}"
+        );
+    }
+}
+
 #[test]
 fn compiled_and_interpreted_paths_agree() {
     for (name, _) in builtin_devices() {
@@ -126,7 +174,9 @@ fn compiled_and_interpreted_paths_agree() {
         let compiled = mirror::builtin::gamma_family(name).expect("compiled built-in");
         let sweep = small_sweep();
         let a = analyze_design(&d, &sweep);
-        let b = analyze(&compiled, &StaticParams::from(&d.params), &sweep);
+        let st = mirror::analyze::InterpretedStatics::new(&d);
+        let statics = |t: f64, vb: f64| st.eval(t, vb);
+        let b = analyze(&compiled, &statics, &StaticParams::from(&d.params), &sweep);
         let (pa, pb) = (a.pull_in.unwrap(), b.pull_in.unwrap());
         assert!(rel(pa.angle_rad, pb.angle_rad) < 1e-9, "{name}");
         assert!(rel(pa.voltage_v, pb.voltage_v) < 1e-9, "{name}");
@@ -182,6 +232,12 @@ fn spring_softening_is_the_slope_of_the_net_torque() {
     for (name, _) in builtin_devices() {
         let d = design(name);
         let a = analyze_design(&d, &small_sweep());
+        if !d.params.bias_electrode {
+            // One-sided: nothing to soften the spring at rest (V_B = 0), no critical bias.
+            assert_eq!(a.k_eff_over_k, 1.0, "{name}");
+            assert_eq!(a.critical_bias_v, None, "{name}");
+            continue;
+        }
         let fam = family_of(&d);
         let (k, c0) = (d.params.k, d.params.c0);
         let torque = |t: f64, vb: f64| k * t - 0.5 * c0 * (fam(t)[1] - fam(-t)[1]) * vb * vb;
@@ -278,15 +334,18 @@ fn bias_sweep_properties() {
 fn bad_input_does_not_panic() {
     let d = design("rectangular");
     let fam = |_: f64| [f64::NAN; 4];
+    let statics = |_: f64, _: f64| [f64::NAN; 4];
     let p = StaticParams {
         k: f64::NAN,
         c0: 0.0,
         v_bias: f64::INFINITY,
         theta_min: 1.0,
         theta_max: -1.0,
+        bias_electrode: true,
     };
     let a = analyze(
         &fam,
+        &statics,
         &p,
         &BiasSweep {
             from: f64::NAN,
@@ -388,4 +447,25 @@ fn snapshot_parallel_plate() {
 #[test]
 fn snapshot_partial_electrode() {
     report("partial_electrode", &snapshot("partial_electrode"));
+}
+
+/// The one-sided built-in: what the missing bias electrode costs. No angle θ ≤ 0 has a
+/// static V_ap (the only torque pulls towards θ > 0), the spring is not softened, and the
+/// static equilibria beyond the one-electrode pull-in are open-loop unstable (the biased
+/// pull-in at V_B = 0 is the pull-in itself).
+#[test]
+fn snapshot_one_sided() {
+    let a = snapshot("one_sided");
+    let pi = a.pull_in.expect("pull-in before touch");
+    let b = a.biased_pull_in.expect("the pull-in at V_B = 0");
+    assert_eq!(b.angle_rad, pi.angle_rad);
+    assert!((pi.angle_rad.to_degrees() - 1.3145).abs() < 1e-4, "{pi:?}");
+    assert!((pi.voltage_v - 322.51).abs() < 0.01, "{pi:?}");
+    assert_eq!(a.k_eff_over_k, 1.0);
+    assert_eq!(a.critical_bias_v, None);
+    // At V_B = 0 every angle of [0.5°, 2.5°] is feasible: the range holds.
+    assert!(a.static_curve.infeasible_angles().is_empty());
+    // The rectangular device's own sweep at V_B = 0 has every θ < 0 infeasible.
+    let rect = analyze_design(&design("rectangular"), &BiasSweep::default());
+    assert!(rect.bias_sweep[0].infeasible_count > 0);
 }

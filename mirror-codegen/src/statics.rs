@@ -67,7 +67,13 @@ pub(crate) fn derive(g: &mut Graph, act: &Actuator) -> Result<Program, Vec<Desig
         .zip([vap2, held_slope, bias_slope, softening])
         .collect();
     let inputs = [("theta".to_string(), theta_s), ("vb".to_string(), vb_s)];
-    let r = lower(g, &inputs, &outputs, &act.branches, &LowerOptions::default());
+    let r = lower(
+        g,
+        &inputs,
+        &outputs,
+        &act.branches,
+        &LowerOptions::default(),
+    );
     staged(g, key, "the statics", r, |e| {
         vec![DesignError::at(key, e.to_string())]
     })

@@ -154,6 +154,13 @@ fn print_text(dev: &Loaded, a: &Analysis) {
         "max−min",
         "infeasible"
     );
+    if !a.params.bias_electrode {
+        outln!(
+            "\n  one-sided layout (no fixed electrode): no bias to sweep; V_ap alone holds θ, so \
+             no θ ≤ 0 can be held and the static equilibria beyond the pull-in are open-loop unstable"
+        );
+        return;
+    }
     let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
     for s in &a.bias_sweep {
         outln!(

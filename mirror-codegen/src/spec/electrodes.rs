@@ -4,8 +4,15 @@
 use super::*;
 
 /// The keys of one `[[electrode]]` table.
-pub(super) const ELECTRODE_KEYS: &[&str] =
-    &["name", "drive", "gamma", "mirror_of", "c0", "normalize", "voltage"];
+pub(super) const ELECTRODE_KEYS: &[&str] = &[
+    "name",
+    "drive",
+    "gamma",
+    "mirror_of",
+    "c0",
+    "normalize",
+    "voltage",
+];
 
 /// The drives an electrode can have.
 const DRIVES: &[&str] = &["amplifier", "fixed"];

@@ -329,7 +329,9 @@ impl DeviceSpec {
             None => self
                 .electrodes
                 .first()
-                .map_or("operation.v_bias".to_string(), |e| format!("{}.drive", e.key)),
+                .map_or("operation.v_bias".to_string(), |e| {
+                    format!("{}.drive", e.key)
+                }),
         }
     }
 
