@@ -82,9 +82,21 @@ impl Scenario {
         move_time: f64,
         hold: f64,
     ) -> Result<Self, SetpointError> {
+        Self::setpoints_from(name, 0.0, targets, move_time, hold)
+    }
+
+    /// Set-points as [`Scenario::setpoints`], from `start` (rad) instead of 0: for a device
+    /// whose range excludes θ = 0 (one-sided).
+    pub fn setpoints_from(
+        name: impl Into<String>,
+        start: f64,
+        targets: &[f64],
+        move_time: f64,
+        hold: f64,
+    ) -> Result<Self, SetpointError> {
         let moves = vec![move_time; targets.len()];
         let holds = vec![hold; targets.len() + 1];
-        let sp = Setpoint::<SETPOINT_CAPACITY>::from_parts(0.0, targets, &moves, &holds)?;
+        let sp = Setpoint::<SETPOINT_CAPACITY>::from_parts(start, targets, &moves, &holds)?;
         let list: Vec<String> = targets
             .iter()
             .map(|t| format!("{}°", round_deg(*t)))
@@ -92,7 +104,8 @@ impl Scenario {
         Ok(Scenario {
             name: name.into(),
             description: format!(
-                "set-points 0° → {} ({} ms moves, {} ms holds)",
+                "set-points {}° → {} ({} ms moves, {} ms holds)",
+                round_deg(start),
                 list.join(" → "),
                 move_time * 1e3,
                 hold * 1e3

@@ -13,8 +13,10 @@ use crate::traits::{ControlOutput, Controller, Plant, Reference};
 pub enum Start {
     /// Rest: θ = 0, ω = 0, V_ap = V_B.
     Rest,
-    /// Pre-charged: θ = 0, ω = 0, V_ap = √α2(0), with α2(0) from the controller at the rest
-    /// state and y_d(0), so that z3(0) = 0. α2(0) ≤ 0 is [`SimError::PrechargeInfeasible`].
+    /// Pre-charged at the reference's first angle: θ = y_d(0) (0 for the paper's scenarios),
+    /// ω = 0, V_ap = √α2(0), with α2(0) from the controller at that state and y_d(0), so that
+    /// z3(0) = 0 (a one-sided device, whose range excludes θ = 0, starts at its first
+    /// set-point). α2(0) ≤ 0 is [`SimError::PrechargeInfeasible`].
     Precharge,
     /// An explicit state `[θ, ω, V_ap]`.
     State([f64; 3]),
@@ -358,11 +360,12 @@ where
         Start::Rest => rest,
         Start::State(x) => x,
         Start::Precharge => {
-            let a2 = ctrl.control(&rest, &yd0).alpha2;
+            let at = [yd0[0], 0.0, plant.bias()];
+            let a2 = ctrl.control(&at, &yd0).alpha2;
             if !(a2 > 0.0 && a2.is_finite()) {
                 return Err(SimError::PrechargeInfeasible { alpha2: a2 });
             }
-            [0.0, 0.0, libm::sqrt(a2)]
+            [yd0[0], 0.0, libm::sqrt(a2)]
         }
     };
     Ok((x0, ctrl.control(&x0, &yd0)))

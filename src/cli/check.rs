@@ -3,7 +3,7 @@
 use clap::Args;
 use mirror::analyze;
 use mirror::codegen::design::{Condition, GainSource};
-use mirror::codegen::Design;
+use mirror::codegen::{Design, Drive, ElectrodeShape};
 use mirror::symbolic::Program;
 use serde_json::{json, Value};
 
@@ -90,6 +90,87 @@ fn pull_in_json(dev: &Loaded) -> Value {
     }
 }
 
+/// The drive layout as JSON: the electrodes (name, drive, voltage, mirror_of) and whether
+/// it is one-sided (no fixed electrode).
+fn layout_json(d: &Design) -> Value {
+    let electrodes: Vec<Value> = d
+        .spec
+        .electrodes
+        .iter()
+        .map(|e| {
+            let (drive, voltage) = match e.drive {
+                Drive::Amplifier => ("amplifier", None),
+                Drive::Fixed(v) => ("fixed", Some(v)),
+            };
+            let mirror_of = match &e.shape {
+                ElectrodeShape::MirrorOf(m) => Some(m.clone()),
+                ElectrodeShape::Gamma => None,
+            };
+            json!({ "name": e.name, "drive": drive, "voltage_v": voltage, "mirror_of": mirror_of })
+        })
+        .collect();
+    json!({ "electrodes": electrodes, "one_sided": !d.params.bias_electrode })
+}
+
+/// The layout lines of the text report, for an `[[electrode]]` layout (the shorthand
+/// `[capacitance]` + `v_bias` prints none): the electrodes and, one-sided, what the missing
+/// bias costs, from the checks and the pull-in.
+fn layout_lines(s: &mut String, dev: &Loaded) {
+    use std::fmt::Write as _;
+    let d = &dev.design;
+    if d.spec
+        .electrodes
+        .iter()
+        .all(|e| !e.key.starts_with("electrode"))
+    {
+        return;
+    }
+    let words: Vec<String> = d
+        .spec
+        .electrodes
+        .iter()
+        .map(|e| {
+            let shape = match &e.shape {
+                ElectrodeShape::MirrorOf(m) => format!(" (mirror of `{m}`)"),
+                ElectrodeShape::Gamma => String::new(),
+            };
+            match e.drive {
+                Drive::Amplifier => format!("`{}`{shape} through the amplifier", e.name),
+                Drive::Fixed(v) => format!("`{}`{shape} fixed at {v} V", e.name),
+            }
+        })
+        .collect();
+    let one_sided = !d.params.bias_electrode;
+    let _ = writeln!(
+        s,
+        "  {:<30}{}{}",
+        "drive layout",
+        if one_sided { "one-sided: " } else { "" },
+        words.join(", ")
+    );
+    if !one_sided {
+        return;
+    }
+    let p = &d.params;
+    let st = dev.statics();
+    let beyond = analyze::pull_in(&*st, d.checks.touch_angle)
+        .map(|pi| pi.angle_rad)
+        .filter(|a| *a < p.theta_max)
+        .map_or("no angle of the range is beyond the pull-in".to_string(), |a| {
+            format!(
+                "{:.4}° of the range lies beyond the pull-in {:.4}°, open-loop unstable (held by the loop only)",
+                p.theta_max.to_degrees() - a.max(p.theta_min).to_degrees(),
+                a.to_degrees()
+            )
+        });
+    let _ = writeln!(
+        s,
+        "  {:<30}no θ ≤ 0 can be held (the only torque pulls towards θ > 0), and θ = 0 only by V_ap = 0, where the drive gain g3 vanishes: the range starts at θ_min = {:.4}° > 0; {beyond}; a fixed electrode `mirror_of` the amplifier one at V_B buys the range around θ = 0",
+        "what the missing bias costs",
+        p.theta_min.to_degrees()
+    );
+}
+
 /// The `check --json` document.
 pub fn report_json(dev: &Loaded) -> Value {
     let d: &Design = &dev.design;
@@ -127,6 +208,7 @@ pub fn report_json(dev: &Loaded) -> Value {
         "law": d.law,
         "conditions": co.iter().map(|c| (cond_key(c), Value::Bool(c.holds))).collect::<serde_json::Map<_, _>>(),
         "condition_details": co.iter().map(|c| (cond_key(c), cond_json(c))).collect::<serde_json::Map<_, _>>(),
+        "drive_layout": layout_json(d),
         "vap_static_range_v": ch.vap_static_range,
         "infeasible_static_angles": ch.infeasible_static_angles,
         "series_branch_at_zero": branch,
@@ -243,6 +325,7 @@ pub fn report_text(dev: &Loaded) -> String {
             }
         }
     }
+    layout_lines(&mut s, dev);
     if d.kernel.branches.is_empty() {
         let _ = writeln!(
             s,

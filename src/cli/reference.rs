@@ -24,9 +24,10 @@ pub struct ReferenceArgs {
     /// Scan period T, in ms.
     #[arg(long, value_name = "T", default_value_t = 20.0)]
     pub period_ms: f64,
-    /// Set-points in degrees, visited in turn starting from 0 [default: A,0 with A the
-    /// default scan amplitude] (a list that starts with a negative angle needs `=`:
-    /// `--setpoints-deg=-0.1,0`).
+    /// Set-points in degrees, visited in turn starting from 0 (from the first of them when
+    /// the range excludes 0, as a one-sided device's does) [default: A,0 with A the default
+    /// scan amplitude; without 0 in the range: M,A,M with M its middle] (a list that starts
+    /// with a negative angle needs `=`: `--setpoints-deg=-0.1,0`).
     #[arg(
         long,
         value_name = "DEG,...",
@@ -98,6 +99,13 @@ impl ReferenceArgs {
                     return Err(CliError::input("error: --amplitude-deg must be finite"));
                 }
                 // The scan runs from 0 to A and back.
+                if range[0] > 0.0 {
+                    return Err(CliError::input(format!(
+                        "error: the scan runs from θ = 0, outside the operating range [{:.4}°, {:.4}°] of {label} (a range without the flat position, as a one-sided device has: use `--scenario setpoint` with `--setpoints-deg`)",
+                        range[0].to_degrees(),
+                        range[1].to_degrees()
+                    )));
+                }
                 inside("--amplitude-deg", amplitude)?;
                 let period = positive("--period-ms", args.period_ms)? * 1e-3;
                 Ok(Scenario::scan(
@@ -108,10 +116,17 @@ impl ReferenceArgs {
                 ))
             }
             ScenarioKind::Setpoint => {
-                let setpoints = args
-                    .setpoints_deg
-                    .clone()
-                    .unwrap_or_else(|| vec![default_deg, 0.0]);
+                // A range without θ = 0 (one-sided): from the middle of the range, and the
+                // list's first angle is the start.
+                let flat = range[0] <= 0.0;
+                let mid_deg = 0.5 * (range[0] + range[1]).to_degrees();
+                let setpoints = args.setpoints_deg.clone().unwrap_or_else(|| {
+                    if flat {
+                        vec![default_deg, 0.0]
+                    } else {
+                        vec![mid_deg, default_deg, mid_deg]
+                    }
+                });
                 if setpoints.is_empty() || setpoints.iter().any(|v| !v.is_finite()) {
                     return Err(CliError::input(
                         "error: --setpoints-deg needs finite angles, e.g. 2.5,0",
@@ -134,9 +149,24 @@ impl ReferenceArgs {
                         args.hold_ms
                     )));
                 }
-                let targets: Vec<f64> = setpoints.iter().map(|d| d * rad).collect();
-                Scenario::setpoints("setpoint", &targets, move_time, args.hold_ms * 1e-3)
-                    .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
+                let mut targets: Vec<f64> = setpoints.iter().map(|d| d * rad).collect();
+                let start = if flat || targets.len() < 2 {
+                    if flat {
+                        0.0
+                    } else {
+                        targets[0]
+                    }
+                } else {
+                    targets.remove(0)
+                };
+                Scenario::setpoints_from(
+                    "setpoint",
+                    start,
+                    &targets,
+                    move_time,
+                    args.hold_ms * 1e-3,
+                )
+                .map_err(|e| CliError::input(format!("error: set-point reference: {e}")))
             }
         }
     }
