@@ -82,6 +82,28 @@ cases = {
  "gamma_negative_in_range": sub(G, 'gamma = "1.0 - 30.0 * theta"'),
  "cr_only": "\r",
 }
+# Drive layouts ([[electrode]]): the paper's device written out as electrodes, with one defect.
+CAP = '[capacitance]\n' + G + '\nc0 = "eps * W * L / d"\nnormalize = false\n'
+assert CAP in base
+AMP = '[[electrode]]\nname = "positive"\ndrive = "amplifier"\n' + G + '\nc0 = "eps * W * L / d"\n'
+FIX = '[[electrode]]\nname = "negative"\ndrive = "fixed"\nvoltage = 200.0\nmirror_of = "positive"\n'
+layout = base.replace(CAP, AMP + "\n" + FIX).replace("v_bias = 200.0\n", "")
+def lsub(old, new):
+    assert old in layout, old
+    return layout.replace(old, new, 1)
+cases.update({
+ "electrode_two_amplifiers": lsub('name = "negative"\ndrive = "fixed"\nvoltage = 200.0\nmirror_of = "positive"', 'name = "negative"\ndrive = "amplifier"\nmirror_of = "positive"'),
+ "electrode_mirror_of_unknown": lsub('mirror_of = "positive"', 'mirror_of = "positve"'),
+ "electrode_fixed_without_voltage": lsub("voltage = 200.0\n", ""),
+ "electrode_and_capacitance": layout.replace("[[electrode]]\nname = \"positive\"", CAP + "\n[[electrode]]\nname = \"positive\"", 1),
+ "electrode_unknown_drive": lsub('drive = "fixed"', 'drive = "fix"'),
+ "electrode_unknown_key": lsub("voltage = 200.0", "voltag = 200.0"),
+ "electrode_v_bias_with_layout": lsub("[operation]\n", "[operation]\nv_bias = 200.0\n"),
+ "electrode_fixed_own_gamma": lsub('mirror_of = "positive"', 'gamma = "1.0 + theta"'),
+ "electrode_no_amplifier": lsub('drive = "amplifier"', 'drive = "fixed"\nvoltage = 100.0'),
+ # One-sided (no fixed electrode) with the paper's range: θ = 0 needs V_ap = 0, g3 = 0.
+ "one_sided_range_includes_flat": layout.replace("\n" + FIX, ""),
+})
 for name, text in cases.items():
     open(f"tests/bad-inputs/{name}.toml", "w").write(text)
 # A Latin-1 byte in a comment: an invalid UTF-8 byte, located at its line and column.
