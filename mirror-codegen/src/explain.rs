@@ -335,9 +335,16 @@ fn gamma_section(t: &mut Text, design: &Design, g0: Option<f64>, body: NodeId, t
     let spec = &design.spec;
     // 1. γ.
     t.line("");
-    t.line(
-        "1. Capacitance scaling γ (capacitance.gamma, eq. (2)); C_ep = C0·γ(θ), C_en = C0·γ(−θ)",
-    );
+    if design.params.bias_electrode {
+        t.line(
+            "1. Capacitance scaling γ (capacitance.gamma, eq. (2)); C_ep = C0·γ(θ), C_en = C0·γ(−θ)",
+        );
+    } else {
+        t.line(&format!(
+            "1. Capacitance scaling γ ({}, eq. (2)); C_ep = C0·γ(θ), no second electrode",
+            spec.capacitance.gamma.key
+        ));
+    }
     t.line(&format!(
         "  as written: γ(θ) = {}",
         spec.capacitance.gamma.text

@@ -155,7 +155,11 @@ fn consts_block(design: &Design, opts: &ModuleOptions) -> TokenStream {
         (
             "V_B",
             p.v_bias,
-            "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B).",
+            if p.bias_electrode {
+                "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B)."
+            } else {
+                "Bias voltage V_B, in V (V_sp = u + V_B): 0, the layout is one-sided (no fixed electrode)."
+            },
         ),
         (
             "THETA_MIN",

@@ -175,3 +175,32 @@ fn flatness_feedback_module_and_report() {
     insta::assert_snapshot!("module_rectangular_flatness", code);
     insta::assert_snapshot!("report_rectangular_flatness", report(&d));
 }
+
+/// The paper's device written as `[[electrode]]` tables (amplifier `positive` with γ, fixed
+/// `negative` = mirror of `positive` at 200 V) is the shorthand's design: the same module,
+/// byte for byte.
+#[test]
+fn written_out_layout_emits_the_shorthands_module() {
+    let src = builtin_devices()[0].1;
+    let cap = "[capacitance]\n";
+    let start = src.find(cap).expect("[capacitance]");
+    let end = start + src[start..].find("[mechanics]").expect("[mechanics]");
+    let gamma = src[start..end]
+        .lines()
+        .find(|l| l.starts_with("gamma = "))
+        .expect("gamma");
+    let layout = format!(
+        "[[electrode]]\nname = \"positive\"\ndrive = \"amplifier\"\n{gamma}\nc0 = \"eps * W * L / d\"\n\n\
+         [[electrode]]\nname = \"negative\"\ndrive = \"fixed\"\nvoltage = 200.0\nmirror_of = \"positive\"\n\n"
+    );
+    let written = format!("{}{layout}{}", &src[..start], &src[end..])
+        .replace("v_bias = 200.0        # bias V_B, V (section 4)\n", "");
+    let a = derive(&parse_spec(src).expect("spec")).expect("design");
+    let b = derive(&parse_spec(&written).expect("written-out spec")).expect("design");
+    let opts = ModuleOptions::default();
+    assert_eq!(
+        emit_module(&a, &opts).expect("emits"),
+        emit_module(&b, &opts).expect("emits")
+    );
+    assert_eq!(a.statics, b.statics);
+}

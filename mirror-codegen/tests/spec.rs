@@ -66,7 +66,12 @@ fn builtins_parse_in_fixed_order() {
     let names: Vec<&str> = builtin_devices().iter().map(|(n, _)| *n).collect();
     assert_eq!(
         names,
-        ["rectangular", "parallel_plate", "partial_electrode"]
+        [
+            "rectangular",
+            "parallel_plate",
+            "partial_electrode",
+            "one_sided"
+        ]
     );
     for (name, src) in builtin_devices() {
         let spec = parse_ok(src);
@@ -700,5 +705,107 @@ fn arbitrary_input_never_panics() {
         if truncated.is_char_boundary(cut) {
             let _ = parse_spec(&truncated[..cut]);
         }
+    }
+}
+
+/// The paper's layout written as `[[electrode]]` tables instead of the shorthand.
+fn layout(fixed: &str) -> String {
+    BASE.replace(
+        "[capacitance]\ngamma = \"d / (L * sin(theta)) * ln(d / (d - L * sin(theta)))\"\nc0 = 1e-12\n",
+        &format!(
+            "[[electrode]]\nname = \"positive\"\ndrive = \"amplifier\"\n\
+             gamma = \"d / (L * sin(theta)) * ln(d / (d - L * sin(theta)))\"\nc0 = 1e-12\n{fixed}"
+        ),
+    )
+    .replace("v_bias = 200.0\n", "")
+}
+
+#[test]
+fn shorthand_desugars_into_the_paper_layout() {
+    let s = parse_ok(BASE);
+    assert_eq!(s.electrodes.len(), 2);
+    assert_eq!(s.electrodes[0].name, "positive");
+    assert_eq!(s.electrodes[0].drive, Drive::Amplifier);
+    assert_eq!(s.electrodes[0].shape, ElectrodeShape::Gamma);
+    assert_eq!(s.electrodes[1].drive, Drive::Fixed(200.0));
+    assert_eq!(
+        s.electrodes[1].shape,
+        ElectrodeShape::MirrorOf("positive".into())
+    );
+    assert_eq!(s.bias_key(), "operation.v_bias");
+    // Written out, the same layout: the same electrodes, bias and capacitance model.
+    let l = parse_ok(&layout(
+        "[[electrode]]\nname = \"negative\"\ndrive = \"fixed\"\nvoltage = 200.0\nmirror_of = \"positive\"\n",
+    ));
+    assert_eq!(
+        l.electrodes
+            .iter()
+            .map(|e| (&e.name, e.drive, &e.shape))
+            .collect::<Vec<_>>(),
+        s.electrodes
+            .iter()
+            .map(|e| (&e.name, e.drive, &e.shape))
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(l.operation, s.operation);
+    assert_eq!(l.capacitance.gamma.text, s.capacitance.gamma.text);
+    assert_eq!(l.capacitance.gamma.key, "electrode[0].gamma");
+    assert_eq!(l.bias_key(), "electrode[1].voltage");
+    // One-sided: no fixed electrode, V_B = 0, and the range may start above 0.
+    let o = parse_ok(&layout("").replace("theta_min_deg = -0.2", "theta_min_deg = 0.5"));
+    assert_eq!(o.electrodes.len(), 1);
+    assert_eq!(o.operation.v_bias, 0.0);
+    assert!(o.fixed_electrode().is_none());
+}
+
+#[test]
+fn layout_errors_are_located_with_suggestions() {
+    let fixed = "[[electrode]]\nname = \"negative\"\ndrive = \"fixed\"\nvoltage = 200.0\nmirror_of = \"positive\"\n";
+    let cases: [(String, &str, &str); 5] = [
+        (
+            layout(&fixed.replace("positive\"\n", "positiv\"\n")),
+            "electrode[1].mirror_of",
+            "names an unknown electrode; did you mean `positive`?",
+        ),
+        (
+            layout(&fixed.replace(
+                "drive = \"fixed\"\nvoltage = 200.0",
+                "drive = \"amplifier\"",
+            )),
+            "electrode[1].drive",
+            "exactly one amplifier electrode is allowed until a control law supports more",
+        ),
+        (
+            layout(&fixed.replace("voltage = 200.0\n", "")),
+            "electrode[1].voltage",
+            "missing key `voltage`",
+        ),
+        (
+            layout(fixed).replace(
+                "[mechanics]",
+                "[capacitance]\ngamma = \"theta\"\nc0 = 1e-12\n[mechanics]",
+            ),
+            "capacitance",
+            "give either [capacitance]",
+        ),
+        (
+            layout(&fixed.replace("drive = \"fixed\"", "drive = \"fixd\"")),
+            "electrode[1].drive",
+            "unknown drive `fixd`; did you mean `fixed`?",
+        ),
+    ];
+    for (src, key, msg) in cases {
+        let errors = parse_spec(&src).expect_err("invalid");
+        let e = &errors[0];
+        assert_eq!(e.key, key, "{errors:?}");
+        assert!(e.message.contains(msg), "{}", e.message);
+        // Located at the offending key's line.
+        let line = src.lines().nth(e.line - 1).expect("line");
+        let leaf = key.rsplit('.').next().unwrap_or(key);
+        assert!(
+            line.contains(leaf) || line.contains("[["),
+            "{key}: line {} `{line}`",
+            e.line
+        );
     }
 }
