@@ -33,6 +33,7 @@ fn devices() -> Vec<Dev> {
         dev!(rectangular, [100.0, 345.0]),
         dev!(parallel_plate, [100.0, 345.0]),
         dev!(partial_electrode, [20.0, 420.0]),
+        dev!(one_sided, [200.0, 330.0]),
     ]
 }
 

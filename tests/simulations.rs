@@ -9,6 +9,7 @@ use std::fmt::Write;
 
 use mirror::paper::{paper_scenarios, run_scenario, RunOptions, Scenario};
 use mirror_codegen::{builtin_devices, derive, laws, parse_spec, InterpretedDevice};
+use mirror_runtime::reference::{DEFAULT_HOLD, DEFAULT_MOVE};
 
 /// Significant digits of every printed value.
 const SIG: i32 = 4;
@@ -128,8 +129,23 @@ fn run_text(spec_src: &str, law: &'static str, scenario: &Scenario, k_scale: f64
     s
 }
 
-/// The scan (5 ms) and set-point (2.5° → 0) scenarios.
-fn scenarios() -> Vec<Scenario> {
+/// The scan (5 ms) and set-point (2.5° → 0) scenarios; for a device whose range excludes
+/// θ = 0 (one-sided), where both start, set-points 1.5° → 2.25° → 1.5° (what `mirror
+/// simulate --scenario setpoint` runs by default on the one-sided built-in).
+fn scenarios(src: &str) -> Vec<Scenario> {
+    let spec = parse_spec(src).expect("spec");
+    if spec.operation.theta_min > 0.0 {
+        let deg = std::f64::consts::PI / 180.0;
+        let sp = Scenario::setpoints_from(
+            "setpoint_1p5_2p25deg",
+            1.5 * deg,
+            &[2.25 * deg, 1.5 * deg],
+            DEFAULT_MOVE,
+            DEFAULT_HOLD,
+        )
+        .expect("fits");
+        return vec![sp];
+    }
     paper_scenarios()
         .into_iter()
         .filter(|s| s.name == "fig6_scan_5ms" || s.name == "fig7_setpoint_2p5deg")
@@ -140,7 +156,7 @@ fn scenarios() -> Vec<Scenario> {
 fn simulations_of_every_builtin_and_law() {
     for (name, src) in builtin_devices() {
         for law in laws() {
-            for sc in scenarios() {
+            for sc in scenarios(src) {
                 let text = run_text(src, law.name(), &sc, 1.0);
                 insta::assert_snapshot!(format!("sim_{name}_{}_{}", law.name(), sc.name), text);
             }
@@ -152,7 +168,7 @@ fn simulations_of_every_builtin_and_law() {
 fn rounding_survives_a_perturbed_run() {
     for (_, src) in builtin_devices() {
         for law in laws() {
-            for sc in scenarios() {
+            for sc in scenarios(src) {
                 let a = run_text(src, law.name(), &sc, 1.0);
                 let b = run_text(src, law.name(), &sc, 1.0 + 1e-12);
                 assert_eq!(a, b, "a perturbation of 1e-12 in k flips a digit");
