@@ -3,15 +3,14 @@
 //! `hostile.toml`, a device whose description and γ comment try to become code, and
 //! `rectangular_flatness.toml`, the paper's mirror under the `flatness_feedback` law.
 fn main() {
-    const DEVICES: [&str; 5] = [
-        "../../geometries/rectangular.toml",
-        "../../geometries/parallel_plate.toml",
-        "../../geometries/partial_electrode.toml",
-        "hostile.toml",
-        "rectangular_flatness.toml",
-    ];
+    // The built-ins from the one list, `mirror_codegen::builtin_devices()`.
+    let devices: Vec<String> = mirror_codegen::builtin_devices()
+        .iter()
+        .map(|(n, _)| format!("../../geometries/{n}.toml"))
+        .chain(["hostile.toml".into(), "rectangular_flatness.toml".into()])
+        .collect();
     for (f32, file) in [(false, "devices_f64.rs"), (true, "devices_f32.rs")] {
-        DEVICES
+        devices
             .iter()
             .fold(mirror_codegen::Builder::new(), |b, d| b.device(d))
             .no_std(true)

@@ -35,13 +35,16 @@ pub enum Builtin {
     ParallelPlate,
     /// `geometries/partial_electrode.toml`.
     PartialElectrode,
+    /// `geometries/one_sided.toml` (no bias electrode).
+    OneSided,
 }
 
 /// Every built-in device.
-pub const BUILTINS: [Builtin; 3] = [
+pub const BUILTINS: [Builtin; 4] = [
     Builtin::Rectangular,
     Builtin::ParallelPlate,
     Builtin::PartialElectrode,
+    Builtin::OneSided,
 ];
 
 /// Runs `$e` with `$d` bound to the device's module in `$prec` (`f64dev` or `f32dev`).
@@ -58,6 +61,10 @@ macro_rules! on {
             }
             Builtin::PartialElectrode => {
                 use $prec::partial_electrode as $d;
+                $e
+            }
+            Builtin::OneSided => {
+                use $prec::one_sided as $d;
                 $e
             }
         }
@@ -88,6 +95,7 @@ impl Builtin {
             Builtin::Rectangular => "rectangular",
             Builtin::ParallelPlate => "parallel_plate",
             Builtin::PartialElectrode => "partial_electrode",
+            Builtin::OneSided => "one_sided",
         }
     }
 
@@ -210,6 +218,10 @@ mod tests {
     #[test]
     fn flat_position_at_the_bias_needs_no_control() {
         for dev in BUILTINS {
+            if dev.params_f64().theta_min > 0.0 {
+                // One-sided: θ = 0 is outside the range (held by V_ap = 0, no drive gain).
+                continue;
+            }
             let v_b = dev.params_f64().v_b;
             assert!(control_f64(dev, [0.0, 0.0, v_b], [0.0; 4]).abs() < 1e-9);
             let v_b = dev.params_f32().v_b;

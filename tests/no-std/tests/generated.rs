@@ -24,8 +24,8 @@ fn both_precisions_use_libm_through_the_runtime() {
         ] {
             assert!(!src.contains(m), "std float method {m} in no_std code");
         }
-        // The three built-ins, `hostile.toml` and `rectangular_flatness.toml`.
-        assert_eq!(src.matches("pub mod ").count(), 5);
+        // The four built-ins, `hostile.toml` and `rectangular_flatness.toml`.
+        assert_eq!(src.matches("pub mod ").count(), 6);
     }
     assert!(F64_SRC.contains("::mirror_runtime::libm::log1p("));
 }
@@ -36,11 +36,11 @@ fn f32_series_branches_are_documented_as_designed_for_f32() {
         F32_SRC
             .matches("designed for f32 (unit roundoff 5.96")
             .count(),
-        5
+        6
     );
     assert_eq!(
         F64_SRC.matches("designed for unit roundoff 1.11").count(),
-        5
+        6
     );
 }
 
