@@ -239,13 +239,15 @@ impl InitialViolation {
     }
 }
 
-/// Checks z(0) against the barrier domain before simulating; `Ok(None)` when inside.
+/// Checks z(0) against the barrier domain before simulating; `Ok(None)` when inside. The run
+/// is monitored on `theta_range`, which decides where a pre-charge starts.
 pub fn check_initial<D: Plant + Controller>(
     device: &D,
     scenario: &Scenario,
     start: Start,
+    theta_range: [f64; 2],
 ) -> Result<Option<InitialViolation>, SimError> {
-    let (_, out) = initial_state(device, device, &scenario.reference, start)?;
+    let (_, out) = initial_state(device, device, &scenario.reference, start, theta_range)?;
     let kappa = device.kappa();
     if inside_barrier(&out.z, &kappa) {
         return Ok(None);

@@ -13,10 +13,10 @@ use crate::traits::{ControlOutput, Controller, Plant, Reference};
 pub enum Start {
     /// Rest: θ = 0, ω = 0, V_ap = V_B.
     Rest,
-    /// Pre-charged at the reference's first angle: θ = y_d(0) (0 for the paper's scenarios),
-    /// ω = 0, V_ap = √α2(0), with α2(0) from the controller at that state and y_d(0), so that
-    /// z3(0) = 0 (a one-sided device, whose range excludes θ = 0, starts at its first
-    /// set-point). α2(0) ≤ 0 is [`SimError::PrechargeInfeasible`].
+    /// Pre-charged: θ = 0 (or θ = y_d(0) when the monitored range [`SimOptions::theta_range`]
+    /// excludes 0, as a one-sided device's does), ω = 0, V_ap = √α2(0), with α2(0) from the
+    /// controller at that state and y_d(0), so that z3(0) = 0. α2(0) ≤ 0 is
+    /// [`SimError::PrechargeInfeasible`].
     Precharge,
     /// An explicit state `[θ, ω, V_ap]`.
     State([f64; 3]),
@@ -342,12 +342,14 @@ pub fn inside_barrier(z: &[f64; 3], kappa: &[f64; 3]) -> bool {
     z.iter().zip(kappa).all(|(z, k)| z.abs() < *k)
 }
 
-/// The initial state chosen by `start` and the controller output there.
+/// The initial state chosen by `start` and the controller output there, for a run monitored
+/// on `theta_range` (a pre-charge starts at θ = 0 inside it, else at y_d(0)).
 pub fn initial_state<P, C, R>(
     plant: &P,
     ctrl: &C,
     reference: &R,
     start: Start,
+    theta_range: [f64; 2],
 ) -> Result<([f64; 3], ControlOutput), SimError>
 where
     P: Plant,
@@ -360,12 +362,13 @@ where
         Start::Rest => rest,
         Start::State(x) => x,
         Start::Precharge => {
-            let at = [yd0[0], 0.0, plant.bias()];
-            let a2 = ctrl.control(&at, &yd0).alpha2;
+            let flat = theta_range[0] <= 0.0 && 0.0 <= theta_range[1];
+            let th0 = if flat { 0.0 } else { yd0[0] };
+            let a2 = ctrl.control(&[th0, 0.0, plant.bias()], &yd0).alpha2;
             if !(a2 > 0.0 && a2.is_finite()) {
                 return Err(SimError::PrechargeInfeasible { alpha2: a2 });
             }
-            [yd0[0], 0.0, libm::sqrt(a2)]
+            [th0, 0.0, libm::sqrt(a2)]
         }
     };
     Ok((x0, ctrl.control(&x0, &yd0)))
@@ -564,7 +567,7 @@ where
             return Err(SimError::InvalidOptions("RK4 substeps must be ≥ 1"));
         }
     }
-    let (x0, out0) = initial_state(plant, ctrl, reference, opts.start)?;
+    let (x0, out0) = initial_state(plant, ctrl, reference, opts.start, opts.theta_range)?;
     let kappa = ctrl.kappa();
     let mut run = Run {
         ctrl,

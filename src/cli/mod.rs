@@ -138,7 +138,7 @@ pub struct DeviceArgs {
     /// Device spec (TOML); without it the built-in device is used.
     #[arg(value_name = "DEVICE.toml")]
     pub file: Option<PathBuf>,
-    /// Built-in device name (rectangular, parallel_plate, partial_electrode).
+    /// Built-in device name (rectangular, parallel_plate, partial_electrode, one_sided).
     #[arg(long, value_name = "NAME", conflicts_with = "file")]
     pub device: Option<String>,
     /// Control law, overriding the spec's `[controller] law` (`mirror laws` lists them).

@@ -144,7 +144,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     )
     .map_err(|e| CliError::input(format!("error: {e}")))?;
 
-    if let Some(v) = paper::check_initial(&dev, &sc, opts.start).map_err(sim_error)? {
+    if let Some(v) =
+        paper::check_initial(&dev, &sc, opts.start, opts.theta_range).map_err(sim_error)?
+    {
         for l in v.explain() {
             eprintln!("{l}");
         }
