@@ -1069,3 +1069,56 @@ fn explain_prints_the_libraries_explanation() {
         );
     }
 }
+
+/// The one-sided built-in through the CLI: checked (with what the missing bias costs),
+/// generated, simulated on its default set-points (starting at the first one, inside the
+/// range), and the scan, which starts at θ = 0 outside its range, refused with exit 2.
+#[test]
+fn one_sided_builtin_is_checked_generated_and_simulated() {
+    let o = mirror(&["check", "--device", "one_sided"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("drive layout                  one-sided"),
+        "{text}"
+    );
+    assert!(
+        text.contains("what the missing bias costs   no θ ≤ 0 can be held"),
+        "{text}"
+    );
+    let j = json(&["check", "--device", "one_sided", "--json"], 0);
+    assert_eq!(j["drive_layout"]["one_sided"], true);
+    assert_eq!(
+        j["drive_layout"]["electrodes"].as_array().map(Vec::len),
+        Some(1)
+    );
+    let r = json(&["check", "--json"], 0);
+    assert_eq!(r["drive_layout"]["one_sided"], false);
+    assert_eq!(r["drive_layout"]["electrodes"][1]["mirror_of"], "positive");
+    assert_eq!(r["drive_layout"]["electrodes"][1]["voltage_v"], 200.0);
+    let o = mirror(&["generate", "--device", "one_sided"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("pub mod one_sided"));
+    for law in ["barrier_backstepping", "flatness_feedback"] {
+        let s = simulate(&[
+            "--device",
+            "one_sided",
+            "--scenario",
+            "setpoint",
+            "--law",
+            law,
+        ]);
+        assert_eq!(s["stop_reason"], "completed", "{law}");
+        assert_eq!(s["barrier_violated"], false, "{law}");
+        let x0 = s["x0"][0].as_f64().expect("θ(0)");
+        assert!(
+            (x0 - 1.5f64.to_radians()).abs() < 1e-15,
+            "{law}: starts at {x0}"
+        );
+        let e = s["max_tracking_error_rad"].as_f64().expect("error");
+        assert!(e < 1e-10, "{law}: {e}");
+    }
+    let o = mirror(&["simulate", "--device", "one_sided", "--scenario", "scan"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("the scan runs from θ = 0, outside the operating range"));
+}
