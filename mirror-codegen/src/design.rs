@@ -467,6 +467,11 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     derive_inner(spec, eps).map_err(|es| {
         es.into_iter()
             .map(|mut e| {
+                // Stages name γ by its shorthand key; an `[[electrode]]` layout writes it as
+                // the amplifier electrode's `gamma`.
+                if e.key == "capacitance.gamma" {
+                    e.key.clone_from(&spec.capacitance.gamma.key);
+                }
                 if e.location.is_none() {
                     e.location = spec.location(&e.key).map(|l| (l.line, l.column));
                 }

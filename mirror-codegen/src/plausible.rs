@@ -221,7 +221,7 @@ impl Design {
         }
         if p.v_bias > MAX_PLAUSIBLE_VOLTAGE {
             v.push(self.error_at(
-                "operation.v_bias",
+                &self.spec.bias_key(),
                 format!(
                     "V_B = {:e} V is beyond any micro-mirror amplifier (> {MAX_PLAUSIBLE_VOLTAGE:e} V); the law's arithmetic on V_B² loses all precision",
                     p.v_bias
@@ -350,10 +350,11 @@ impl Design {
             InertiaInput::OmegaN => "mechanics.omega_n",
             InertiaInput::J => "mechanics.j",
         };
+        let bias_key = self.spec.bias_key();
         // (key, what, value, unit, plausible largest value)
         let candidates = [
             (gains_key, "the largest gain max c_i", cmax, "1/s", 1e12),
-            ("operation.v_bias", "V_B", p.v_bias, "V", 1e5),
+            (bias_key.as_str(), "V_B", p.v_bias, "V", 1e5),
             (inertia_key, "ω_n", p.omega_n, "rad/s", 1e10),
             ("controller.kappa", "κ2", p.kappa[1], "rad/s", 1e6),
             ("controller.kappa", "κ3", p.kappa[2], "V²", 1e10),

@@ -160,12 +160,7 @@ impl Cx<'_> {
             }
             Some((d, span)) => match d.as_str() {
                 "amplifier" => (Drive::Amplifier, span),
-                "fixed" => {
-                    let Some(v) = self.fixed_voltage(&t) else {
-                        return None;
-                    };
-                    (Drive::Fixed(v), span)
-                }
+                "fixed" => (Drive::Fixed(self.fixed_voltage(&t)?), span),
                 other => {
                     let hint = match did_you_mean(other, DRIVES) {
                         Some(m) => format!("did you mean `{m}`?"),
@@ -236,19 +231,15 @@ impl Cx<'_> {
         })
     }
 
-    /// `voltage` of a fixed electrode (required, ≥ 0).
+    /// `voltage` of a fixed electrode (required, ≥ 0; its location is noted for the bias's
+    /// design-level errors, `DeviceSpec::bias_key`).
     fn fixed_voltage(&mut self, t: &Tbl<'_>) -> Option<f64> {
-        let v = self.number(
+        self.number(
             t,
             "voltage",
             Bound::NonNegative,
             "a fixed electrode's voltage in V, e.g. the bias `voltage = 200.0`",
-        )?;
-        // The bias's own plausibility checks name `operation.v_bias`; note it here too.
-        if let Some((k, n)) = t.get("voltage") {
-            self.note(&t.key_path("voltage"), k, n);
-        }
-        Some(v)
+        )
     }
 
     /// The layout's rules: names unique, exactly one amplifier electrode, which gives γ and
