@@ -93,8 +93,10 @@ pub struct Params {
     pub r: f64,
     /// Cp, F.
     pub cp: f64,
-    /// V_B, V.
+    /// V_B, V: the fixed electrode's voltage (0 when the layout has none).
     pub v_bias: f64,
+    /// Whether the layout has a fixed (bias) electrode, C0·γ(−θ) at V_B.
+    pub bias_electrode: bool,
     /// θ_min, rad.
     pub theta_min: f64,
     /// θ_max, rad.
@@ -237,6 +239,10 @@ pub struct Design {
     pub lyapunov: Program,
     /// θ ↦ v_ap*(θ), the static v_ap = V_ap² holding θ at the bias (may be negative).
     pub static_vap2: Program,
+    /// (θ, V_B) ↦ the statics ([`crate::statics::STATICS_OUTPUTS`]): static v_ap, the
+    /// stiffness with V_ap held and at V_ap = V_B, the bias's softening, derived from the
+    /// actuator stage with V_B as an input.
+    pub statics: Program,
     /// The graph every program came from (for further derivations, e.g. statics).
     pub graph: Graph,
     /// γ as a kernel of the graph.
@@ -330,7 +336,9 @@ pub(crate) fn build_expressions(
         // The geometry is γ's: constants (folded into γ's series) or, for the explanation,
         // symbols.
         let c = match geometry {
-            crate::actuator::Quantities::Values => g.constant(p.value),
+            crate::actuator::Quantities::Values | crate::actuator::Quantities::ValuesExcept(_) => {
+                g.constant(p.value)
+            }
             crate::actuator::Quantities::Symbols => g.var(&format!("{GEOMETRY_PREFIX}{}", p.name)),
         };
         scope.insert(p.name.clone(), c);
@@ -501,6 +509,11 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     derive_inner(spec, eps).map_err(|es| {
         es.into_iter()
             .map(|mut e| {
+                // Stages name γ by its shorthand key; an `[[electrode]]` layout writes it as
+                // the amplifier electrode's `gamma`.
+                if e.key == "capacitance.gamma" {
+                    e.key.clone_from(&spec.capacitance.gamma.key);
+                }
                 if e.location.is_none() {
                     e.location = spec.location(&e.key).map(|l| (l.line, l.column));
                 }
@@ -655,6 +668,8 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let lyapunov = staged(&g, &gkey, "the Lyapunov function", r, lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
     let mut checks = crate::checks::run(&mut g, &act, &static_vap2)?;
+    // On a scratch copy: the statics add nothing to the graph the modules are emitted from.
+    let statics = crate::statics::derive(&mut g.clone(), &act)?;
     let controller_states: Vec<ControllerState> = out
         .states
         .iter()
@@ -694,6 +709,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         controller,
         lyapunov,
         static_vap2,
+        statics,
         graph: g,
         gamma: act.gamma,
         g2_abs_max: form.g2_abs_max,
@@ -819,6 +835,18 @@ impl Design {
             });
         };
         let ch = &self.checks;
+        // One-sided: θ = 0 is held by V_ap = 0, where the drive gain g3 ∝ V_ap vanishes,
+        // and no θ < 0 can be held at all (the only torque pulls towards θ > 0).
+        let one_sided_at_flat = !self.params.bias_electrode && self.params.theta_min <= 0.0;
+        if one_sided_at_flat {
+            push(
+                "operation.theta_min",
+                format!(
+                    "θ_min = {:.4}°: without a fixed (bias) electrode the flat position θ = 0 is held by V_ap = 0, where the drive gain g3 = ∂v̇_ap/∂V_sp vanishes (the laws divide by it), and no θ < 0 can be held; operate on θ_min > 0 (a bias electrode, `drive = \"fixed\"` with `mirror_of`, buys the range around θ = 0)",
+                    self.params.theta_min.to_degrees()
+                ),
+            );
+        }
         if !ch.structural_assumption_holds {
             let key = if self.params.theta_max >= -self.params.theta_min {
                 "operation.theta_max"
@@ -890,22 +918,31 @@ impl Design {
             );
         }
         let vap_sign = &self.gain_signs[1];
-        if !vap_sign.holds {
+        if !vap_sign.holds && !one_sided_at_flat {
             push(
                 "electrical.cp",
                 format!(
                     "the drive gain g3 = ∂v̇_ap/∂V_sp (state v_ap) must be finite and positive on \
-                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = V_B)",
+                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = {})",
                     vap_sign.first_failure.unwrap_or(f64::NAN).to_degrees(),
                     vap_sign.range[0],
-                    vap_sign.range[1]
+                    vap_sign.range[1],
+                    if self.params.bias_electrode {
+                        "V_B"
+                    } else {
+                        "the static V_ap(θ)"
+                    }
                 ),
             );
         }
         // A γ that is not positive or not finite is the culprit, not the bias.
-        if ch.infeasible_static_angles > 0 && gamma_positive && ch.domain.is_none() {
+        if ch.infeasible_static_angles > 0
+            && gamma_positive
+            && ch.domain.is_none()
+            && !one_sided_at_flat
+        {
             push(
-                "operation.v_bias",
+                &self.spec.bias_key(),
                 format!(
                     "{} angles of the range cannot be held statically at V_B = {} V (no real V_ap)",
                     ch.infeasible_static_angles, self.params.v_bias

@@ -14,6 +14,7 @@ pub mod module;
 pub mod observer;
 pub mod plausible;
 pub mod spec;
+pub mod statics;
 pub mod strict_feedback;
 pub mod write;
 
@@ -25,7 +26,7 @@ pub use interp::InterpretedDevice;
 pub use law::{law, laws, ControlLaw};
 pub use module::{derive_for, emit_module, module_tokens, ModuleOptions};
 pub use spec::{
-    builtin_devices, load_spec, parse_spec, read_spec_file, DeviceSpec, ExprSource, SpecError,
-    SpecLoadError, MAX_SPEC_BYTES,
+    builtin_devices, load_spec, parse_spec, read_spec_file, DeviceSpec, Drive, Electrode,
+    ElectrodeShape, ExprSource, SpecError, SpecLoadError, MAX_SPEC_BYTES,
 };
 pub use write::{write_atomic, WriteError};

@@ -65,6 +65,7 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "electrical",
     "operation",
     "controller",
+    "electrode",
     "measurement",
     "observer",
 ];

@@ -6,19 +6,21 @@ use crate::integrate::{hermite, rk4_step_with, Dp45, IntegrateError, Rodas, Step
 use crate::law::{LoopController, Static};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
 
-/// The initial state chosen by `start` and the controller output there.
+/// The initial state chosen by `start` and the controller output there, for a run monitored
+/// on `theta_range` (a pre-charge starts at θ = 0 inside it, else at y_d(0)).
 pub fn initial_state<P, C, R>(
     plant: &P,
     ctrl: &C,
     reference: &R,
     start: Start,
+    theta_range: [f64; 2],
 ) -> Result<([f64; 3], ControlOutput), SimError>
 where
     P: Plant,
     C: Controller,
     R: Reference + ?Sized,
 {
-    initial_loop(plant, &Static(ctrl), &[], reference, start)
+    initial_loop(plant, &Static(ctrl), &[], reference, start, theta_range)
 }
 
 /// [`initial_state`] for a controller with internal state `xc`.
@@ -28,6 +30,7 @@ pub fn initial_loop<P, L, R>(
     xc: &[f64],
     reference: &R,
     start: Start,
+    theta_range: [f64; 2],
 ) -> Result<([f64; 3], ControlOutput), SimError>
 where
     P: Plant,
@@ -40,11 +43,13 @@ where
         Start::Rest => rest,
         Start::State(x) => x,
         Start::Precharge => {
-            let a2 = ctrl.control(xc, &rest, &yd0).alpha2;
+            let flat = theta_range[0] <= 0.0 && 0.0 <= theta_range[1];
+            let th0 = if flat { 0.0 } else { yd0[0] };
+            let a2 = ctrl.control(xc, &[th0, 0.0, plant.bias()], &yd0).alpha2;
             if !(a2 > 0.0 && a2.is_finite()) {
                 return Err(SimError::PrechargeInfeasible { alpha2: a2 });
             }
-            [0.0, 0.0, libm::sqrt(a2)]
+            [th0, 0.0, libm::sqrt(a2)]
         }
     };
     Ok((x0, ctrl.control(xc, &x0, &yd0)))
@@ -362,7 +367,14 @@ where
     let nc = N - 3;
     let mut xc0 = [0.0; MAX_CONTROLLER_STATES];
     ctrl.initial_state(&mut xc0[..nc]);
-    let (x0, out0) = initial_loop(plant, ctrl, &xc0[..nc], reference, opts.start)?;
+    let (x0, out0) = initial_loop(
+        plant,
+        ctrl,
+        &xc0[..nc],
+        reference,
+        opts.start,
+        opts.theta_range,
+    )?;
     let kappa = ctrl.kappa();
     let mut run = Run {
         ctrl,
