@@ -269,6 +269,9 @@ pub struct Design {
     /// (θ, ω, V_ap, y_d…y_d‴, x_c) ↦ (z1, z2, z3, α2) with the true states, for monitoring,
     /// when the controller's own outputs use estimates (an observer).
     pub monitor: Option<Program>,
+    /// The closed loop's exact derivatives (the plant's Jacobian, the law's gradient) for
+    /// the stiff integrator, or why there are none.
+    pub derivatives: crate::jacobian::Derivatives,
 }
 
 /// One internal state of a design's controller, as generated code and traces name it.
@@ -666,6 +669,13 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         &lower_opts,
     );
     let lyapunov = staged(&g, &gkey, "the Lyapunov function", r, lower_err)?;
+    let u_node = out
+        .outputs
+        .iter()
+        .find(|(n, _)| n == "u")
+        .map(|(_, e)| *e)
+        .expect("every law outputs u");
+    let derivatives = crate::jacobian::derive(&g, &act, &ctrl_in, u_node, &out.states);
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
     let mut checks = crate::checks::run(&mut g, &act, &static_vap2)?;
     // On a scratch copy: the statics add nothing to the graph the modules are emitted from.
@@ -724,6 +734,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
             .unwrap_or_default(),
         observer: attached.map(|a| (spec.observer.expect("attached").kind, a.omega_o)),
         monitor,
+        derivatives,
     })
 }
 

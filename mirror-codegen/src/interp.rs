@@ -4,7 +4,9 @@
 
 use std::cell::RefCell;
 
-use mirror_runtime::{ControlOutput, Controller, LoopController, Plant};
+use mirror_runtime::{
+    ControlGradient, ControlOutput, Controller, LoopController, LoopGradient, Plant, PlantJacobian,
+};
 use mirror_symbolic::Evaluator;
 
 use crate::design::{consistent_inputs, ControllerState, Design};
@@ -21,7 +23,10 @@ pub struct InterpretedDevice {
     states: Vec<ControllerState>,
     state_derivative: Option<RefCell<Evaluator>>,
     monitor: Option<RefCell<Evaluator>>,
+    plant_jacobian: Option<RefCell<Evaluator>>,
+    law_gradient: Option<RefCell<Evaluator>>,
     inputs: RefCell<Vec<f64>>,
+    outputs: RefCell<Vec<f64>>,
 }
 
 impl InterpretedDevice {
@@ -44,7 +49,18 @@ impl InterpretedDevice {
                 .monitor
                 .as_ref()
                 .map(|p| RefCell::new(Evaluator::new(p))),
+            plant_jacobian: design
+                .derivatives
+                .plant
+                .as_ref()
+                .map(|p| RefCell::new(Evaluator::new(p))),
+            law_gradient: design
+                .derivatives
+                .law
+                .as_ref()
+                .map(|p| RefCell::new(Evaluator::new(p))),
             inputs: RefCell::new(Vec::with_capacity(16)),
+            outputs: RefCell::new(Vec::with_capacity(64)),
         }
     }
 
@@ -107,6 +123,17 @@ impl Plant for InterpretedDevice {
     fn bias(&self) -> f64 {
         self.v_bias
     }
+
+    fn jacobian(&self, x: &[f64; 3], v_sp: f64) -> Option<PlantJacobian> {
+        let p = self.plant_jacobian.as_ref()?;
+        let mut out = [0.0; 12];
+        p.borrow_mut().eval(&[x[0], x[1], x[2], v_sp], &mut out);
+        let mut j = [[0.0; 4]; 3];
+        for (i, row) in j.iter_mut().enumerate() {
+            row.copy_from_slice(&out[4 * i..4 * i + 4]);
+        }
+        Some(j)
+    }
 }
 
 /// The law with every estimate consistent with the state (θ̂ = θ, ω̂ = ω, d̂ = 0, other
@@ -124,6 +151,20 @@ impl Controller for InterpretedDevice {
 
     fn kappa(&self) -> [f64; 3] {
         self.kappa
+    }
+
+    /// The exact gradient of a law without internal states (`None` for one with them: the
+    /// consistent estimates would need their own chain rule).
+    fn gradient(&self, x: &[f64; 3], yd: &[f64; 4]) -> Option<ControlGradient> {
+        if !self.states.is_empty() {
+            return None;
+        }
+        let mut g = LoopGradient::default();
+        LoopController::gradient(self, &[], x, yd, &mut g).then_some(ControlGradient {
+            u: g.u,
+            du_dx: g.du.dx,
+            du_dyd: g.du.dyd,
+        })
     }
 }
 
@@ -172,6 +213,35 @@ impl LoopController for InterpretedDevice {
             let b = self.fill(xc, x, yd);
             p.borrow_mut().eval(&b, dxc);
         }
+    }
+
+    fn gradient(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], out: &mut LoopGradient) -> bool {
+        let Some(p) = &self.law_gradient else {
+            return false;
+        };
+        let b = self.fill(xc, x, yd);
+        let n = b.len();
+        let mut o = self.outputs.borrow_mut();
+        o.resize(1 + (1 + xc.len()) * n, 0.0);
+        p.borrow_mut().eval(&b, &mut o);
+        out.u = o[0];
+        // The inputs: the measured states in θ, ω, V_ap order, y_d…y_d‴, x_c.
+        let nm = self.measured.iter().filter(|m| **m).count();
+        for r in 0..=xc.len() {
+            let row = &o[1 + r * n..1 + (r + 1) * n];
+            let dst = if r == 0 {
+                &mut out.du
+            } else {
+                &mut out.dxc[r - 1]
+            };
+            *dst = Default::default();
+            for (k, i) in (0..3).filter(|&i| self.measured[i]).enumerate() {
+                dst.dx[i] = row[k];
+            }
+            dst.dyd.copy_from_slice(&row[nm..nm + 4]);
+            dst.dxc[..xc.len()].copy_from_slice(&row[nm + 4..]);
+        }
+        true
     }
 
     fn kappa(&self) -> [f64; 3] {

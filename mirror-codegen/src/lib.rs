@@ -9,6 +9,7 @@ pub mod diagnose;
 pub mod diagnostic;
 pub mod explain;
 pub mod interp;
+pub mod jacobian;
 pub mod law;
 pub mod module;
 pub mod observer;

@@ -18,6 +18,29 @@ use core::ops::{Add, Div, Mul, Sub};
 
 use crate::traits::{ControlOutput, Controller};
 
+/// The partial derivatives of one scalar of a loop controller (u, or one component of ẋ_c).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LoopRow {
+    /// With respect to the true plant state (θ, ω, V_ap); 0 for what is not measured.
+    pub dx: [f64; 3],
+    /// With respect to the reference (y_d, ẏ_d, ÿ_d, y_d‴).
+    pub dyd: [f64; 4],
+    /// With respect to the internal state x_c (the first `states()` entries).
+    pub dxc: [f64; MAX_CONTROLLER_STATES],
+}
+
+/// The partial derivatives of a loop controller's u and ẋ_c: what the closed-loop
+/// Jacobian needs from the law ([`LoopController::gradient`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LoopGradient {
+    /// u itself (V), as [`LoopController::control`] gives it.
+    pub u: f64,
+    /// ∂u.
+    pub du: LoopRow,
+    /// ∂ẋ_c,i (the first `states()` rows).
+    pub dxc: [LoopRow; MAX_CONTROLLER_STATES],
+}
+
 /// The arithmetic a sampled controller's state update needs: f32 and f64.
 pub trait Real:
     Copy
@@ -170,6 +193,18 @@ pub trait LoopController {
     fn state_derivative(&self, _xc: &[f64], _x: &[f64; 3], _yd: &[f64; 4], _dxc: &mut [f64]) {}
     /// The barrier bounds `[κ1, κ2, κ3]` the monitored z_i are checked against.
     fn kappa(&self) -> [f64; 3];
+    /// The exact partial derivatives of u and ẋ_c at the same arguments as
+    /// [`LoopController::control`], written into `out`; `false` (the default: none) makes
+    /// the integrators use finite differences.
+    fn gradient(
+        &self,
+        _xc: &[f64],
+        _x: &[f64; 3],
+        _yd: &[f64; 4],
+        _out: &mut LoopGradient,
+    ) -> bool {
+        false
+    }
 }
 
 /// A stateless [`Controller`] as a [`LoopController`].
@@ -183,6 +218,18 @@ impl<C: Controller + ?Sized> LoopController for Static<'_, C> {
 
     fn kappa(&self) -> [f64; 3] {
         self.0.kappa()
+    }
+
+    fn gradient(&self, _xc: &[f64], x: &[f64; 3], yd: &[f64; 4], out: &mut LoopGradient) -> bool {
+        match self.0.gradient(x, yd) {
+            Some(g) => {
+                out.u = g.u;
+                out.du.dx = g.du_dx;
+                out.du.dyd = g.du_dyd;
+                true
+            }
+            None => false,
+        }
     }
 }
 

@@ -20,10 +20,10 @@ pub mod plot;
 #[cfg(feature = "std")]
 pub mod trace;
 
-pub use integrate::{Dp45, Dp45Options, IntegrateError, Rodas, Stats, Stepper};
+pub use integrate::{Dp45, Dp45Options, IntegrateError, Jacobian, Rodas, Stats, Stepper};
 pub use law::{
-    LoopController, Real, Sampled, SampledStateless, Stateful, StatefulController, Static,
-    MAX_CONTROLLER_STATES,
+    LoopController, LoopGradient, LoopRow, Real, Sampled, SampledStateless, Stateful,
+    StatefulController, Static, MAX_CONTROLLER_STATES,
 };
 pub use reference::{quintic, Scan, Setpoint, SetpointError};
 pub use sim::{
@@ -31,4 +31,4 @@ pub use sim::{
     Integrator, Metrics, Mode, NoObserver, Observer, Range, Sample, SampledMethod, SimError,
     SimOptions, SimResult, Start, StopReason,
 };
-pub use traits::{ControlOutput, Controller, Plant, Reference};
+pub use traits::{ControlGradient, ControlOutput, Controller, Plant, PlantJacobian, Reference};

@@ -9,6 +9,25 @@ pub trait Plant<T = f64> {
     fn rhs(&self, x: &[T; 3], v_sp: T) -> [T; 3];
     /// The constant bias voltage V_B on the negative electrode, in V.
     fn bias(&self) -> T;
+    /// The exact Jacobian of [`Plant::rhs`] at `(x, v_sp)`, when the implementor has one;
+    /// `None` (the default) makes integrators use finite differences.
+    fn jacobian(&self, _x: &[T; 3], _v_sp: T) -> Option<PlantJacobian<T>> {
+        None
+    }
+}
+
+/// ∂ẋ/∂(θ, ω, V_ap, V_sp) of the plant: row i is ẋ_i, columns θ, ω, V_ap and V_sp.
+pub type PlantJacobian<T = f64> = [[T; 4]; 3];
+
+/// The partial derivatives of a controller's u, for the closed-loop Jacobian.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlGradient<T = f64> {
+    /// u itself (V), as [`Controller::control`] gives it.
+    pub u: T,
+    /// ∂u/∂(θ, ω, V_ap) (0 for a state the law does not read).
+    pub du_dx: [T; 3],
+    /// ∂u/∂(y_d, ẏ_d, ÿ_d, y_d‴).
+    pub du_dyd: [T; 4],
 }
 
 /// What one controller evaluation returns: the control and its internal signals.
@@ -28,6 +47,11 @@ pub trait Controller<T = f64> {
     fn control(&self, x: &[T; 3], yd: &[T; 4]) -> ControlOutput<T>;
     /// The barrier bounds `[κ1, κ2, κ3]` (rad, rad/s, V²).
     fn kappa(&self) -> [T; 3];
+    /// The exact gradient of u at `(x, yd)`, when the implementor has one; `None` (the
+    /// default) makes integrators use finite differences.
+    fn gradient(&self, _x: &[T; 3], _yd: &[T; 4]) -> Option<ControlGradient<T>> {
+        None
+    }
 }
 
 /// A reference trajectory with derivatives up to the third.

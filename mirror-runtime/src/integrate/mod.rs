@@ -80,6 +80,10 @@ fn comb<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> [f6
     out
 }
 
+/// An exact Jacobian of a right-hand side `f(t, y)`: `(∂f/∂y, ∂f/∂t)`, row i of ∂f/∂y
+/// being `∂f_i/∂y`.
+pub type Jacobian<const N: usize> = ([[f64; N]; N], [f64; N]);
+
 /// An adaptive one-step integrator driven step by step with dense output: [`Dp45`] and
 /// [`Rodas`] behind one interface, so that a simulation loop can take either.
 pub trait Stepper<const N: usize> {
@@ -87,6 +91,22 @@ pub trait Stepper<const N: usize> {
     fn step<F>(&mut self, f: &mut F, t_end: f64) -> Result<StepInfo, IntegrateError>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N];
+    /// [`Stepper::step`] with an exact Jacobian: `jac(t, &y, h)` returns [`Jacobian`] at
+    /// `(t, y)` (h: the trial step) or `None` for finite differences. Explicit methods
+    /// ignore it (the default).
+    fn step_with_jacobian<F, J>(
+        &mut self,
+        f: &mut F,
+        jac: &mut J,
+        t_end: f64,
+    ) -> Result<StepInfo, IntegrateError>
+    where
+        F: FnMut(f64, &[f64; N]) -> [f64; N],
+        J: FnMut(f64, &[f64; N], f64) -> Option<Jacobian<N>>,
+    {
+        let _ = jac;
+        self.step(f, t_end)
+    }
     /// Dense output of the last accepted step at `t` (meant for `t_old ≤ t ≤ t_new`).
     fn dense(&self, t: f64) -> [f64; N];
     /// Current time.

@@ -2,7 +2,7 @@
 
 use super::dp45::{Dp45Options, StepInfo};
 use super::lu::{lu, lu_solve};
-use super::{all_finite, hermite, IntegrateError, Stats, Stepper};
+use super::{all_finite, hermite, IntegrateError, Jacobian, Stats, Stepper};
 
 // RODAS4 (Hairer & Wanner, Solving ODEs II, §IV.7, method 1 of the published code `rodas.f`):
 // 6 stages, order 4 with an embedded order-3 estimate, L-stable and stiffly accurate.
@@ -65,7 +65,8 @@ const R_CC: [[f64; 5]; 5] = [
 ];
 
 /// Adaptive Rosenbrock stepper RODAS4 (order 4(3), L-stable, stiffly accurate) for stiff
-/// systems, with a finite-difference Jacobian.
+/// systems, with an exact Jacobian when the caller has one ([`Rodas::step_with_jacobian`]),
+/// else a finite-difference one.
 ///
 /// Each step solves six linear systems with `I/(γh) − J` (γ = 1/4), one LU factorisation per
 /// trial step, and evaluates the right-hand side 6 times. `J = ∂f/∂y` and `∂f/∂t` are
@@ -138,12 +139,18 @@ impl<const N: usize> Rodas<N> {
         self.opts.atol[i] + self.opts.rtol * a.abs().max(b.abs())
     }
 
-    /// Forward-difference `∂f/∂y` (rows i, columns j) and `∂f/∂t` at the current point.
+    /// `∂f/∂y` (rows i, columns j) and `∂f/∂t` at the current point: `jac`'s when it has
+    /// them, else forward differences.
     #[allow(clippy::needless_range_loop)]
-    fn jacobian<F>(&mut self, f: &mut F, h: f64) -> ([[f64; N]; N], [f64; N])
+    fn jacobian<F, J>(&mut self, f: &mut F, jac: &mut J, h: f64) -> Jacobian<N>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
+        J: FnMut(f64, &[f64; N], f64) -> Option<Jacobian<N>>,
     {
+        if let Some(exact) = jac(self.t, &self.y, h) {
+            self.stats.jacobian_evals += 1;
+            return exact;
+        }
         let sqrt_eps = libm::sqrt(f64::EPSILON);
         let (t, y, f0) = (self.t, self.y, self.f0);
         let mut jac = [[0.0; N]; N];
@@ -176,10 +183,26 @@ impl<const N: usize> Rodas<N> {
     /// Takes one accepted step toward `t_end` (never past it), retrying rejected trials.
     ///
     /// Returns what the step covered; errors leave the stepper at the last accepted point.
-    #[allow(clippy::needless_range_loop)]
     pub fn step<F>(&mut self, f: &mut F, t_end: f64) -> Result<StepInfo, IntegrateError>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
+    {
+        self.step_with_jacobian(f, &mut |_, _, _| None, t_end)
+    }
+
+    /// [`Rodas::step`] with `jac(t, &y, h)`, the exact Jacobian at the step's start when it
+    /// returns one (counted in [`Stats::jacobian_evals`], no RHS evaluations), else forward
+    /// differences.
+    #[allow(clippy::needless_range_loop)]
+    pub fn step_with_jacobian<F, J>(
+        &mut self,
+        f: &mut F,
+        exact: &mut J,
+        t_end: f64,
+    ) -> Result<StepInfo, IntegrateError>
+    where
+        F: FnMut(f64, &[f64; N]) -> [f64; N],
+        J: FnMut(f64, &[f64; N], f64) -> Option<Jacobian<N>>,
     {
         let dir = if t_end >= self.t { 1.0 } else { -1.0 };
         if !self.have_f0 {
@@ -222,7 +245,7 @@ impl<const N: usize> Rodas<N> {
             let (jac, fx) = match jac_for {
                 Some(j) => j,
                 None => {
-                    let j = self.jacobian(f, hs);
+                    let j = self.jacobian(f, exact, hs);
                     jac_for = Some(j);
                     j
                 }
@@ -361,6 +384,18 @@ impl<const N: usize> Stepper<N> for Rodas<N> {
         F: FnMut(f64, &[f64; N]) -> [f64; N],
     {
         Rodas::step(self, f, t_end)
+    }
+    fn step_with_jacobian<F, J>(
+        &mut self,
+        f: &mut F,
+        jac: &mut J,
+        t_end: f64,
+    ) -> Result<StepInfo, IntegrateError>
+    where
+        F: FnMut(f64, &[f64; N]) -> [f64; N],
+        J: FnMut(f64, &[f64; N], f64) -> Option<Jacobian<N>>,
+    {
+        Rodas::step_with_jacobian(self, f, jac, t_end)
     }
     fn dense(&self, t: f64) -> [f64; N] {
         Rodas::dense(self, t)

@@ -57,9 +57,14 @@ pub enum Integrator {
     /// eigenvalues (gains c ≈ 1e5…5e5 1/s).
     #[default]
     Dp45,
-    /// RODAS4, Rosenbrock, L-stable ([`Rodas`]), with a finite-difference Jacobian of the
-    /// closed loop ∂(plant ∘ law)/∂x.
+    /// RODAS4, Rosenbrock, L-stable ([`Rodas`]), with the exact Jacobian of the closed loop
+    /// ∂(plant ∘ law)/∂x when the plant ([`Plant::jacobian`](crate::Plant::jacobian)) and
+    /// the law ([`LoopController::gradient`](crate::LoopController::gradient)) have their
+    /// derivatives, else finite differences.
     Rodas,
+    /// RODAS4 with a finite-difference Jacobian even when the exact one is available (for
+    /// comparison).
+    RodasFd,
 }
 
 impl Integrator {
@@ -68,6 +73,7 @@ impl Integrator {
         match self {
             Integrator::Dp45 => "dp45",
             Integrator::Rodas => "rodas",
+            Integrator::RodasFd => "rodas_fd",
         }
     }
 }

@@ -2,8 +2,8 @@
 //! on the state `[θ, ω, V_ap, x_c]`, and the sampled loop with a zero-order hold.
 
 use super::*;
-use crate::integrate::{hermite, rk4_step_with, Dp45, IntegrateError, Rodas, Stepper};
-use crate::law::{LoopController, Static};
+use crate::integrate::{hermite, rk4_step_with, Dp45, IntegrateError, Jacobian, Rodas, Stepper};
+use crate::law::{LoopController, LoopGradient, Static};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
 
 /// The initial state chosen by `start` and the controller output there, for a run monitored
@@ -201,10 +201,11 @@ impl<L: LoopController + ?Sized, R: Reference + ?Sized, O: Observer> Run<'_, L, 
 
 /// The continuous closed loop with stepper `s` until `t_end` or a stop; leaves the counters
 /// in `run.m.stats`, returns the final time, loop state and stop reason.
-fn continuous<const N: usize, L, R, O, S, F>(
+fn continuous<const N: usize, L, R, O, S, F, J>(
     run: &mut Run<'_, L, R, O>,
     mut s: S,
     mut f: F,
+    mut jac: J,
     mut stop: Option<StopReason>,
 ) -> (f64, [f64; N], Option<StopReason>)
 where
@@ -213,10 +214,11 @@ where
     O: Observer,
     S: Stepper<N>,
     F: FnMut(f64, &[f64; N]) -> [f64; N],
+    J: FnMut(f64, &[f64; N], f64) -> Option<Jacobian<N>>,
 {
     let t_end = run.opts.t_end;
     while stop.is_none() && s.t() < t_end {
-        match s.step(&mut f, t_end) {
+        match s.step_with_jacobian(&mut f, &mut jac, t_end) {
             Ok(info) => {
                 let y = *s.y();
                 run.emit_grid(info.t_new, &y, &[], None, |t| s.dense(t));
@@ -228,6 +230,63 @@ where
     }
     run.m.stats = s.stats();
     (s.t(), *s.y(), stop)
+}
+
+/// The exact Jacobian of the closed loop `[θ, ω, V_ap, x_c]` at `(t, y)` by the chain rule
+/// from the plant's ∂ẋ/∂(x, V_sp) and the law's partials (`None` when either has none, or
+/// a value is not finite). ∂f/∂t goes through the reference: Σ ∂/∂y_d⁽ᵏ⁾ · y_d⁽ᵏ⁺¹⁾, with
+/// y_d⁗ a forward difference of y_d‴ over √ε·max(|t|, |h|).
+#[allow(clippy::needless_range_loop)]
+fn loop_jacobian<const N: usize, P, L, R>(
+    plant: &P,
+    ctrl: &L,
+    reference: &R,
+    t: f64,
+    y: &[f64; N],
+    h: f64,
+) -> Option<Jacobian<N>>
+where
+    P: Plant,
+    L: LoopController + ?Sized,
+    R: Reference + ?Sized,
+{
+    let nc = N - 3;
+    let yd = reference.eval(t);
+    let (x, xc) = split(y, &[]);
+    let mut g = LoopGradient::default();
+    if !ctrl.gradient(xc, &x, &yd, &mut g) {
+        return None;
+    }
+    let pj = plant.jacobian(&x, g.u + plant.bias())?;
+    let delta = libm::sqrt(f64::EPSILON) * t.abs().max(h.abs()).max(f64::MIN_POSITIVE);
+    let dt = (t + delta) - t;
+    let rate = [
+        yd[1],
+        yd[2],
+        yd[3],
+        (reference.eval(t + dt)[3] - yd[3]) / dt,
+    ];
+    let along = |dyd: &[f64; 4]| (0..4).map(|k| dyd[k] * rate[k]).sum::<f64>();
+    let mut jac = [[0.0; N]; N];
+    let mut ft = [0.0; N];
+    for i in 0..3 {
+        let b = pj[i][3];
+        for j in 0..3 {
+            jac[i][j] = pj[i][j] + b * g.du.dx[j];
+        }
+        for j in 0..nc {
+            jac[i][3 + j] = b * g.du.dxc[j];
+        }
+        ft[i] = b * along(&g.du.dyd);
+    }
+    for r in 0..nc {
+        let row = &g.dxc[r];
+        jac[3 + r][..3].copy_from_slice(&row.dx);
+        jac[3 + r][3..].copy_from_slice(&row.dxc[..nc]);
+        ft[3 + r] = along(&row.dyd);
+    }
+    let finite = jac.iter().flatten().chain(&ft).all(|v| v.is_finite());
+    finite.then_some((jac, ft))
 }
 
 fn stop_of(e: IntegrateError) -> StopReason {
@@ -412,9 +471,15 @@ where
                 dy
             };
             let wide = widen::<N, L>(&dp_opts, ctrl);
+            let exact =
+                |t: f64, y: &[f64; N], h: f64| loop_jacobian(plant, ctrl, reference, t, y, h);
+            let fd = |_: f64, _: &[f64; N], _: f64| None;
             let (t, y, s) = match opts.integrator {
-                Integrator::Dp45 => continuous(&mut run, Dp45::new(wide, 0.0, y0), f, stop),
-                Integrator::Rodas => continuous(&mut run, Rodas::new(wide, 0.0, y0), f, stop),
+                Integrator::Dp45 => continuous(&mut run, Dp45::new(wide, 0.0, y0), f, fd, stop),
+                Integrator::Rodas => {
+                    continuous(&mut run, Rodas::new(wide, 0.0, y0), f, exact, stop)
+                }
+                Integrator::RodasFd => continuous(&mut run, Rodas::new(wide, 0.0, y0), f, fd, stop),
             };
             stop = s;
             xc_final[..nc].copy_from_slice(&y[3..]);

@@ -1,0 +1,244 @@
+//! The closed loop's exact Jacobian (the plant's Jacobian program and the law's gradient
+//! program, chained) against central differences, for a static law and one with an
+//! extended-state observer; and RODAS with it against DP45 on the paper scenarios.
+
+use mirror::paper::{paper_scenarios, run_scenario, RunOptions};
+use mirror_codegen::{builtin_devices, derive, parse_spec, Design, InterpretedDevice};
+use mirror_runtime::{
+    Controller, Integrator, LoopController, LoopGradient, Plant, MAX_CONTROLLER_STATES,
+};
+
+fn design(src: &str) -> Design {
+    derive(&parse_spec(src).expect("spec")).expect("design")
+}
+
+fn rectangular() -> Design {
+    let (_, src) = builtin_devices()
+        .iter()
+        .find(|(n, _)| *n == "rectangular")
+        .expect("built-in");
+    design(src)
+}
+
+/// States over the range: θ across [θ_min, θ_max] (both series and closed-form branches),
+/// ω, V_ap and the reference varied.
+fn states(d: &Design) -> Vec<([f64; 3], [f64; 4])> {
+    let [lo, hi] = [d.params.theta_min, d.params.theta_max];
+    let mut v = Vec::new();
+    for k in 0..=12 {
+        let th = lo + (hi - lo) * (0.02 + 0.96 * k as f64 / 12.0);
+        let om = [-15.0, -3.0, 0.5, 8.0, 17.0][k % 5];
+        let vap = 120.0 + 17.0 * k as f64;
+        let yd = [
+            th + 1e-3 * (k as f64 - 6.0) / 6.0,
+            2.0 - 0.3 * k as f64,
+            3e3,
+            -4e5,
+        ];
+        v.push(([th, om, vap], yd));
+    }
+    // The series branch about 0.
+    v.push(([1e-3, 0.3, 200.0], [0.0, 0.0, 0.0, 0.0]));
+    v
+}
+
+/// Central difference of `f` in coordinate `j` of `x` with step `h`, and its error
+/// estimate: 4·|D(h) − D(h/2)| (the truncation error of D(h) is about 4/3 of that
+/// difference, and its rounding noise is below that of D(h/2), which the difference
+/// carries) plus 16·ε·|f|/h (the rounding of f itself, for a quotient that is exact in
+/// both steps: the plant's V̇_ap is ~1e6 V/s).
+fn central<const M: usize>(
+    x: &[f64],
+    j: usize,
+    h: f64,
+    f: impl Fn(&[f64]) -> [f64; M],
+) -> ([f64; M], [f64; M]) {
+    let d = |h: f64| {
+        let (mut a, mut b) = (x.to_vec(), x.to_vec());
+        a[j] += h;
+        b[j] -= h;
+        let (fa, fb) = (f(&a), f(&b));
+        let mut out = [(0.0, 0.0); M];
+        for i in 0..M {
+            out[i] = ((fa[i] - fb[i]) / (2.0 * h), fa[i].abs().max(fb[i].abs()));
+        }
+        out
+    };
+    let (d1, d2) = (d(h), d(h / 2.0));
+    let mut err = [0.0; M];
+    for i in 0..M {
+        err[i] = 4.0 * (d1[i].0 - d2[i].0).abs() + 16.0 * f64::EPSILON * d1[i].1 / h;
+    }
+    let d1 = d1.map(|v| v.0);
+    (d1, err)
+}
+
+/// Step of the difference for a coordinate of magnitude `v` and typical size `typ`.
+fn step(v: f64, typ: f64) -> f64 {
+    1e-3 * v.abs().max(typ)
+}
+
+/// Typical sizes of θ, ω, V_ap (θ: a fifth of the range, the scale on which γ varies).
+const TYPICAL_X: [f64; 3] = [1e-2, 10.0, 100.0];
+/// Typical sizes of y_d, ẏ_d, ÿ_d, y_d‴.
+const TYPICAL_YD: [f64; 4] = [1e-2, 10.0, 1e4, 1e6];
+
+/// The exact derivatives must agree with the central differences to 1e-6 relative beyond
+/// the differences' own error estimate ([`central`]).
+const TOL: f64 = 1e-6;
+
+/// |exact − fd| ≤ TOL·|exact| + err.
+fn agrees(exact: f64, fd: f64, err: f64) -> bool {
+    (exact - fd).abs() <= TOL * exact.abs() + err
+}
+
+#[test]
+fn the_plant_jacobian_matches_central_differences() {
+    let d = rectangular();
+    assert!(d.derivatives.note.is_none(), "{:?}", d.derivatives.note);
+    let dev = InterpretedDevice::new(&d);
+    for (x, _) in states(&d) {
+        let vsp = 150.0;
+        let jac = dev.jacobian(&x, vsp).expect("an exact Jacobian");
+        let at = [x[0], x[1], x[2], vsp];
+        for (j, typ) in TYPICAL_X.iter().chain(&[100.0]).enumerate() {
+            let (fd, err) = central(&at, j, step(at[j], *typ), |p| {
+                dev.rhs(&[p[0], p[1], p[2]], p[3])
+            });
+            for i in 0..3 {
+                assert!(
+                    agrees(jac[i][j], fd[i], err[i]),
+                    "∂ẋ{i}/∂{j} at {x:?}: exact {} vs fd {} (error estimate {})",
+                    jac[i][j],
+                    fd[i],
+                    err[i]
+                );
+            }
+        }
+    }
+}
+
+/// The law's u and ẋ_c, as one vector, at (x, yd, xc) packed into `p`.
+fn law_values<L: LoopController>(
+    dev: &L,
+    nc: usize,
+    p: &[f64],
+) -> [f64; 1 + MAX_CONTROLLER_STATES] {
+    let x = [p[0], p[1], p[2]];
+    let yd = [p[3], p[4], p[5], p[6]];
+    let xc = &p[7..7 + nc];
+    let mut out = [0.0; 1 + MAX_CONTROLLER_STATES];
+    out[0] = dev.control(xc, &x, &yd).u;
+    dev.state_derivative(xc, &x, &yd, &mut out[1..1 + nc]);
+    out
+}
+
+/// Every partial of u and ẋ_c against central differences at the states of [`states`],
+/// with x_c at `xc_of(x)`.
+fn check_law(d: &Design, xc_of: impl Fn(&[f64; 3]) -> Vec<f64>) -> usize {
+    let dev = InterpretedDevice::new(d);
+    let nc = LoopController::states(&dev);
+    let mut checked = 0;
+    for (x, yd) in states(d) {
+        let xc = xc_of(&x);
+        let mut g = LoopGradient::default();
+        assert!(LoopController::gradient(&dev, &xc, &x, &yd, &mut g));
+        let p: Vec<f64> = x.iter().chain(&yd).chain(&xc).copied().collect();
+        assert_eq!(g.u, law_values(&dev, nc, &p)[0]);
+        let typical: Vec<f64> = TYPICAL_X
+            .iter()
+            .chain(&TYPICAL_YD)
+            .copied()
+            .chain((0..nc).map(|i| dev.state_scale(i)))
+            .collect();
+        let rows: Vec<_> = std::iter::once(&g.du).chain(&g.dxc[..nc]).collect();
+        let exact = |r: usize, j: usize| match j {
+            0..=2 => rows[r].dx[j],
+            3..=6 => rows[r].dyd[j - 3],
+            _ => rows[r].dxc[j - 7],
+        };
+        for j in 0..p.len() {
+            let (fd, err) = central(&p, j, step(p[j], typical[j]), |q| law_values(&dev, nc, q));
+            for r in 0..=nc {
+                assert!(
+                    agrees(exact(r, j), fd[r], err[r]),
+                    "row {r}, input {j} at x {x:?}, yd {yd:?}, xc {xc:?}: exact {} vs fd {} (error estimate {})",
+                    exact(r, j),
+                    fd[r],
+                    err[r]
+                );
+                checked += 1;
+            }
+        }
+    }
+    checked
+}
+
+#[test]
+fn the_static_law_gradient_matches_central_differences() {
+    let d = rectangular();
+    let n = check_law(&d, |_| Vec::new());
+    assert_eq!(n, states(&d).len() * 7);
+    // The stateless view has the same.
+    let dev = InterpretedDevice::new(&d);
+    let (x, yd) = states(&d)[3];
+    let g = Controller::gradient(&dev, &x, &yd).expect("gradient");
+    assert_eq!(g.u, Controller::control(&dev, &x, &yd).u);
+}
+
+#[test]
+fn the_observer_law_gradient_matches_central_differences() {
+    let d = design(include_str!("no-std/rectangular_observer.toml"));
+    assert!(d.derivatives.note.is_none(), "{:?}", d.derivatives.note);
+    let nc = d.controller_states.len();
+    assert_eq!(nc, 3, "θ̂, ω̂, d̂");
+    // Estimates off the truth, so that every partial is exercised away from consistency.
+    let n = check_law(&d, |x| vec![x[0] * 0.97 + 1e-5, x[1] + 0.7, 40.0]);
+    assert_eq!(n, states(&d).len() * (7 + nc) * (1 + nc));
+}
+
+/// The peaks of a run: θ, ω, V_ap and u, min and max.
+fn peaks(m: &mirror_runtime::Metrics) -> [f64; 8] {
+    [
+        m.theta.min,
+        m.theta.max,
+        m.omega.min,
+        m.omega.max,
+        m.vap.min,
+        m.vap.max,
+        m.u.min,
+        m.u.max,
+    ]
+}
+
+#[test]
+fn rodas_with_the_exact_jacobian_reproduces_the_paper_peaks() {
+    let d = rectangular();
+    let dev = InterpretedDevice::new(&d);
+    let range = [d.params.theta_min, d.params.theta_max];
+    for s in paper_scenarios() {
+        let mut o = RunOptions::new(range);
+        o.integrator = Integrator::Dp45;
+        let (dp, _) = run_scenario(&dev, &s, &o).expect("dp45");
+        o.integrator = Integrator::Rodas;
+        let (ro, _) = run_scenario(&dev, &s, &o).expect("rodas");
+        let st = ro.metrics.stats;
+        assert!(st.jacobian_evals > 0, "{}: {st:?}", s.name);
+        // Exact Jacobians cost no RHS evaluations: 6 per step (+1 at the start).
+        assert_eq!(
+            st.rhs_evals,
+            1 + 6 * st.accepted + 5 * st.rejected,
+            "{}: {st:?}",
+            s.name
+        );
+        for (a, b) in peaks(&dp.metrics).iter().zip(peaks(&ro.metrics)) {
+            assert!(
+                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()),
+                "{}: peaks dp45 {:?} vs rodas {:?}",
+                s.name,
+                peaks(&dp.metrics),
+                peaks(&ro.metrics)
+            );
+        }
+    }
+}
