@@ -5,6 +5,7 @@ pub mod builtin;
 pub mod limits;
 pub mod paper;
 pub mod robust;
+pub mod tune;
 
 pub use mirror_codegen as codegen;
 pub use mirror_runtime as runtime;

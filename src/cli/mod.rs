@@ -28,6 +28,7 @@ mod paper_cmd;
 mod reference;
 mod robust_cmd;
 mod simulate;
+mod tune_cmd;
 
 use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
@@ -97,8 +98,8 @@ impl CliError {
 /// the README's table; `tests/cli.rs` checks both and exercises each row).
 pub const EXIT_CODES: &str = "\
 Exit codes (every command):
-  0    success: the design's checks pass; simulate and paper runs held every constraint; robust reached --require-ok
-  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; an infeasible pre-charge; an output file that cannot be written
+  0    success: the design's checks pass; simulate and paper runs held every constraint; robust reached --require-ok; tune found a design meeting --require-tracking and --max-z1
+  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; tune with no design meeting its requirement at any rate; an infeasible pre-charge; an output file that cannot be written
   2    bad input: a spec that cannot be read or is invalid, a design whose checks fail (check prints its report first), a bad option or command line
   141  stdout was closed early (e.g. `mirror check | head`)";
 
@@ -245,6 +246,10 @@ enum Command {
     /// Robustness: the nominal controller against perturbed plants, noise, sampling, limits.
     #[command(after_help = EXIT_CODES)]
     Robust(Box<robust_cmd::RobustArgs>),
+    /// Design space: for each sample rate, the smallest gains of each law that track under the
+    /// declared uncertainty and noise (Monte Carlo), the frontier, and the chosen design as TOML.
+    #[command(after_help = EXIT_CODES)]
+    Tune(Box<tune_cmd::TuneArgs>),
     /// Performance medians: control law, γ family, scan, code generation and its scaling.
     #[command(after_help = EXIT_CODES)]
     Bench(bench_cmd::BenchArgs),
@@ -313,6 +318,7 @@ pub fn run() -> i32 {
         Some(Command::Generate(a)) => generate::run(&a),
         Some(Command::Explain(a)) => explain::run(&a),
         Some(Command::Robust(a)) => robust_cmd::run(&a),
+        Some(Command::Tune(a)) => tune_cmd::run(&a),
         Some(Command::Bench(a)) => bench_cmd::run(&a),
         Some(Command::Laws) => {
             laws();
@@ -355,6 +361,7 @@ impl Command {
             Command::Simulate(a) => a.json,
             Command::Analyze(a) => a.json,
             Command::Robust(a) => a.json,
+            Command::Tune(a) => a.json,
             Command::Bench(a) => a.json,
             Command::Paper(_) | Command::Generate(_) | Command::Explain(_) | Command::Laws => false,
         }

@@ -1,0 +1,354 @@
+//! The design space (beyond the paper): for each target sample rate, the smallest gains of
+//! each law that its own synthesis gives for a grid of knobs (the barrier law's κ2, κ3,
+//! σ_z1, σ_z2; the baseline's bandwidth), with an observer at a multiple of the law's rate,
+//! each verified by the Monte Carlo of [`crate::robust`] against the declared uncertainty and
+//! noise, and the frontier: sample rate against tracking, error and peak u.
+//!
+//! - **Candidates.** Every knob set is written into the spec's text ([`spec_text`]), parsed
+//!   and derived like a file the user wrote; a design whose checks fail is dropped with its
+//!   reason. Its gains and fastest rate come from that design.
+//! - **Per rate.** A candidate whose fastest rate (the law's, or the observer's ω_o) times the
+//!   sample period exceeds `max_rate_period` is pruned; of the rest, `per_rate` per law and
+//!   observer kind are evaluated, spread evenly over their fastest rates (fastest first).
+//! - **Verification.** One screening sample first (when every sample must track); if it
+//!   tracks, the full Monte Carlo of `robust.samples` samples with the rate declared in the
+//!   spec, exactly what `mirror robust` runs on the written file.
+//! - **Choice.** The best candidate at the lowest rate that meets the [`Requirement`].
+
+mod evaluate;
+mod report;
+mod space;
+pub mod spec_text;
+
+pub use evaluate::{Candidate, Evaluation, Requirement};
+pub use report::{frontier_svg, FrontierRow, Outcome};
+pub use space::{Feedback, Knobs, Space, MAX_GRID, TUNABLE_LAWS};
+pub use spec_text::{replace_tables, Tables};
+
+use mirror_codegen::{derive, parse_spec, Design, DeviceSpec};
+
+use crate::robust::{self, Settings};
+
+/// The default target sample rates, Hz.
+pub const DEFAULT_RATES_HZ: [f64; 5] = [1e6, 5e5, 2e5, 1e5, 5e4];
+
+/// The most sample rates one run takes.
+pub const MAX_RATES: usize = 32;
+
+/// What a tuning run searches and how it verifies.
+#[derive(Clone, Debug)]
+pub struct TuneSettings {
+    /// The Monte Carlo of each candidate (its sample rate is set per target rate).
+    pub robust: Settings,
+    /// The target sample rates, Hz.
+    pub rates_hz: Vec<f64>,
+    /// The grids.
+    pub space: Space,
+    /// What a design must achieve.
+    pub requirement: Requirement,
+    /// Candidates evaluated per rate, law and observer kind.
+    pub per_rate: usize,
+    /// A candidate whose fastest rate times the sample period exceeds this is not tried.
+    pub max_rate_period: f64,
+}
+
+impl TuneSettings {
+    /// Checks every setting; the message names the option.
+    pub fn validate(&self) -> Result<(), String> {
+        self.space.validate()?;
+        if self.rates_hz.is_empty() {
+            return Err("--sample-rate-hz needs at least one rate".into());
+        }
+        crate::limits::check_count(
+            "--sample-rate-hz: the number of rates",
+            self.rates_hz.len(),
+            MAX_RATES,
+        )?;
+        for r in &self.rates_hz {
+            let mut s = self.robust.clone();
+            s.sample_rate_hz = Some(*r);
+            s.validate()?;
+        }
+        self.robust.validate()?;
+        let r = &self.requirement;
+        if !(r.tracking.is_finite() && (0.0..=1.0).contains(&r.tracking)) {
+            return Err(format!(
+                "--require-tracking must be a fraction between 0 and 1, got {}",
+                r.tracking
+            ));
+        }
+        if !(r.max_z1_over_kappa1.is_finite() && r.max_z1_over_kappa1 > 0.0) {
+            return Err(format!(
+                "--max-z1 must be finite and > 0, got {}",
+                r.max_z1_over_kappa1
+            ));
+        }
+        if self.per_rate == 0 || self.per_rate > MAX_GRID {
+            return Err(format!(
+                "--per-rate must be between 1 and {MAX_GRID}, got {}",
+                self.per_rate
+            ));
+        }
+        if !(self.max_rate_period.is_finite() && self.max_rate_period > 0.0) {
+            return Err(format!(
+                "--max-rate-period must be finite and > 0, got {}",
+                self.max_rate_period
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The input: the spec's text (what the written design is made from) and its parse.
+#[derive(Clone, Debug)]
+pub struct Source {
+    /// The TOML text.
+    pub text: String,
+    /// Its parse.
+    pub spec: DeviceSpec,
+}
+
+/// A knob set the design refused, with why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rejected {
+    /// The law and knobs in words.
+    pub what: String,
+    /// The first failed check or error.
+    pub why: String,
+}
+
+impl Source {
+    /// The tables of `knobs` with `feedback` at `rate_hz` (κ1, k from the spec).
+    pub fn tables(
+        &self,
+        knobs: &Knobs,
+        feedback: Feedback,
+        observer_bandwidth_hz: Option<f64>,
+        rate_hz: Option<f64>,
+    ) -> Tables {
+        Tables {
+            knobs: knobs.clone(),
+            kappa: self.spec.controller.kappa,
+            k: self.spec.controller.k,
+            feedback,
+            observer_bandwidth_hz,
+            sample_rate_hz: rate_hz,
+        }
+    }
+
+    /// The spec text with `tables`, its parse and its design (checks passed).
+    pub fn design(&self, tables: &Tables) -> Result<(String, Design), String> {
+        let text = replace_tables(&self.text, &tables.to_toml());
+        let spec = parse_spec(&text).map_err(|es| {
+            format!(
+                "the written spec does not parse: {}",
+                es.first().map_or(String::new(), |e| e.to_string())
+            )
+        })?;
+        if !tables.matches(&spec) {
+            return Err("the written spec does not read back as the tuned tables (its [controller], [measurement] or [observer] layout is not one tune can rewrite)".into());
+        }
+        let design =
+            derive(&spec).map_err(|es| es.first().map_or(String::new(), |e| e.message.clone()))?;
+        if let Some(e) = design.failure_errors().first() {
+            return Err(format!("{} (key `{}`)", e.message, e.key));
+        }
+        Ok((text, design))
+    }
+}
+
+/// The observer bandwidth of `multiple` × `loop_rate` (1/s) in Hz, rounded up to 4
+/// significant digits (so the written number stays at least that multiple).
+pub fn observer_bandwidth_hz(multiple: f64, loop_rate: f64) -> f64 {
+    let hz = multiple * loop_rate / std::f64::consts::TAU;
+    let scale = 10f64.powi(hz.log10().floor() as i32 - 3);
+    (hz / scale).ceil() * scale
+}
+
+/// Every candidate of the space: each knob set derived at full state for its gains, then
+/// combined with each output feedback; knob sets the design refuses are returned apart.
+pub fn candidates(source: &Source, space: &Space) -> (Vec<Candidate>, Vec<Rejected>) {
+    let mut out: Vec<Candidate> = Vec::new();
+    let mut rejected = Vec::new();
+    for knobs in space.knobs(source.spec.controller.kappa) {
+        let tables = source.tables(&knobs, Feedback::FullState, None, None);
+        let design = match source.design(&tables) {
+            Ok((_, d)) => d,
+            Err(why) => {
+                rejected.push(Rejected {
+                    what: format!("{}: {}", knobs.law(), knobs.describe()),
+                    why,
+                });
+                continue;
+            }
+        };
+        let gains = design.gains.c;
+        let loop_rate = design.gains.loop_rate;
+        // Knob sets with the same gains are one candidate.
+        if out.iter().any(|c| {
+            c.knobs.law() == knobs.law()
+                && c.gains
+                    .iter()
+                    .zip(gains)
+                    .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs())
+        }) {
+            continue;
+        }
+        for feedback in space.feedbacks() {
+            let observer_bandwidth_hz = match feedback {
+                Feedback::FullState => None,
+                Feedback::Observer { multiple, .. } => {
+                    Some(observer_bandwidth_hz(multiple, loop_rate))
+                }
+            };
+            out.push(Candidate {
+                knobs: knobs.clone(),
+                feedback,
+                gains,
+                loop_rate,
+                observer_bandwidth_hz,
+            });
+        }
+    }
+    (out, rejected)
+}
+
+/// The candidates tried at `rate_hz`: per law and observer kind, those whose fastest rate
+/// times the period is at most `max_rate_period`, `per_rate` of them spread evenly over
+/// their fastest rates (fastest first); and how many were too fast.
+pub fn selection(
+    all: &[Candidate],
+    rate_hz: f64,
+    per_rate: usize,
+    max_rate_period: f64,
+) -> (Vec<Candidate>, usize) {
+    let mut groups: Vec<String> = Vec::new();
+    for c in all {
+        if !groups.contains(&c.group()) {
+            groups.push(c.group());
+        }
+    }
+    let mut chosen = Vec::new();
+    let mut too_fast = 0;
+    for g in groups {
+        let mut feasible: Vec<&Candidate> = all
+            .iter()
+            .filter(|c| c.group() == g)
+            .filter(|c| {
+                let ok = c.fastest_rate() / rate_hz <= max_rate_period;
+                if !ok {
+                    too_fast += 1;
+                }
+                ok
+            })
+            .collect();
+        feasible.sort_by(|a, b| b.fastest_rate().total_cmp(&a.fastest_rate()));
+        let n = feasible.len();
+        if n <= per_rate {
+            chosen.extend(feasible.into_iter().cloned());
+        } else {
+            let mut last = None;
+            for j in 0..per_rate {
+                let i = if per_rate == 1 {
+                    0
+                } else {
+                    (j * (n - 1) + (per_rate - 1) / 2) / (per_rate - 1)
+                };
+                if last != Some(i) {
+                    chosen.push(feasible[i].clone());
+                    last = Some(i);
+                }
+            }
+        }
+    }
+    (chosen, too_fast)
+}
+
+/// One candidate at one rate: its design from the spec text, one screening sample (when every
+/// sample must track), then the full Monte Carlo.
+pub fn evaluate(
+    source: &Source,
+    candidate: &Candidate,
+    rate_hz: f64,
+    settings: &TuneSettings,
+) -> Result<Evaluation, String> {
+    let tables = source.tables(
+        &candidate.knobs,
+        candidate.feedback,
+        candidate.observer_bandwidth_hz,
+        Some(rate_hz),
+    );
+    let (_, design) = source.design(&tables)?;
+    let mut s: Settings = settings.robust.clone();
+    s.sample_rate_hz = Some(rate_hz);
+    s.rate_from_spec = true;
+    let none = |_: usize, _: usize| {};
+    let vb = design.params.v_bias;
+    let req = &settings.requirement;
+    if req.tracking >= 1.0 && s.samples > 1 {
+        let mut screen = s.clone();
+        screen.samples = 1;
+        let r = robust::run(&design, &screen, &none)?;
+        if r.fraction_tracking_ok() < 1.0 {
+            return Ok(Evaluation::from_report(
+                rate_hz,
+                candidate.clone(),
+                &r,
+                vb,
+                req,
+                true,
+            ));
+        }
+    }
+    let r = robust::run(&design, &s, &none)?;
+    Ok(Evaluation::from_report(
+        rate_hz,
+        candidate.clone(),
+        &r,
+        vb,
+        req,
+        false,
+    ))
+}
+
+/// Runs the search: every rate's selection evaluated, the frontier and the chosen design;
+/// `progress(done, total)` after each candidate.
+pub fn run(
+    source: &Source,
+    settings: &TuneSettings,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Outcome, String> {
+    settings.validate()?;
+    let (all, rejected) = candidates(source, &settings.space);
+    let mut rates = settings.rates_hz.clone();
+    rates.sort_by(|a, b| b.total_cmp(a));
+    rates.dedup();
+    let plan: Vec<(f64, Vec<Candidate>, usize)> = rates
+        .iter()
+        .map(|&r| {
+            let (c, fast) = selection(&all, r, settings.per_rate, settings.max_rate_period);
+            (r, c, fast)
+        })
+        .collect();
+    let total: usize = plan.iter().map(|p| p.1.len()).sum();
+    let mut done = 0;
+    progress(0, total);
+    let mut rows = Vec::new();
+    for (rate, cands, too_fast) in plan {
+        let mut evals = Vec::new();
+        let mut errors = Vec::new();
+        for c in &cands {
+            match evaluate(source, c, rate, settings) {
+                Ok(e) => evals.push(e),
+                Err(e) => errors.push(Rejected {
+                    what: c.describe(),
+                    why: e,
+                }),
+            }
+            done += 1;
+            progress(done, total);
+        }
+        rows.push(FrontierRow::new(rate, evals, errors, too_fast));
+    }
+    Ok(Outcome::new(source, settings, all.len(), rejected, rows))
+}
