@@ -93,6 +93,21 @@ fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
         ],
         vec!["analyze", file, "--bias-steps", "2", "--json"],
         vec!["robust", file, "--samples", "1", "--json"],
+        vec![
+            "tune",
+            file,
+            "--law",
+            "flatness_feedback",
+            "--bandwidths-hz",
+            "5000",
+            "--observer-multiples",
+            "3",
+            "--sample-rate-hz",
+            "1e6",
+            "--samples",
+            "1",
+            "--json",
+        ],
     ]
     .into_iter()
     .map(|v| v.into_iter().map(String::from).collect())

@@ -70,7 +70,14 @@ fn output_equal_to_the_input_is_refused() {
         let o = mirror_in(&dir, &["generate", "spec.toml", "-o", out]);
         assert_refused(&o, &[out, "is the input spec.toml"]);
     }
-    // Every writer checks it: CSV, SVG, and the paper's figures.
+    // Every writer checks it: CSV, SVG, the paper's figures, and tune's design (before its
+    // search).
+    for out in &outs {
+        for flag in ["--out", "--plot"] {
+            let o = mirror_in(&dir, &["tune", "spec.toml", flag, out, "--samples", "1"]);
+            assert_refused(&o, &[out, "is the input spec.toml"]);
+        }
+    }
     for args in [
         &[
             "simulate",

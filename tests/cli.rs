@@ -472,7 +472,8 @@ fn exit_code_table_is_in_every_help_and_the_readme() {
     let codes: Vec<&str> = rows.iter().map(|(c, _)| c.as_str()).collect();
     assert_eq!(codes, ["0", "1", "2", "141"]);
     for cmd in [
-        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "bench", "explain",
+        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "tune", "bench",
+        "explain",
     ] {
         let o = mirror(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));

@@ -47,7 +47,7 @@ pub struct TuneArgs {
     #[arg(long, value_name = "HZ,...", value_delimiter = ',', default_values_t = Space::default().bandwidths_hz)]
     bandwidths_hz: Vec<f64>,
     /// Candidates evaluated per rate, law and observer kind (spread over their rates).
-    #[arg(long, value_name = "N", default_value_t = 4)]
+    #[arg(long, value_name = "N", default_value_t = 12)]
     per_rate: usize,
     /// Skip candidates whose fastest rate (law or observer ω_o) × the period exceeds this.
     #[arg(
@@ -211,6 +211,9 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
     };
     let inputs = dev.inputs();
     distinct_outputs(&[("--plot", a.plot.as_deref()), ("--out", a.out.as_deref())])?;
+    for p in [a.out.as_deref(), a.plot.as_deref()].into_iter().flatten() {
+        refuse_early(p, &inputs)?;
+    }
     let src = load_source(&dev)?;
     let text = match (&a.file, src.builtin) {
         (Some(p), _) => read_spec_file(p).map_err(|e| {
@@ -224,6 +227,17 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
             .to_string(),
         (None, None) => return Err(CliError::input("error: no device")),
     };
+    // Like every other command, refuse a spec whose own design fails its checks: the search
+    // keeps its plant, range and κ1, so a broken device is bad input, not a search result.
+    let base = mirror::codegen::derive(&src.spec)
+        .map_err(|es| CliError::diagnosed(es.iter().map(|e| e.diagnostic(&src.label)).collect()))?;
+    let failures = base.failure_errors();
+    if !failures.is_empty() {
+        return Err(CliError::diagnosed(
+            failures.iter().map(|e| e.diagnostic(&src.label)).collect(),
+        ));
+    }
+    super::device::print_warnings(&src.label, &base);
     let range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
     let s = settings(a, range, &src.label)?;
     let source = tune::Source {
@@ -258,6 +272,47 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
         .after_json(a.json));
     }
     Ok(0)
+}
+
+/// Refuses, before the search, an output that the write would refuse at its end: a folder,
+/// or the input spec itself (the writer checks again when it writes).
+fn refuse_early(path: &std::path::Path, inputs: &[&std::path::Path]) -> Result<(), CliError> {
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    if meta.is_dir() {
+        return Err(CliError::input(format!(
+            "{}: error: is a directory, not a file",
+            path.display()
+        )));
+    }
+    for input in inputs {
+        if same_file(path, input) {
+            return Err(CliError::input(format!(
+                "{}: error: is the input {}; refusing to overwrite it (choose another output file)",
+                path.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one file (device and inode on Unix, so hard links count).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let c = |p: &std::path::Path| std::fs::canonicalize(p).ok();
+        c(a).is_some() && c(a) == c(b)
+    }
 }
 
 /// `mirror robust` arguments that reproduce a row on the written design.

@@ -9,7 +9,9 @@
 //!   reason. Its gains and fastest rate come from that design.
 //! - **Per rate.** A candidate whose fastest rate (the law's, or the observer's ω_o) times the
 //!   sample period exceeds `max_rate_period` is pruned; of the rest, `per_rate` per law and
-//!   observer kind are evaluated, spread evenly over their fastest rates (fastest first).
+//!   observer kind are evaluated: first those that met the requirement at the next higher
+//!   rate (rates are searched from the highest down), then others spread evenly over their
+//!   fastest rates (fastest first).
 //! - **Verification.** One screening sample first (when every sample must track); if it
 //!   tracks, the full Monte Carlo of `robust.samples` samples with the rate declared in the
 //!   spec, exactly what `mirror robust` runs on the written file.
@@ -31,6 +33,9 @@ use crate::robust::{self, Settings};
 
 /// The default target sample rates, Hz.
 pub const DEFAULT_RATES_HZ: [f64; 5] = [1e6, 5e5, 2e5, 1e5, 5e4];
+
+/// The most candidates one rate tries per law and observer kind.
+pub const MAX_PER_RATE: usize = 10_000;
 
 /// The most sample rates one run takes.
 pub const MAX_RATES: usize = 32;
@@ -83,9 +88,9 @@ impl TuneSettings {
                 r.max_z1_over_kappa1
             ));
         }
-        if self.per_rate == 0 || self.per_rate > MAX_GRID {
+        if self.per_rate == 0 || self.per_rate > MAX_PER_RATE {
             return Err(format!(
-                "--per-rate must be between 1 and {MAX_GRID}, got {}",
+                "--per-rate must be between 1 and {MAX_PER_RATE}, got {}",
                 self.per_rate
             ));
         }
@@ -214,13 +219,15 @@ pub fn candidates(source: &Source, space: &Space) -> (Vec<Candidate>, Vec<Reject
 }
 
 /// The candidates tried at `rate_hz`: per law and observer kind, those whose fastest rate
-/// times the period is at most `max_rate_period`, `per_rate` of them spread evenly over
-/// their fastest rates (fastest first); and how many were too fast.
+/// times the period is at most `max_rate_period`, `per_rate` of them: those of `first` (the
+/// ones that met the requirement at the next higher rate, best first) that are feasible, then
+/// others spread evenly over their fastest rates (fastest first); and how many were too fast.
 pub fn selection(
     all: &[Candidate],
     rate_hz: f64,
     per_rate: usize,
     max_rate_period: f64,
+    first: &[Candidate],
 ) -> (Vec<Candidate>, usize) {
     let mut groups: Vec<String> = Vec::new();
     for c in all {
@@ -243,23 +250,32 @@ pub fn selection(
             })
             .collect();
         feasible.sort_by(|a, b| b.fastest_rate().total_cmp(&a.fastest_rate()));
+        let mut picked: Vec<Candidate> = first
+            .iter()
+            .filter(|c| feasible.contains(c))
+            .take(per_rate)
+            .cloned()
+            .collect();
+        feasible.retain(|c| !picked.contains(c));
+        let want = per_rate - picked.len();
         let n = feasible.len();
-        if n <= per_rate {
-            chosen.extend(feasible.into_iter().cloned());
-        } else {
+        if n <= want {
+            picked.extend(feasible.into_iter().cloned());
+        } else if want > 0 {
             let mut last = None;
-            for j in 0..per_rate {
-                let i = if per_rate == 1 {
+            for j in 0..want {
+                let i = if want == 1 {
                     0
                 } else {
-                    (j * (n - 1) + (per_rate - 1) / 2) / (per_rate - 1)
+                    (j * (n - 1) + (want - 1) / 2) / (want - 1)
                 };
                 if last != Some(i) {
-                    chosen.push(feasible[i].clone());
+                    picked.push(feasible[i].clone());
                     last = Some(i);
                 }
             }
         }
+        chosen.extend(picked);
     }
     (chosen, too_fast)
 }
@@ -323,18 +339,37 @@ pub fn run(
     let mut rates = settings.rates_hz.clone();
     rates.sort_by(|a, b| b.total_cmp(a));
     rates.dedup();
-    let plan: Vec<(f64, Vec<Candidate>, usize)> = rates
+    // The total is known up front: every rate tries `per_rate` per group when it can.
+    let total: usize = rates
         .iter()
         .map(|&r| {
-            let (c, fast) = selection(&all, r, settings.per_rate, settings.max_rate_period);
-            (r, c, fast)
+            selection(&all, r, settings.per_rate, settings.max_rate_period, &[])
+                .0
+                .len()
         })
-        .collect();
-    let total: usize = plan.iter().map(|p| p.1.len()).sum();
+        .sum();
     let mut done = 0;
     progress(0, total);
-    let mut rows = Vec::new();
-    for (rate, cands, too_fast) in plan {
+    let mut rows: Vec<FrontierRow> = Vec::new();
+    for &rate in &rates {
+        // Continuation: what met the requirement at the next higher rate is tried first.
+        let first: Vec<Candidate> = rows
+            .last()
+            .map(|r| {
+                r.evaluations
+                    .iter()
+                    .filter(|e| e.meets)
+                    .map(|e| e.candidate.clone())
+                    .collect()
+            })
+            .unwrap_or_default();
+        let (cands, too_fast) = selection(
+            &all,
+            rate,
+            settings.per_rate,
+            settings.max_rate_period,
+            &first,
+        );
         let mut evals = Vec::new();
         let mut errors = Vec::new();
         for c in &cands {

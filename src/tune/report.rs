@@ -80,6 +80,7 @@ impl FrontierRow {
             "too_fast": self.too_fast,
             "best": self.best().map(Evaluation::to_json),
             "best_per_law": self.best_per_group().iter().map(|e| e.to_json()).collect::<Vec<_>>(),
+            "evaluations": self.evaluations.iter().map(Evaluation::to_json).collect::<Vec<_>>(),
             "meets_requirement": self.best().is_some_and(|b| b.meets),
             "why_not": self.why_not(req),
             "errors": self.errors.iter().map(|r| json!({"candidate": r.what, "error": r.why})).collect::<Vec<_>>(),
