@@ -1,7 +1,8 @@
-//! The figures the CLI writes (`paper`, `simulate --plot`, `analyze --plot --static-plot`)
-//! are SVG that browsers, librsvg and ImageMagick's own renderer draw alike: every line a
-//! `<polyline fill="none">` (ImageMagick fills an open polyline black otherwise), opaque
-//! lines, no rotated text, no `dy` baseline shifts (ImageMagick ignores them).
+//! The figures the CLI writes (`paper`, `simulate --plot`, `analyze --plot --static-plot`,
+//! `tune --plot`) are SVG that browsers, librsvg and ImageMagick's own renderer draw alike:
+//! every line a `<polyline fill="none">` (ImageMagick fills an open polyline black
+//! otherwise), opaque lines, no rotated text, no `dy` baseline shifts (ImageMagick ignores
+//! them).
 //!
 //! When `rsvg-convert` (librsvg2-bin) or ImageMagick with its own SVG renderer (MSVG) are
 //! installed, each figure is also rendered to PNG: of the SVG's size, mostly white but not
@@ -51,6 +52,27 @@ fn figures(dir: &Path) -> Vec<PathBuf> {
         "--static-plot",
         &p("static.svg"),
     ]);
+    mirror(&[
+        "tune",
+        "--law",
+        "flatness_feedback",
+        "--bandwidths-hz",
+        "5000",
+        "--observer-multiples",
+        "3",
+        "--sample-rate-hz",
+        "1e6,2e5",
+        "--samples",
+        "1",
+        "--setpoints-deg",
+        "0.5,0",
+        "--move-ms",
+        "1",
+        "--hold-ms",
+        "0.5",
+        "--plot",
+        &p("tune.svg"),
+    ]);
     let mut all: Vec<PathBuf> = std::fs::read_dir(dir.join("paper"))
         .expect("paper folder")
         .chain(std::fs::read_dir(dir).expect("folder"))
@@ -58,7 +80,7 @@ fn figures(dir: &Path) -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|x| x == "svg"))
         .collect();
     all.sort();
-    assert_eq!(all.len(), 9, "{all:?}");
+    assert_eq!(all.len(), 10, "{all:?}");
     all
 }
 

@@ -46,8 +46,9 @@ pub struct TuneArgs {
     /// flatness_feedback: bandwidths, Hz.
     #[arg(long, value_name = "HZ,...", value_delimiter = ',', default_values_t = Space::default().bandwidths_hz)]
     bandwidths_hz: Vec<f64>,
-    /// Candidates evaluated per rate, law and observer kind (spread over their rates).
-    #[arg(long, value_name = "N", default_value_t = 12)]
+    /// Candidates verified by the full Monte Carlo per rate, law and observer kind (the best of
+    /// the screenings; every candidate that fits the rate is screened with one sample).
+    #[arg(long, value_name = "N", default_value_t = 4)]
     per_rate: usize,
     /// Skip candidates whose fastest rate (law or observer ω_o) × the period exceeds this.
     #[arg(

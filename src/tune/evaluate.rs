@@ -124,25 +124,16 @@ impl Evaluation {
         screened_out: bool,
     ) -> Self {
         let worst = report.worst_max_z_over_kappa();
-        let worst_abs = report
-            .rows
-            .iter()
-            .map(|r| r.max_abs_error)
-            .fold(
-                f64::NAN,
-                |a, v| if v.is_finite() && !(a >= v) { v } else { a },
-            );
-        let peak_u = report
-            .rows
-            .iter()
-            .flat_map(|r| r.vsp_range)
-            .map(|v| (v - v_bias).abs())
-            .fold(
-                f64::NAN,
-                |a, v| if v.is_finite() && !(a >= v) { v } else { a },
-            );
+        let worst_abs = finite_max(report.rows.iter().map(|r| r.max_abs_error));
+        let peak_u = finite_max(
+            report
+                .rows
+                .iter()
+                .flat_map(|r| r.vsp_range)
+                .map(|v| (v - v_bias).abs()),
+        );
         let mut violations: Vec<(&'static str, usize)> = report.violations().into_iter().collect();
-        violations.sort_by(|a, b| b.1.cmp(&a.1));
+        violations.sort_by_key(|v| std::cmp::Reverse(v.1));
         let tracking = report.fraction_tracking_ok();
         let meets = !screened_out
             && tracking >= requirement.tracking
@@ -240,6 +231,13 @@ impl Evaluation {
             "meets_requirement": self.meets,
         })
     }
+}
+
+/// The largest finite value (NaN when there is none).
+fn finite_max(values: impl Iterator<Item = f64>) -> f64 {
+    values
+        .filter(|v| v.is_finite())
+        .fold(f64::NAN, |a, v| if a.is_nan() || v > a { v } else { a })
 }
 
 /// What a design must achieve at a rate.

@@ -8,13 +8,13 @@
 //!   and derived like a file the user wrote; a design whose checks fail is dropped with its
 //!   reason. Its gains and fastest rate come from that design.
 //! - **Per rate.** A candidate whose fastest rate (the law's, or the observer's ω_o) times the
-//!   sample period exceeds `max_rate_period` is pruned; of the rest, `per_rate` per law and
-//!   observer kind are evaluated: first those that met the requirement at the next higher
-//!   rate (rates are searched from the highest down), then others spread evenly over their
-//!   fastest rates (fastest first).
-//! - **Verification.** One screening sample first (when every sample must track); if it
-//!   tracks, the full Monte Carlo of `robust.samples` samples with the rate declared in the
-//!   spec, exactly what `mirror robust` runs on the written file.
+//!   sample period exceeds `max_rate_period` is pruned.
+//! - **Screening.** Every other candidate runs one sample of the Monte Carlo (sample 0 of the
+//!   full run, with the centre run).
+//! - **Verification.** The `per_rate` best screenings per law and observer kind (when every
+//!   sample must track: only those whose sample tracked) run the full Monte Carlo of
+//!   `robust.samples` samples with the rate declared in the spec, exactly what
+//!   `mirror robust` runs on the written file.
 //! - **Choice.** The best candidate at the lowest rate that meets the [`Requirement`].
 
 mod evaluate;
@@ -37,6 +37,9 @@ pub const DEFAULT_RATES_HZ: [f64; 5] = [1e6, 5e5, 2e5, 1e5, 5e4];
 /// The most candidates one rate tries per law and observer kind.
 pub const MAX_PER_RATE: usize = 10_000;
 
+/// The most candidates (knob sets × output feedbacks) one run takes.
+pub const MAX_CANDIDATES: usize = 10_000;
+
 /// The most sample rates one run takes.
 pub const MAX_RATES: usize = 32;
 
@@ -51,7 +54,7 @@ pub struct TuneSettings {
     pub space: Space,
     /// What a design must achieve.
     pub requirement: Requirement,
-    /// Candidates evaluated per rate, law and observer kind.
+    /// Candidates verified by the full Monte Carlo per rate, law and observer kind.
     pub per_rate: usize,
     /// A candidate whose fastest rate times the sample period exceeds this is not tried.
     pub max_rate_period: f64,
@@ -218,76 +221,25 @@ pub fn candidates(source: &Source, space: &Space) -> (Vec<Candidate>, Vec<Reject
     (out, rejected)
 }
 
-/// The candidates tried at `rate_hz`: per law and observer kind, those whose fastest rate
-/// times the period is at most `max_rate_period`, `per_rate` of them: those of `first` (the
-/// ones that met the requirement at the next higher rate, best first) that are feasible, then
-/// others spread evenly over their fastest rates (fastest first); and how many were too fast.
-pub fn selection(
-    all: &[Candidate],
-    rate_hz: f64,
-    per_rate: usize,
-    max_rate_period: f64,
-    first: &[Candidate],
-) -> (Vec<Candidate>, usize) {
-    let mut groups: Vec<String> = Vec::new();
-    for c in all {
-        if !groups.contains(&c.group()) {
-            groups.push(c.group());
-        }
-    }
-    let mut chosen = Vec::new();
-    let mut too_fast = 0;
-    for g in groups {
-        let mut feasible: Vec<&Candidate> = all
-            .iter()
-            .filter(|c| c.group() == g)
-            .filter(|c| {
-                let ok = c.fastest_rate() / rate_hz <= max_rate_period;
-                if !ok {
-                    too_fast += 1;
-                }
-                ok
-            })
-            .collect();
-        feasible.sort_by(|a, b| b.fastest_rate().total_cmp(&a.fastest_rate()));
-        let mut picked: Vec<Candidate> = first
-            .iter()
-            .filter(|c| feasible.contains(c))
-            .take(per_rate)
-            .cloned()
-            .collect();
-        feasible.retain(|c| !picked.contains(c));
-        let want = per_rate - picked.len();
-        let n = feasible.len();
-        if n <= want {
-            picked.extend(feasible.into_iter().cloned());
-        } else if want > 0 {
-            let mut last = None;
-            for j in 0..want {
-                let i = if want == 1 {
-                    0
-                } else {
-                    (j * (n - 1) + (want - 1) / 2) / (want - 1)
-                };
-                if last != Some(i) {
-                    picked.push(feasible[i].clone());
-                    last = Some(i);
-                }
-            }
-        }
-        chosen.extend(picked);
-    }
-    (chosen, too_fast)
+/// The candidates that fit `rate_hz`: those whose fastest rate times the period is at most
+/// `max_rate_period`, fastest first; and how many are too fast.
+pub fn feasible(all: &[Candidate], rate_hz: f64, max_rate_period: f64) -> (Vec<Candidate>, usize) {
+    let (mut ok, fast): (Vec<Candidate>, Vec<Candidate>) = all
+        .iter()
+        .cloned()
+        .partition(|c| c.fastest_rate() / rate_hz <= max_rate_period);
+    ok.sort_by(|a, b| b.fastest_rate().total_cmp(&a.fastest_rate()));
+    (ok, fast.len())
 }
 
-/// One candidate at one rate: its design from the spec text, one screening sample (when every
-/// sample must track), then the full Monte Carlo.
-pub fn evaluate(
+/// A candidate at a rate, ready to run: its design from the spec text and the Monte Carlo
+/// settings with the rate declared.
+fn prepare(
     source: &Source,
     candidate: &Candidate,
     rate_hz: f64,
     settings: &TuneSettings,
-) -> Result<Evaluation, String> {
+) -> Result<(Design, Settings), String> {
     let tables = source.tables(
         &candidate.knobs,
         candidate.feedback,
@@ -298,37 +250,82 @@ pub fn evaluate(
     let mut s: Settings = settings.robust.clone();
     s.sample_rate_hz = Some(rate_hz);
     s.rate_from_spec = true;
-    let none = |_: usize, _: usize| {};
-    let vb = design.params.v_bias;
+    Ok((design, s))
+}
+
+/// Stage 1, the screening: one sample of the Monte Carlo (sample 0 of the full run). With
+/// `--samples 1` it is the full run.
+pub fn screen(
+    source: &Source,
+    candidate: &Candidate,
+    rate_hz: f64,
+    settings: &TuneSettings,
+) -> Result<Evaluation, String> {
+    let (design, mut s) = prepare(source, candidate, rate_hz, settings)?;
+    let full = s.samples == 1;
+    s.samples = 1;
+    let r = robust::run(&design, &s, &|_, _| {})?;
     let req = &settings.requirement;
-    if req.tracking >= 1.0 && s.samples > 1 {
-        let mut screen = s.clone();
-        screen.samples = 1;
-        let r = robust::run(&design, &screen, &none)?;
-        if r.fraction_tracking_ok() < 1.0 {
-            return Ok(Evaluation::from_report(
-                rate_hz,
-                candidate.clone(),
-                &r,
-                vb,
-                req,
-                true,
-            ));
-        }
-    }
-    let r = robust::run(&design, &s, &none)?;
     Ok(Evaluation::from_report(
         rate_hz,
         candidate.clone(),
         &r,
-        vb,
+        design.params.v_bias,
         req,
+        !full,
+    ))
+}
+
+/// Stage 2, the verification: the full Monte Carlo, exactly what `mirror robust` runs on the
+/// written design.
+pub fn verify(
+    source: &Source,
+    candidate: &Candidate,
+    rate_hz: f64,
+    settings: &TuneSettings,
+) -> Result<Evaluation, String> {
+    let (design, s) = prepare(source, candidate, rate_hz, settings)?;
+    let r = robust::run(&design, &s, &|_, _| {})?;
+    Ok(Evaluation::from_report(
+        rate_hz,
+        candidate.clone(),
+        &r,
+        design.params.v_bias,
+        &settings.requirement,
         false,
     ))
 }
 
-/// Runs the search: every rate's selection evaluated, the frontier and the chosen design;
-/// `progress(done, total)` after each candidate.
+/// Which screened candidates go on to the full Monte Carlo: per law and observer kind, the
+/// `per_rate` best screenings (when every sample must track, only screenings that tracked).
+fn to_verify(screened: &[Evaluation], settings: &TuneSettings) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..screened.len())
+        .filter(|&i| screened[i].screened_out)
+        .filter(|&i| settings.requirement.tracking < 1.0 || screened[i].fraction_tracking_ok >= 1.0)
+        .collect();
+    order.sort_by(|&a, &b| screened[a].rank(&screened[b]));
+    let mut per_group: Vec<(String, usize)> = Vec::new();
+    order
+        .into_iter()
+        .filter(|&i| {
+            let g = screened[i].candidate.group();
+            let n = match per_group.iter_mut().find(|(k, _)| *k == g) {
+                Some((_, n)) => n,
+                None => {
+                    per_group.push((g, 0));
+                    &mut per_group.last_mut().expect("just pushed").1
+                }
+            };
+            *n += 1;
+            *n <= settings.per_rate
+        })
+        .collect()
+}
+
+/// Runs the search, rates from the highest down: at each rate every candidate that fits it
+/// is screened, the best `per_rate` per law and observer kind are verified; then the frontier
+/// and the chosen design. `progress(done, total)` after each screening and verification
+/// (the total counts a verification for every screening that could need one).
 pub fn run(
     source: &Source,
     settings: &TuneSettings,
@@ -336,44 +333,47 @@ pub fn run(
 ) -> Result<Outcome, String> {
     settings.validate()?;
     let (all, rejected) = candidates(source, &settings.space);
+    if all.len() > MAX_CANDIDATES {
+        return Err(format!(
+            "the grids give {} candidates, more than the limit of {MAX_CANDIDATES}; use fewer values",
+            all.len()
+        ));
+    }
     let mut rates = settings.rates_hz.clone();
     rates.sort_by(|a, b| b.total_cmp(a));
     rates.dedup();
-    // The total is known up front: every rate tries `per_rate` per group when it can.
-    let total: usize = rates
+    let plan: Vec<(f64, Vec<Candidate>, usize)> = rates
         .iter()
         .map(|&r| {
-            selection(&all, r, settings.per_rate, settings.max_rate_period, &[])
-                .0
-                .len()
+            let (c, fast) = feasible(&all, r, settings.max_rate_period);
+            (r, c, fast)
         })
+        .collect();
+    let verifications = |cands: &[Candidate]| -> usize {
+        let mut groups: Vec<String> = cands.iter().map(Candidate::group).collect();
+        groups.sort();
+        groups.dedup();
+        groups
+            .iter()
+            .map(|g| {
+                let n = cands.iter().filter(|c| c.group() == *g).count();
+                n.min(settings.per_rate)
+            })
+            .sum::<usize>()
+            * usize::from(settings.robust.samples > 1)
+    };
+    let total: usize = plan
+        .iter()
+        .map(|(_, c, _)| c.len() + verifications(c))
         .sum();
     let mut done = 0;
     progress(0, total);
     let mut rows: Vec<FrontierRow> = Vec::new();
-    for &rate in &rates {
-        // Continuation: what met the requirement at the next higher rate is tried first.
-        let first: Vec<Candidate> = rows
-            .last()
-            .map(|r| {
-                r.evaluations
-                    .iter()
-                    .filter(|e| e.meets)
-                    .map(|e| e.candidate.clone())
-                    .collect()
-            })
-            .unwrap_or_default();
-        let (cands, too_fast) = selection(
-            &all,
-            rate,
-            settings.per_rate,
-            settings.max_rate_period,
-            &first,
-        );
-        let mut evals = Vec::new();
+    for (rate, cands, too_fast) in plan {
         let mut errors = Vec::new();
+        let mut evals = Vec::new();
         for c in &cands {
-            match evaluate(source, c, rate, settings) {
+            match screen(source, c, rate, settings) {
                 Ok(e) => evals.push(e),
                 Err(e) => errors.push(Rejected {
                     what: c.describe(),
@@ -383,6 +383,23 @@ pub fn run(
             done += 1;
             progress(done, total);
         }
+        let picked = to_verify(&evals, settings);
+        let planned = verifications(&cands);
+        for &i in &picked {
+            let c = evals[i].candidate.clone();
+            match verify(source, &c, rate, settings) {
+                Ok(e) => evals[i] = e,
+                Err(e) => errors.push(Rejected {
+                    what: c.describe(),
+                    why: e,
+                }),
+            }
+            done += 1;
+            progress(done, total);
+        }
+        // Verifications not needed (screenings that did not track) count as done.
+        done += planned.saturating_sub(picked.len());
+        progress(done, total);
         rows.push(FrontierRow::new(rate, evals, errors, too_fast));
     }
     Ok(Outcome::new(source, settings, all.len(), rejected, rows))
