@@ -10,7 +10,8 @@
      chosen row), and at 1 MHz with the noise on the nominal plant on the four paper
      scenarios (16 samples each);
   3. the same search with ω measured (`none`) and with a high-gain observer;
-  4. the same default `tune` run on the second built-in device, `parallel_plate`.
+  4. the same default `tune` run on the second built-in device, `parallel_plate`;
+  5. the baseline with ω measured at higher bandwidths (|z1|/κ1 ≤ 1 required).
 
 Run from the repository root after `cargo build --release`:
 
@@ -46,9 +47,25 @@ def knobs(c):
         s = f"bandwidth {k['bandwidth_hz']:g} Hz"
     else:
         s = f"κ2 {k['kappa2']:g}, κ3 {k['kappa3']:g}, σ {k['sigma'][0]:g}/{k['sigma'][1]:g}"
+    s += "; gains (" + ", ".join(f"{x:.3g}" for x in c["gains"]) + ")"
     if c["observer"]:
         s += f"; {c['observer']} at {c['observer_multiple']:g}× ({c['observer_bandwidth_hz']:.4g} Hz)"
     return s
+
+
+def screening(d):
+    print("| rate | law + observer | screened | tracked in the screening sample | fastest rate × T of those screened |")
+    print("|---|---|---|---|---|")
+    for r in d["frontier"]:
+        groups = sorted({e["candidate"]["law"] + " + " + (e["candidate"]["observer"] or "none")
+                         for e in r["evaluations"]})
+        for grp in groups:
+            ev = [e for e in r["evaluations"]
+                  if e["candidate"]["law"] + " + " + (e["candidate"]["observer"] or "none") == grp]
+            rt = [e["candidate"]["fastest_rate_per_s"] / r["sample_rate_hz"] for e in ev]
+            tracked = sum(1 for e in ev if e["fraction_tracking_ok"] == 1 or not e["screened_out"])
+            print(f"| {r['sample_rate_hz'] / 1e3:g} kHz | {grp} | {len(ev)} | {tracked} "
+                  f"| {min(rt):.2g} … {max(rt):.2g} |")
 
 
 def frontier(d):
@@ -78,7 +95,8 @@ def main():
              "--json"])
     frontier(d)
     print(f"\n({d['candidates']} candidates, each screened at every rate it fits; the best 4 "
-          "per law verified with 16 samples.)")
+          "per law verified with 16 samples.)\n")
+    screening(d)
 
     print("\n### 2. `mirror robust` on the written design\n")
     e = d["chosen"]["evaluation"]
@@ -108,6 +126,10 @@ def main():
     p = run(["tune", "--device", "parallel_plate", "--out", "out/tuned_parallel_plate.toml",
              "--json"])
     frontier(p)
+
+    print("\n### 5. `mirror tune --law flatness_feedback --observer none --bandwidths-hz 5000,10000,15000 --sample-rate-hz 2e5,1e5` (ω measured)\n")
+    frontier(run(["tune", "--law", "flatness_feedback", "--observer", "none", "--bandwidths-hz",
+                  "5000,10000,15000", "--sample-rate-hz", "2e5,1e5", "--max-z1", "1", "--json"]))
 
 
 if __name__ == "__main__":

@@ -404,3 +404,30 @@ pub fn run(
     }
     Ok(Outcome::new(source, settings, all.len(), rejected, rows))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn observer_bandwidth_rounds_up_to_four_digits() {
+        let wb = std::f64::consts::TAU * 5000.0;
+        assert_eq!(observer_bandwidth_hz(3.0, wb), 15000.0);
+        // 3 × 5.779e4 / 2π = 27593.1… → 27600, never below the multiple.
+        let hz = observer_bandwidth_hz(3.0, 57790.0);
+        assert_eq!(hz, 27600.0);
+        assert!(std::f64::consts::TAU * hz >= 3.0 * 57790.0);
+    }
+
+    #[test]
+    fn the_default_space_has_every_pair() {
+        let s = Space::default();
+        let k = s.knobs([0.0035, 1.0, 25.0]);
+        assert_eq!(k.len(), 5 * 5 * 2 * 2 + 6);
+        assert_eq!(s.feedbacks().len(), 3);
+        assert!(s.validate().is_ok());
+        let mut bad = s.clone();
+        bad.sigmas = vec![1.0];
+        assert!(bad.validate().unwrap_err().contains("--sigmas"));
+    }
+}

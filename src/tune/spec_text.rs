@@ -39,8 +39,8 @@ impl Tables {
     /// The tables as TOML text.
     pub fn to_toml(&self) -> String {
         let mut s = String::from(
-            "[controller]\n# Written by `mirror tune`: the law, its knobs, the sample rate and the \
-             output feedback below are the tuned design; every other table is the input's.\n",
+            "[controller]\n# Written by `mirror tune`: the law, its knobs, the sample rate and the\n\
+             # output feedback below are the tuned design; every other table is the input's.\n",
         );
         s.push_str(&format!("law = \"{}\"\n", self.knobs.law()));
         match &self.knobs {
