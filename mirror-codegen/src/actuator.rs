@@ -37,6 +37,8 @@ pub struct Actuator {
     pub input: SymbolId,
     /// θ̇, ω̇, V̇_ap as expressions of the states and the input.
     pub rhs: [NodeId; 3],
+    /// The electrostatic torque T_e of (6), an expression of θ and V_ap.
+    pub torque: NodeId,
     /// (θ, ω, V_ap, V_sp) ↦ (θ̇, ω̇, V̇_ap).
     pub plant: Program,
 }
@@ -235,6 +237,7 @@ pub(crate) fn build(
         state_names: ["theta", "omega", "vap"],
         input: vsp_s,
         rhs,
+        torque: eq.torque,
         plant,
     })
 }

@@ -47,6 +47,9 @@ pub struct StrictFeedback {
     pub omega_dot: NodeId,
     /// V̇_ap as a function of (θ, ω, V_ap, V_sp).
     pub vap_dot: NodeId,
+    /// The electrostatic torque T_e(θ, V_ap) of the actuator stage (the adaptive law
+    /// separates it from the uncertain mechanics).
+    pub torque: NodeId,
     /// The drive input V_sp.
     pub input: SymbolId,
     /// The sign of g2 over [θ_min, θ_max] and of g3 there at V_ap = V_B.
@@ -82,7 +85,7 @@ fn drive_step(g: &mut Graph, v2: NodeId, vap_dot: NodeId, input: SymbolId) -> (N
 /// Extracts the strict-feedback form of `act`'s plant on `g`.
 pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, Vec<DesignError>> {
     let key = "capacitance.gamma";
-    let mut form = symbolic(g, act.states, act.rhs, act.input)?;
+    let mut form = symbolic(g, act.states, act.rhs, act.torque, act.input)?;
     // Step 3 and the signs on a scratch copy: checking adds nothing to the design's graph.
     let mut scratch = g.clone();
     let (_, g3) = drive_step(&mut scratch, form.x[2], form.vap_dot, act.input);
@@ -105,6 +108,7 @@ pub(crate) fn symbolic(
     g: &mut Graph,
     states: [SymbolId; 3],
     rhs: [NodeId; 3],
+    torque: NodeId,
     input: SymbolId,
 ) -> Result<StrictFeedback, Vec<DesignError>> {
     let key = "capacitance.gamma";
@@ -152,6 +156,7 @@ pub(crate) fn symbolic(
         g: [one, g2],
         omega_dot: domega,
         vap_dot: dv,
+        torque,
         input,
         signs: [holds("omega"), holds("vap")],
         g2_abs_max: f64::NAN,

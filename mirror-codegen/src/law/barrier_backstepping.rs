@@ -130,7 +130,7 @@ impl ControlLaw for BarrierBackstepping {
 /// The smallest gains for the σ's (or the given ones), and the four conditions. (26) takes
 /// the cross term of the ω and v_ap steps from the symbolic g2 = ∂ω̇/∂v_ap (C0γ′/(2J) for the
 /// two-electrode drive): c3 ≥ ½·max|g2|·k2κ3²/(k3κ2²(1 − σ2²)).
-fn gains_and_conditions(
+pub(super) fn gains_and_conditions(
     spec: &DeviceSpec,
     p: &crate::design::Params,
     g2_abs_max: f64,

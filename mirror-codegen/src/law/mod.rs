@@ -10,9 +10,13 @@ use crate::design::{Conditions, DesignError, Gains, Params};
 use crate::spec::DeviceSpec;
 use crate::strict_feedback::StrictFeedback;
 
+mod adaptive_barrier;
 mod barrier_backstepping;
 mod flatness_feedback;
 
+pub use adaptive_barrier::{
+    estimates, parameter_box, AdaptiveBarrier, Estimate, DEFAULT_ADAPTATION, ESTIMATES,
+};
 pub use barrier_backstepping::BarrierBackstepping;
 pub use flatness_feedback::{FlatnessFeedback, DEFAULT_BANDWIDTH_HZ};
 
@@ -145,7 +149,11 @@ pub trait ControlLaw {
 
 /// Every law, the default (the paper's) first.
 pub fn laws() -> Vec<Box<dyn ControlLaw>> {
-    vec![Box::new(BarrierBackstepping), Box::new(FlatnessFeedback)]
+    vec![
+        Box::new(BarrierBackstepping),
+        Box::new(FlatnessFeedback),
+        Box::new(AdaptiveBarrier),
+    ]
 }
 
 /// The law called `name`.

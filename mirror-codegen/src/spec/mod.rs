@@ -16,7 +16,12 @@ use std::path::{Path, PathBuf};
 
 mod tables;
 mod tree;
+mod uncertainty;
 mod validate;
+
+pub use uncertainty::{
+    ParamBound, Uncertainty, DEFAULT_RELATIVE_UNCERTAINTY, UNCERTAIN_PARAMS,
+};
 
 use tree::*;
 use validate::*;
@@ -231,6 +236,9 @@ pub struct Controller {
     pub law: &'static str,
     /// Closed-loop bandwidth of `flatness_feedback` (Hz), if given.
     pub bandwidth_hz: Option<f64>,
+    /// Adaptation gains [γ_k, γ_b, γ_c] of `adaptive_barrier` (1/s, on the estimates
+    /// relative to nominal), if given.
+    pub adaptation: Option<[f64; 3]>,
 }
 
 /// The `[measurement]` table: which plant states the controller reads.
@@ -311,6 +319,8 @@ pub struct DeviceSpec {
     pub measurement: Measurement,
     /// The observer of the unmeasured states, if any.
     pub observer: Option<Observer>,
+    /// The plant parameters' box for the adaptive law (the default box when absent).
+    pub uncertainty: Uncertainty,
     /// Where each key is written in the source (key path → line, column), for errors found
     /// after parsing (design checks). Empty for specs built in code.
     pub locations: BTreeMap<String, SourceLoc>,

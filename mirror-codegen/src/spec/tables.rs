@@ -58,6 +58,10 @@ impl Cx<'_> {
             Some(t) => self.observer(&t).map(Some),
             None => Some(None),
         };
+        let uncertainty = match self.table(&rt, "uncertainty", false) {
+            Some(t) => self.uncertainty(&t),
+            None => Some(Uncertainty::default()),
+        };
         Some(DeviceSpec {
             name: name?,
             description: description?,
@@ -70,6 +74,7 @@ impl Cx<'_> {
             controller: controller?,
             measurement: measurement?,
             observer: observer?,
+            uncertainty: uncertainty?,
             locations: BTreeMap::new(),
         })
     }
@@ -466,7 +471,8 @@ impl Cx<'_> {
                 .as_number(&t.key_path("bandwidth_hz"), k, n, Bound::Positive)
                 .map(Some),
         };
-        let backstepping = law == Some("barrier_backstepping");
+        let adaptation = self.adaptation(t, law);
+        let backstepping = matches!(law, Some("barrier_backstepping" | "adaptive_barrier"));
         if backstepping && t.get("sigma").is_none() && t.get("c").is_none() {
             self.err(
                 &t.key_path("sigma"),
@@ -485,6 +491,7 @@ impl Cx<'_> {
             c: c?,
             law: law?,
             bandwidth_hz: bandwidth_hz?,
+            adaptation: adaptation?,
         })
     }
 

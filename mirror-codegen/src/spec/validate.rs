@@ -67,6 +67,7 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "controller",
     "measurement",
     "observer",
+    "uncertainty",
 ];
 pub(super) const DEVICE_KEYS: &[&str] = &["name", "description"];
 pub(super) const CAPACITANCE_KEYS: &[&str] = &["gamma", "c0", "normalize"];
@@ -81,7 +82,15 @@ pub(super) const OPERATION_KEYS: &[&str] = &[
 ];
 pub(super) const MEASUREMENT_KEYS: &[&str] = &["states"];
 pub(super) const OBSERVER_KEYS: &[&str] = &["kind", "bandwidth_hz"];
-pub(super) const CONTROLLER_KEYS: &[&str] = &["law", "kappa", "k", "sigma", "c", "bandwidth_hz"];
+pub(super) const CONTROLLER_KEYS: &[&str] = &[
+    "law",
+    "kappa",
+    "k",
+    "sigma",
+    "c",
+    "bandwidth_hz",
+    "adaptation",
+];
 
 pub(super) fn node_span(k: &Key, n: &Node) -> Range<usize> {
     n.span.clone().or_else(|| k.span.clone()).unwrap_or(0..0)
