@@ -60,7 +60,7 @@ use crate::spec::{DeviceSpec, ParamBound, UNCERTAIN_PARAMS};
 pub struct AdaptiveBarrier;
 
 /// Default `adaptation = [ω_k, ω_b, ω_c]`, rad/s.
-pub const DEFAULT_ADAPTATION: [f64; 3] = [1.0e6, 1.0e6, 1.0e6];
+pub const DEFAULT_ADAPTATION: [f64; 3] = [1.0e7, 1.0e7, 1.0e7];
 
 /// The internal adaptation gains Γ_i (on the estimates relative to their scales) that give
 /// each estimate's adaptation loop, linearised at z = 0 with its regressor at its typical

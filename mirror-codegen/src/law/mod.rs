@@ -15,7 +15,8 @@ mod barrier_backstepping;
 mod flatness_feedback;
 
 pub use adaptive_barrier::{
-    estimates, parameter_box, AdaptiveBarrier, Estimate, DEFAULT_ADAPTATION, ESTIMATES,
+    estimates, internal_gains, parameter_box, AdaptiveBarrier, Estimate, DEFAULT_ADAPTATION,
+    ESTIMATES,
 };
 pub use barrier_backstepping::BarrierBackstepping;
 pub use flatness_feedback::{FlatnessFeedback, DEFAULT_BANDWIDTH_HZ};
