@@ -10,7 +10,12 @@ For each law (`mirror laws`) it runs, with the release binary:
   * the lowest of 1 MHz, 500, 200, 100, 50, 20, 10 kHz at which sampled-data control
     (zero-order hold, the nominal plant) still tracks (`mirror robust --samples 1
     --k-tol 0 --c0-tol 0 --sample-rate-hz F`).
-and prints a Markdown table. Run from the repository root after `cargo build --release`:
+  * the same perturbations for every law, 64 samples, seed 1, continuous control, on the
+    set-point 0 → 2.5° → 0 (5 ms moves, 2 ms holds) and the 20 ms scan: ±10 % uniform in k
+    and C0, and ±30 % in k, C0 and b (`--zeta-tol`, ζ is scaled through b): the fraction of
+    runs that keep all three barriers and the range (ok), the worst max |z_i|/κ_i and the
+    worst steady-state error at the 2.5° hold;
+and prints Markdown tables. Run from the repository root after `cargo build --release`:
 
     python3 scripts/compare_laws.py
 """
@@ -27,6 +32,14 @@ SCENARIOS = [
     ("set-point 0.5° → 0", ["--scenario", "setpoint", "--setpoints-deg", "0.5,0"]),
 ]
 RATES = [1e6, 5e5, 2e5, 1e5, 5e4, 2e4, 1e4]
+PERTURBED_SCENARIOS = [
+    ("set-point 0 → 2.5° → 0", ["--scenario", "setpoint"]),
+    ("scan 2.5°, 20 ms", ["--scenario", "scan", "--period-ms", "20"]),
+]
+PERTURBATIONS = [
+    ("±10 % k, C0", ["--k-tol", "0.1", "--c0-tol", "0.1"]),
+    ("±30 % k, C0, b", ["--k-tol", "0.3", "--c0-tol", "0.3", "--zeta-tol", "0.3"]),
+]
 
 
 def run(args):
@@ -64,6 +77,13 @@ def main():
             else:
                 break
         row["lowest_rate"] = lowest
+        row["perturbed"] = []
+        for pname, pflags in PERTURBATIONS:
+            for sname, sflags in PERTURBED_SCENARIOS:
+                r = run(["robust", "--law", law, "--samples", "64", "--seed", "1", "--require-ok",
+                         "0", "--json"] + sflags + pflags)
+                row["perturbed"].append((pname, sname, r["fraction_ok"], r["worst_max_z_over_kappa"],
+                                         r["worst_steady_state_error_rad"]))
         rows.append(row)
     print("| law | scenario | max \\|θ − y_d\\| (rad) | peak V_ap (V) | peak \\|u\\| (V) | steps | constraints held |")
     print("|---|---|---|---|---|---|---|")
@@ -78,6 +98,14 @@ def main():
         ok, tok, sse, z1 = row["robust"]
         rate = "none of the rates" if row["lowest_rate"] is None else f"{row['lowest_rate'] / 1e3:g} kHz"
         print(f"| {row['law']} | {ok:.2f} / {tok:.2f} | {z1:.2g} | {sse:.1e} | {rate} |")
+    print()
+    print("| law | perturbation (64 samples, seed 1) | scenario | fraction ok (z1, z2, z3 barriers and range) | worst max \\|z_i\\|/κ_i | worst steady-state error at 2.5° (rad) |")
+    print("|---|---|---|---|---|---|")
+    for row in rows:
+        for pname, sname, ok, z, sse in row["perturbed"]:
+            zs = ", ".join(f"{x:.2g}" for x in z)
+            sse = "–" if sse is None or sname.startswith("scan") else f"{sse:.1e}"
+            print(f"| {row['law']} | {pname} | {sname} | {ok:.2f} | [{zs}] | {sse} |")
 
 
 if __name__ == "__main__":

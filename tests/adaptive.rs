@@ -137,9 +137,12 @@ fn estimates_stay_in_their_boxes() {
         let (tr, _) = run(&nominal, factors, &short());
         for (i, e) in est.iter().enumerate() {
             let [lo, hi] = e.relative();
-            let (mn, mx) = tr.xc.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| {
-                (a.0.min(x[i]), a.1.max(x[i]))
-            });
+            let (mn, mx) = tr
+                .xc
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| {
+                    (a.0.min(x[i]), a.1.max(x[i]))
+                });
             // The projection stops an estimate at lo − δ or hi + δ in continuous time; the
             // integrator's steps (the update is fast) may pass it by a little.
             let slack = 1.1 * e.layer;
@@ -162,13 +165,19 @@ fn exact_model_tracks_like_the_paper_and_estimates_stay_put() {
     let (tp, _) = run(&paper, [1.0; 6], &sc);
     let max = |t: &Trace| t.s.iter().map(|s| s.z1.abs()).fold(0.0, f64::max);
     let (ma, mp) = (max(&tr), max(&tp));
-    assert!(ma <= 2.0 * mp, "adaptive max |z1| {ma:e} > 2 × paper {mp:e}");
+    assert!(
+        ma <= 2.0 * mp,
+        "adaptive max |z1| {ma:e} > 2 × paper {mp:e}"
+    );
     let drift = tr
         .xc
         .iter()
         .flat_map(|x| x.iter().map(|v| (v - 1.0).abs()))
         .fold(0.0, f64::max);
-    assert!(drift < 1e-5, "estimates drifted by {drift:e} with an exact model");
+    assert!(
+        drift < 1e-5,
+        "estimates drifted by {drift:e} with an exact model"
+    );
 }
 
 /// ±10 % uniform in k and C0, 8 samples, seed 1, on one scenario: the fraction of samples

@@ -204,7 +204,8 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
     };
     let gamma = g.define_function("gamma", theta_s, body);
     let eq = plant_equations(&mut g, gamma, p, Quantities::Symbols);
-    let mut form = crate::strict_feedback::symbolic(&mut g, eq.states, eq.rhs, eq.torque, eq.input)?;
+    let mut form =
+        crate::strict_feedback::symbolic(&mut g, eq.states, eq.rhs, eq.torque, eq.input)?;
     form.signs = design.gain_signs.clone();
     form.g2_abs_max = design.g2_abs_max;
     let the_law = law(design.law).ok_or_else(|| {

@@ -81,6 +81,13 @@ cases = {
  "gamma_exp_overflow": sub(G, 'gamma = "sin(theta) / theta * exp(800.0 + theta)"'),
  "gamma_negative_in_range": sub(G, 'gamma = "1.0 - 30.0 * theta"'),
  "cr_only": "\r",
+ # The adaptive law's keys ([uncertainty], [controller] adaptation).
+ "uncertainty_relative_not_below_one": sub("sigma = [0.5, 0.5]", 'sigma = [0.5, 0.5]\nlaw = "adaptive_barrier"') + "\n[uncertainty]\nk = 1.5\n",
+ "uncertainty_interval_reversed": sub("sigma = [0.5, 0.5]", 'sigma = [0.5, 0.5]\nlaw = "adaptive_barrier"') + "\n[uncertainty]\nc0 = [9e-14, 8e-14]\n",
+ "uncertainty_box_excludes_nominal": sub("sigma = [0.5, 0.5]", 'sigma = [0.5, 0.5]\nlaw = "adaptive_barrier"') + "\n[uncertainty]\nk = [1e-6, 2e-6]\n",
+ "uncertainty_unknown_parameter": sub("sigma = [0.5, 0.5]", 'sigma = [0.5, 0.5]\nlaw = "adaptive_barrier"') + "\n[uncertainty]\nstiffness = 0.1\n",
+ "adaptation_not_positive": sub("sigma = [0.5, 0.5]", 'sigma = [0.5, 0.5]\nlaw = "adaptive_barrier"\nadaptation = [1e7, -1.0, 1e7]'),
+ "adaptation_without_adaptive_law": sub("sigma = [0.5, 0.5]", "sigma = [0.5, 0.5]\nadaptation = [1e7, 1e7, 1e7]"),
 }
 for name, text in cases.items():
     open(f"tests/bad-inputs/{name}.toml", "w").write(text)

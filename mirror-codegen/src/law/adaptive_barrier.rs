@@ -45,8 +45,9 @@
 //! known (an estimated 1/g3 would need a fourth estimate set and is left out).
 //!
 //! Estimates are states relative to a scale (the nominal value; the upper bound for a
-//! nominal 0), so `adaptation = [γ_k, γ_b, γ_c]` are dimensionless rates: γ_c adapts â
-//! and p̂_c, γ_k adapts k̂' and p̂_k, γ_b adapts b̂' and p̂_b.
+//! nominal 0). `adaptation = [ω_k, ω_b, ω_c]` (rad/s) sets each adaptation loop's natural
+//! frequency at a typical regressor (see [`internal_gains`]): ω_c adapts â and p̂_c, ω_k
+//! adapts k̂' and p̂_k, ω_b adapts b̂' and p̂_b.
 
 use std::collections::BTreeMap;
 
@@ -69,12 +70,7 @@ pub const DEFAULT_ADAPTATION: [f64; 3] = [1.0e7, 1.0e7, 1.0e7];
 /// R = (k/C0)·θ_typ for â (w ≈ ω_n²θ) and k̂′, 2ζ·(k/C0)·θ_typ for b̂′ (ω ≈ ω_nθ), with
 /// ω² = Γ·k2·R²/(a·κ2²); step 3 (the v_ap equation), R = D·ω_n²θ_typ·(1, 1, 2ζ) with
 /// D = (J/C0)(c1 + c2)/max g the size of ∂α2/∂ω, with ω² = Γ·k3·R²/κ3².
-pub fn internal_gains(
-    p: &Params,
-    c: [f64; 3],
-    omega: [f64; 3],
-    g2_abs_max: f64,
-) -> [f64; 6] {
+pub fn internal_gains(p: &Params, c: [f64; 3], omega: [f64; 3], g2_abs_max: f64) -> [f64; 6] {
     let th = p.theta_max.max(-p.theta_min);
     let a0 = p.j / p.c0;
     let kc = p.k / p.c0;
@@ -113,7 +109,7 @@ pub const MIN_LAYER: f64 = 1e-3;
 /// `(circ)` check).
 pub const CIRCUIT_TOLERANCE: f64 = 1e-3;
 
-/// The six estimates: name, what it is, which adaptation gain (0 = γ_k, 1 = γ_b, 2 = γ_c).
+/// The six estimates: name, what it is, which adaptation frequency (0 = ω_k, 1 = ω_b, 2 = ω_c).
 pub const ESTIMATES: [(&str, &str, usize); 6] = [
     ("a_hat", "J/C0", 2),
     ("kc_hat", "k/C0", 0),
@@ -121,6 +117,20 @@ pub const ESTIMATES: [(&str, &str, usize); 6] = [
     ("pc_hat", "C0/J", 2),
     ("pk_hat", "k/J", 0),
     ("pb_hat", "b/J", 1),
+];
+
+/// The internal adaptation gains' names, in [`ESTIMATES`] order.
+pub const GAIN_NAMES: [&str; 6] = ["Γ_a", "Γ_kc", "Γ_bc", "Γ_pc", "Γ_pk", "Γ_pb"];
+
+/// How each estimate's update is formed, in [`ESTIMATES`] order (s_i = z_i/(κ_i² − z_i²),
+/// Proj the projection onto the box).
+const UPDATE_RULES: [(&str, &str); 6] = [
+    ("â̇ (a_hat)", "Proj(−Γ_a·k2·s2·(α̇1 − c2·z2))"),
+    ("k̂′̇ (kc_hat)", "Proj(−Γ_kc·k2·s2·θ)"),
+    ("b̂′̇ (bc_hat)", "Proj(−Γ_bc·k2·s2·ω)"),
+    ("p̂̇_c (pc_hat)", "Proj(−Γ_pc·k3·s3·∂α2/∂ω·Φ)"),
+    ("p̂̇_k (pk_hat)", "Proj(Γ_pk·k3·s3·∂α2/∂ω·θ)"),
+    ("p̂̇_b (pb_hat)", "Proj(Γ_pb·k3·s3·∂α2/∂ω·ω)"),
 ];
 
 /// One estimated parameter: its nominal value, its scale (the state is value/scale), its
@@ -209,7 +219,11 @@ pub fn estimates(p: &Params, b: &[[f64; 2]; 4]) -> [Estimate; 6] {
         };
         let (rlo, rhi) = (lo / scale, hi / scale);
         let layer = (LAYER_FRACTION * (rhi - rlo)).max(MIN_LAYER);
-        let layer = if rlo > 0.0 { layer.min(0.5 * rlo) } else { layer };
+        let layer = if rlo > 0.0 {
+            layer.min(0.5 * rlo)
+        } else {
+            layer
+        };
         out[i] = Estimate {
             nominal: nominal[i],
             scale,
@@ -300,18 +314,18 @@ impl ControlLaw for AdaptiveBarrier {
         let form = input.form;
         let p = input.params;
         let q = input.quantities;
-        if spec.observer.is_some_and(|o| o.kind == crate::spec::ObserverKind::ExtendedState) {
+        if spec
+            .observer
+            .is_some_and(|o| o.kind == crate::spec::ObserverKind::ExtendedState)
+        {
             return Err(vec![DesignError::at(
                 "observer.kind",
                 "the `adaptive_barrier` law estimates the mechanics itself; combine it with \
                  `high_gain`, not `extended_state` (whose lumped d would duplicate the estimates)",
             )]);
         }
-        let (mut gains, _) = super::barrier_backstepping::gains_and_conditions(
-            spec,
-            p,
-            form.g2_abs_max,
-        );
+        let (mut gains, _) =
+            super::barrier_backstepping::gains_and_conditions(spec, p, form.g2_abs_max);
         let [c1, c2, c3] = gains.c;
         let gam = spec.controller.adaptation.unwrap_or(DEFAULT_ADAPTATION);
         let pbox = parameter_box(spec, p).map_err(|e| vec![e])?;
@@ -388,9 +402,7 @@ impl ControlLaw for AdaptiveBarrier {
         // Update laws (before projection), relative to the scales, with the internal gains Γ
         // that make each adaptation loop's natural frequency the given one.
         let gint = internal_gains(p, gains.c, gam, form.g2_abs_max);
-        let gnode: Vec<NodeId> = (0..6)
-            .map(|i| node(g, &format!("Γ_{}", ESTIMATES[i].0), gint[i]))
-            .collect();
+        let gnode: Vec<NodeId> = (0..6).map(|i| node(g, GAIN_NAMES[i], gint[i])).collect();
         let regress2 = [w, th, om];
         let mut raw = Vec::with_capacity(6);
         for i in 0..3 {
@@ -492,7 +504,7 @@ impl ControlLaw for AdaptiveBarrier {
                 ),
             })
             .collect();
-        let steps = vec![
+        let mut steps = vec![
             LawStep::formed("Φ", "T_e/C0 = g·v_ap + q", "the torque per unit C0", phi),
             LawStep::formed("z1", "θ − y_d", "(11)", z1),
             LawStep::formed("α1", "−c1·z1 + ẏ_d", "(11)", alpha1),
@@ -525,6 +537,14 @@ impl ControlLaw for AdaptiveBarrier {
                 lyapunov,
             ),
         ];
+        for (i, (name, rule)) in UPDATE_RULES.iter().enumerate() {
+            steps.push(LawStep::formed(
+                name,
+                rule,
+                "update law, projected onto [lo − δ, hi + δ]",
+                updates[i],
+            ));
+        }
         let vap_dot = (q == crate::actuator::Quantities::Values).then_some(form.vap_dot);
         let conditions = conditions(g, input, &est, gains.c, gam, vap_dot);
         gains.rules = match gains.source {
@@ -540,12 +560,7 @@ impl ControlLaw for AdaptiveBarrier {
             ("adaptation ω_b (rad/s)", gam[1]),
             ("adaptation ω_c (rad/s)", gam[2]),
         ]);
-        gains.inputs.extend(
-            ESTIMATES
-                .iter()
-                .zip(gint)
-                .map(|((n, _, _), v)| (*n, v)),
-        );
+        gains.inputs.extend(GAIN_NAMES.iter().copied().zip(gint));
         Ok(LawDesign {
             outputs,
             lyapunov,
@@ -580,12 +595,12 @@ fn conditions(
     let gmin = gam.iter().copied().fold(f64::INFINITY, f64::min);
     out.push(Condition {
         label: "(A2)",
-        gain: "γ",
-        rule: "min(γ_k, γ_b, γ_c) > 0 (Γ positive definite)",
+        gain: "ω_ad",
+        rule: "min(ω_k, ω_b, ω_c) > 0 (adaptation frequencies; Γ positive definite)",
         value: gmin,
         bound: 0.0,
         holds: gmin > 0.0,
-        inputs: vec![("γ_k", gam[0]), ("γ_b", gam[1]), ("γ_c", gam[2])],
+        inputs: vec![("ω_k", gam[0]), ("ω_b", gam[1]), ("ω_c", gam[2])],
     });
     // The projection keeps J/C0, k/C0, C0/J, k/J (positive parameters) positive; b may be 0.
     let lowest = [0, 1, 3, 4]

@@ -19,9 +19,7 @@ mod tree;
 mod uncertainty;
 mod validate;
 
-pub use uncertainty::{
-    ParamBound, Uncertainty, DEFAULT_RELATIVE_UNCERTAINTY, UNCERTAIN_PARAMS,
-};
+pub use uncertainty::{ParamBound, Uncertainty, DEFAULT_RELATIVE_UNCERTAINTY, UNCERTAIN_PARAMS};
 
 use tree::*;
 use validate::*;
@@ -236,8 +234,7 @@ pub struct Controller {
     pub law: &'static str,
     /// Closed-loop bandwidth of `flatness_feedback` (Hz), if given.
     pub bandwidth_hz: Option<f64>,
-    /// Adaptation gains [γ_k, γ_b, γ_c] of `adaptive_barrier` (1/s, on the estimates
-    /// relative to nominal), if given.
+    /// Adaptation frequencies [ω_k, ω_b, ω_c] of `adaptive_barrier` (rad/s), if given.
     pub adaptation: Option<[f64; 3]>,
 }
 

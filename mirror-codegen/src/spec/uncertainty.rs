@@ -1,5 +1,5 @@
 //! The `[uncertainty]` table (the `adaptive_barrier` law's parameter box) and the
-//! `[controller] adaptation` gains.
+//! `[controller] adaptation` frequencies.
 
 use super::*;
 
@@ -107,8 +107,12 @@ impl Cx<'_> {
         })
     }
 
-    /// `[controller] adaptation = [γ_k, γ_b, γ_c]`, each > 0, read by `adaptive_barrier`.
-    pub(super) fn adaptation(&mut self, t: &Tbl<'_>, law: Option<&str>) -> Option<Option<[f64; 3]>> {
+    /// `[controller] adaptation = [ω_k, ω_b, ω_c]` (rad/s), each > 0, read by `adaptive_barrier`.
+    pub(super) fn adaptation(
+        &mut self,
+        t: &Tbl<'_>,
+        law: Option<&str>,
+    ) -> Option<Option<[f64; 3]>> {
         let a = self.array::<3>(t, "adaptation", Bound::Positive, None)?;
         if a.is_some() && law.is_some_and(|l| l != "adaptive_barrier") {
             let (k, n) = t.get("adaptation")?;
