@@ -302,7 +302,7 @@ impl ControlLaw for AdaptiveBarrier {
     }
 
     fn lyapunov_doc(&self) -> &'static str {
-        "Lyapunov function V = k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/γ_i of the adaptive law, at the nominal parameters (exact when the plant is nominal)."
+        "Lyapunov function V = k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/Γ_i of the adaptive law, at the nominal parameters (exact when the plant is nominal)."
     }
 
     fn gains_doc(&self) -> &'static str {
@@ -532,7 +532,7 @@ impl ControlLaw for AdaptiveBarrier {
             ),
             LawStep::formed(
                 "V",
-                "k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/γ_i",
+                "k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/Γ_i",
                 "adaptive BLF",
                 lyapunov,
             ),
