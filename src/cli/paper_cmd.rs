@@ -47,6 +47,19 @@ impl Default for PaperArgs {
 /// Runs `mirror paper`.
 pub fn run(args: &PaperArgs) -> Result<i32, CliError> {
     let dev = load(&args.device)?;
+    let [lo, hi] = dev.theta_range();
+    if !(lo <= 0.0 && 0.0 <= hi) {
+        // The paper's scenarios start at rest at the flat position.
+        return Err(CliError::input(format!(
+            "{}: error: the paper's scenarios start at θ = 0, outside the operating range \
+             [{:.4}°, {:.4}°] of the device (a range without the flat position, as a one-sided \
+             device has); run `mirror simulate --scenario setpoint --setpoints-deg …` inside the \
+             range instead",
+            dev.label,
+            lo.to_degrees(),
+            hi.to_degrees()
+        )));
+    }
     outln!(
         "device {} ({}, {} backend); pre-charged start, continuous control, {} integrator",
         dev.design.spec.name,
