@@ -15,6 +15,15 @@ fn main() {
     if let Err(e) = b.compile() {
         panic!("built-in devices failed to generate:\n{e}");
     }
+    // The rectangular device once more with its parameters and gains written as literals,
+    // so that `mirror bench` measures what naming the consts costs (nothing, if folded).
+    let literal = mirror_codegen::Builder::new()
+        .file_name("bench_literal.rs")
+        .literal_consts(true)
+        .device("geometries/rectangular.toml");
+    if let Err(e) = literal.compile() {
+        panic!("the literal-consts bench module failed to generate:\n{e}");
+    }
     let mut reg = String::from(
         "/// Every built-in device, the paper's rectangular mirror first.\n\
          pub const DEVICES: &[Builtin] = &[\n",

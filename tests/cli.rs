@@ -1175,7 +1175,13 @@ fn one_sided_builtin_is_checked_generated_and_simulated() {
     assert!(stderr(&o).contains("the scan runs from θ = 0, outside the operating range"));
     // The paper's scenarios start at the flat position too: refused before anything is written.
     let out = scratch("one_sided_paper").join("out");
-    let o = mirror(&["paper", "--device", "one_sided", "--out", out.to_str().unwrap()]);
+    let o = mirror(&[
+        "paper",
+        "--device",
+        "one_sided",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("the paper's scenarios start at θ = 0"));
     assert!(!out.exists(), "nothing is written");

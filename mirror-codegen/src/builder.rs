@@ -107,6 +107,13 @@ impl Builder {
         self
     }
 
+    /// Writes parameters and gains as literals in the bodies instead of naming the module's
+    /// consts ([`ModuleOptions::literal_consts`]).
+    pub fn literal_consts(mut self, yes: bool) -> Self {
+        self.options.literal_consts = yes;
+        self
+    }
+
     /// Emits single precision, with series branches re-derived for f32.
     pub fn f32(mut self, yes: bool) -> Self {
         self.options.float = if yes { FloatTy::F32 } else { FloatTy::F64 };

@@ -23,6 +23,9 @@ pub struct ModuleOptions {
     pub no_std: bool,
     /// Path of the runtime crate in the generated code.
     pub runtime_path: String,
+    /// Write the spec's parameters and gains into the bodies as literals instead of naming
+    /// the module's consts (the same values; for measuring that naming them costs nothing).
+    pub literal_consts: bool,
 }
 
 impl Default for ModuleOptions {
@@ -31,6 +34,7 @@ impl Default for ModuleOptions {
             float: FloatTy::F64,
             no_std: false,
             runtime_path: "::mirror_runtime".into(),
+            literal_consts: false,
         }
     }
 }
@@ -67,7 +71,11 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         },
         // From the parsed path, so that an invalid `runtime_path` falls back consistently.
         libm_path: format!("{}::libm", quote!(#rt)).replace(' ', ""),
-        constants: const_names(design),
+        constants: if opts.literal_consts {
+            BTreeMap::new()
+        } else {
+            const_names(design)
+        },
     };
     let name = Ident::new(&design.spec.name, Span::call_site());
     let consts = consts_block(design, opts);

@@ -16,6 +16,12 @@ use serde_json::{json, Value};
 
 use crate::builtin::rectangular;
 
+/// The rectangular device with parameters and gains as literals in the bodies (build.rs).
+#[allow(missing_docs, clippy::all)]
+mod literal {
+    include!(concat!(env!("OUT_DIR"), "/bench_literal.rs"));
+}
+
 mod generation;
 mod measure;
 mod naive;
@@ -264,6 +270,9 @@ pub struct BenchReport {
     pub options: BenchOptions,
     /// Compiled control law, ns per call (mixed table: closed form and series branch).
     pub u_compiled_ns: f64,
+    /// Compiled control law with named consts over the same law with literals (alternating
+    /// medians on the mixed table; 1 means naming them costs nothing).
+    pub u_named_over_literal: f64,
     /// Compiled control law on closed-form states only, ns per call.
     pub u_compiled_closed_ns: f64,
     /// Compiled control law on series-branch states only, ns per call.
@@ -319,6 +328,18 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
         ))
     };
     let u_compiled_ns = per_call_ns(&mixed, reps, u_c);
+    // Named consts against literals: alternate passes so that both see the same machine.
+    let u_lit = |s: &[f64; 7]| {
+        sum5(literal::rectangular::controller(
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6],
+        ))
+    };
+    let (mut named, mut lit) = (Vec::new(), Vec::new());
+    for _ in 0..5 {
+        named.push(per_call_ns(&mixed, reps, u_c));
+        lit.push(per_call_ns(&mixed, reps, u_lit));
+    }
+    let u_named_over_literal = measure::median(named) / measure::median(lit);
     let u_compiled_closed_ns = per_call_ns(&closed, reps, u_c);
     let u_compiled_series_ns = per_call_ns(&series, reps, u_c);
 
@@ -384,6 +405,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
         machine: machine(),
         options: opts.clone(),
         u_compiled_ns,
+        u_named_over_literal,
         u_compiled_closed_ns,
         u_compiled_series_ns,
         u_interpreted_ns,
@@ -412,6 +434,7 @@ mod tests {
         let j = r.to_json();
         for k in [
             "u_compiled_ns",
+            "u_named_over_literal",
             "u_interpreted_ns",
             "u_naive_ns",
             "u_naive_ops",

@@ -54,6 +54,7 @@ impl BenchReport {
             "repeats": self.options.repeats,
             "run_repeats": self.options.run_repeats,
             "u_compiled_ns": self.u_compiled_ns,
+            "u_named_over_literal": self.u_named_over_literal,
             "u_compiled_closed_ns": self.u_compiled_closed_ns,
             "u_compiled_series_ns": self.u_compiled_series_ns,
             "u_interpreted_ns": self.u_interpreted_ns,
@@ -167,6 +168,11 @@ impl BenchReport {
             s,
             "interpreted/compiled u: {:.2}×",
             self.u_interpreted_ns / self.u_compiled_ns
+        );
+        let _ = writeln!(
+            s,
+            "compiled u, named consts / literals: {:.3}×",
+            self.u_named_over_literal
         );
         let _ = writeln!(
             s,
