@@ -67,3 +67,34 @@ pub fn source(name: &str) -> Option<&'static str> {
 pub fn gamma_family(name: &str) -> Option<fn(f64) -> [f64; 4]> {
     get(name).map(|b| b.gamma_family)
 }
+
+#[cfg(test)]
+mod tests {
+    /// `mirror_codegen::builtin_devices()` carries copies of `geometries/*.toml` (a packaged
+    /// crate cannot reach outside itself): the two must be the same files, and every file in
+    /// `geometries/` must be a built-in.
+    #[test]
+    fn builtin_sources_are_the_geometries_files() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("geometries");
+        let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+            .expect("geometries/")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".toml"))
+            .collect();
+        on_disk.sort();
+        let mut names: Vec<String> = mirror_codegen::builtin_devices()
+            .iter()
+            .map(|(n, _)| format!("{n}.toml"))
+            .collect();
+        names.sort();
+        assert_eq!(on_disk, names, "geometries/ and builtin_devices() list different devices");
+        for (name, src) in mirror_codegen::builtin_devices() {
+            let file = std::fs::read_to_string(dir.join(format!("{name}.toml"))).expect("read");
+            assert!(
+                file == *src,
+                "geometries/{name}.toml differs from mirror-codegen/geometries/{name}.toml; \
+                 copy one over the other"
+            );
+        }
+    }
+}

@@ -371,19 +371,23 @@ pub const MAX_NAMES: usize = 1000;
 pub const MAX_MAGNITUDE: f64 = 1e30;
 
 /// The built-in devices as (name, TOML source), `rectangular` first.
+///
+/// The sources are the crate's own copies (`mirror-codegen/geometries/`, so that the packaged
+/// crate builds); the workspace's `geometries/*.toml` must match them byte for byte (a unit
+/// test of the `mirror` crate, `builtin::tests`, checks it).
 pub fn builtin_devices() -> &'static [(&'static str, &'static str)] {
     const BUILTINS: &[(&str, &str)] = &[
         (
             "rectangular",
-            include_str!("../../../geometries/rectangular.toml"),
+            include_str!("../../geometries/rectangular.toml"),
         ),
         (
             "parallel_plate",
-            include_str!("../../../geometries/parallel_plate.toml"),
+            include_str!("../../geometries/parallel_plate.toml"),
         ),
         (
             "partial_electrode",
-            include_str!("../../../geometries/partial_electrode.toml"),
+            include_str!("../../geometries/partial_electrode.toml"),
         ),
     ];
     BUILTINS
