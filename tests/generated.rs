@@ -133,15 +133,15 @@ const L: f64 = 230e-6;
 const LL: f64 = 40e-6;
 
 /// γ of (30), written directly (valid away from θ = 0).
-fn gamma<T: DualNum<f64> + Copy>(t: T) -> T {
+fn gamma<T: DualNum<Primitive = f64> + Copy>(t: T) -> T {
     let num = T::from(D) - t.tan() * (0.5 * LL);
     let den = T::from(D) - t.sin() * L;
     (num / den).ln() * D / (t.sin() * L)
 }
 
 /// γ′ by an inner dual number.
-fn dgamma<T: DualNum<f64> + Copy>(t: T) -> T {
-    let x = num_dual::Dual::<T, f64>::new(t, T::one());
+fn dgamma<T: DualNum<Primitive = f64> + Copy>(t: T) -> T {
+    let x = num_dual::Dual::<T>::new(t, T::one());
     gamma(x).eps
 }
 

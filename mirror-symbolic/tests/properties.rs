@@ -270,7 +270,7 @@ fn source(a: &Ast) -> String {
 // ----- reference evaluation -----
 
 /// A number the reference evaluator runs on: `f64` or a num-dual number.
-trait Scalar: DualNum<f64> + Copy {
+trait Scalar: DualNum<Primitive = f64> + Copy {
     /// `self^e` for a real exponent.
     fn pow_real(self, e: Self) -> Self {
         (self.ln() * e).exp()

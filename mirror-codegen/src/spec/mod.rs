@@ -505,10 +505,16 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
         suggested: Vec::new(),
         locations: BTreeMap::new(),
     };
-    let root: Raw = match toml::from_str(source) {
+    let root: Raw = match parse_tree(source) {
         Ok(r) => r,
-        Err(e) => {
+        Err(TreeError::Toml(e)) => {
             cx.toml_error(&e);
+            return Err(cx.finish_err());
+        }
+        Err(TreeError::Values(es)) => {
+            for e in es {
+                cx.err("", e.span, format!("TOML syntax error: {}", e.message));
+            }
             return Err(cx.finish_err());
         }
     };

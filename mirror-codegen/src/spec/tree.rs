@@ -1,4 +1,4 @@
-//! The spanned TOML tree: keys and values with their byte spans, deserialised through serde,
+//! The spanned TOML tree: keys and values with their byte spans, from toml's public span API,
 //! and the line index and string decoding that map spans inside strings back to the file.
 
 use super::*;
@@ -6,14 +6,14 @@ use super::*;
 // A spanned TOML tree
 // ---------------------------------------------------------------------------------------------
 
-/// A TOML key with its span (None only if toml gave none).
+/// A TOML key with its span (toml gives every key one; the readers fall back on the value's).
 #[derive(Debug)]
 pub(super) struct Key {
     pub(super) name: String,
     pub(super) span: Option<Range<usize>>,
 }
 
-/// A TOML value with its span. Implicit and dotted-key tables have no span in toml_edit.
+/// A TOML value with its span (an implicit or dotted-key table's is its key's).
 #[derive(Debug)]
 pub(super) struct Node {
     pub(super) span: Option<Range<usize>>,
@@ -45,210 +45,83 @@ impl Raw {
     }
 }
 
-// toml (through toml_edit) hands out spans through serde_spanned's private protocol: a
-// struct named `NAME` with fields START, END, VALUE. We speak it ourselves so that values
-// without a span (dotted-key tables) fall back to a plain value instead of failing.
-use serde_spanned::__unstable as spanned_proto;
+/// A value that toml parsed but that does not fit the tree: an integer beyond i64, or a
+/// float literal beyond the f64 range (toml leaves both to its consumer).
+#[derive(Debug)]
+pub(super) struct ValueError {
+    pub(super) span: Range<usize>,
+    pub(super) message: String,
+}
 
-pub(super) const DATETIME_FIELD: &str = "$__toml_private_datetime";
+/// The failure of [`parse_tree`].
+#[derive(Debug)]
+pub(super) enum TreeError {
+    /// The text is not TOML.
+    Toml(toml::de::Error),
+    /// The text is TOML, but holds values the tree cannot represent.
+    Values(Vec<ValueError>),
+}
 
-pub(super) struct RawVisitor;
-
-impl<'de> serde::de::Visitor<'de> for RawVisitor {
-    type Value = Raw;
-
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("any TOML value")
-    }
-    fn visit_bool<E>(self, v: bool) -> Result<Raw, E> {
-        Ok(Raw::Bool(v))
-    }
-    fn visit_i64<E>(self, v: i64) -> Result<Raw, E> {
-        Ok(Raw::Int(v))
-    }
-    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Raw, E> {
-        i64::try_from(v)
-            .map(Raw::Int)
-            .map_err(|_| E::custom("integer out of range"))
-    }
-    fn visit_f64<E>(self, v: f64) -> Result<Raw, E> {
-        Ok(Raw::Float(v))
-    }
-    fn visit_str<E>(self, v: &str) -> Result<Raw, E> {
-        Ok(Raw::Str(v.to_owned()))
-    }
-    fn visit_string<E>(self, v: String) -> Result<Raw, E> {
-        Ok(Raw::Str(v))
-    }
-    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Raw, A::Error> {
-        let mut items = Vec::new();
-        while let Some(n) = seq.next_element::<Node>()? {
-            items.push(n);
-        }
-        Ok(Raw::Array(items))
-    }
-    fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Raw, A::Error> {
-        visit_node_map(map).map(|(_, raw)| raw)
+/// Parses `src` into the spanned tree through toml's public span API
+/// (`toml::de::DeTable::parse`, every key and value a `Spanned`).
+pub(super) fn parse_tree(src: &str) -> Result<Raw, TreeError> {
+    let root = toml::de::DeTable::parse(src).map_err(TreeError::Toml)?;
+    let mut errors = Vec::new();
+    let raw = table(root.into_inner(), &mut errors);
+    if errors.is_empty() {
+        Ok(raw)
+    } else {
+        Err(TreeError::Values(errors))
     }
 }
 
-impl<'de> serde::Deserialize<'de> for Raw {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Raw, D::Error> {
-        d.deserialize_any(RawVisitor)
-    }
-}
-
-/// A map key: a table key (spanned or not), or one of the private protocol field names.
-pub(super) enum MapKey {
-    SpanStart,
-    Datetime,
-    Plain(Key),
-}
-
-pub(super) struct MapKeyVisitor;
-
-impl<'de> serde::de::Visitor<'de> for MapKeyVisitor {
-    type Value = MapKey;
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("a key")
-    }
-    fn visit_str<E>(self, v: &str) -> Result<MapKey, E> {
-        Ok(if v == spanned_proto::START_FIELD {
-            MapKey::SpanStart
-        } else if v == DATETIME_FIELD {
-            MapKey::Datetime
-        } else {
-            MapKey::Plain(Key {
-                name: v.to_owned(),
-                span: None,
+fn table(t: toml::de::DeTable<'_>, errors: &mut Vec<ValueError>) -> Raw {
+    Raw::Table(
+        t.into_iter()
+            .map(|(k, v)| {
+                let key = Key {
+                    span: Some(k.span()),
+                    name: k.into_inner().into_owned(),
+                };
+                (key, node(v, errors))
             })
-        })
-    }
-    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<MapKey, A::Error> {
-        // A spanned key: start, end, value.
-        let (mut start, mut end, mut name) = (None, None, None);
-        while let Some(k) = map.next_key::<String>()? {
-            if k == spanned_proto::START_FIELD {
-                start = Some(map.next_value::<usize>()?);
-            } else if k == spanned_proto::END_FIELD {
-                end = Some(map.next_value::<usize>()?);
-            } else {
-                name = Some(map.next_value::<String>()?);
-            }
-        }
-        let name = name.ok_or_else(|| serde::de::Error::custom("key without a name"))?;
-        let span = match (start, end) {
-            (Some(s), Some(e)) => Some(s..e),
-            _ => None,
-        };
-        Ok(MapKey::Plain(Key { name, span }))
-    }
+            .collect(),
+    )
 }
 
-impl<'de> serde::Deserialize<'de> for MapKey {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<MapKey, D::Error> {
-        d.deserialize_struct(spanned_proto::NAME, SPANNED_FIELDS, MapKeyVisitor)
-    }
-}
-
-pub(super) const SPANNED_FIELDS: &[&str] = &[
-    spanned_proto::START_FIELD,
-    spanned_proto::END_FIELD,
-    spanned_proto::VALUE_FIELD,
-];
-
-/// Reads a map that is either the spanned protocol (start/end/value) or a plain table.
-pub(super) fn visit_node_map<'de, A: serde::de::MapAccess<'de>>(
-    mut map: A,
-) -> Result<(Option<Range<usize>>, Raw), A::Error> {
-    let mut entries = Vec::new();
-    let first = map.next_key::<MapKey>()?;
-    match first {
-        None => return Ok((None, Raw::Table(entries))),
-        Some(MapKey::SpanStart) => {
-            let start = map.next_value::<usize>()?;
-            let mut end = start;
-            let mut value = None;
-            while let Some(k) = map.next_key::<String>()? {
-                if k == spanned_proto::END_FIELD {
-                    end = map.next_value::<usize>()?;
-                } else {
-                    value = Some(map.next_value::<Raw>()?);
-                }
-            }
-            let value = value.ok_or_else(|| serde::de::Error::custom("span without a value"))?;
-            return Ok((Some(start..end), value));
-        }
-        Some(MapKey::Datetime) => {
-            let _text = map.next_value::<String>()?;
-            return Ok((None, Raw::Datetime));
-        }
-        Some(MapKey::Plain(k)) => {
-            let v = map.next_value::<Node>()?;
-            entries.push((k, v));
-        }
-    }
-    while let Some(k) = map.next_key::<MapKey>()? {
-        let k = match k {
-            MapKey::Plain(k) => k,
-            MapKey::SpanStart => Key {
-                name: spanned_proto::START_FIELD.to_owned(),
-                span: None,
-            },
-            MapKey::Datetime => Key {
-                name: DATETIME_FIELD.to_owned(),
-                span: None,
-            },
-        };
-        let v = map.next_value::<Node>()?;
-        entries.push((k, v));
-    }
-    Ok((None, Raw::Table(entries)))
-}
-
-pub(super) struct NodeVisitor;
-
-impl<'de> serde::de::Visitor<'de> for NodeVisitor {
-    type Value = Node;
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("any TOML value")
-    }
-    fn visit_bool<E>(self, v: bool) -> Result<Node, E> {
-        Ok(Node::bare(Raw::Bool(v)))
-    }
-    fn visit_i64<E>(self, v: i64) -> Result<Node, E> {
-        Ok(Node::bare(Raw::Int(v)))
-    }
-    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Node, E> {
-        RawVisitor.visit_u64(v).map(Node::bare)
-    }
-    fn visit_f64<E>(self, v: f64) -> Result<Node, E> {
-        Ok(Node::bare(Raw::Float(v)))
-    }
-    fn visit_str<E>(self, v: &str) -> Result<Node, E> {
-        Ok(Node::bare(Raw::Str(v.to_owned())))
-    }
-    fn visit_string<E>(self, v: String) -> Result<Node, E> {
-        Ok(Node::bare(Raw::Str(v)))
-    }
-    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<Node, A::Error> {
-        RawVisitor.visit_seq(seq).map(Node::bare)
-    }
-    fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Node, A::Error> {
-        let (span, value) = visit_node_map(map)?;
-        Ok(Node { span, value })
-    }
-}
-
-impl Node {
-    pub(super) fn bare(value: Raw) -> Node {
-        Node { span: None, value }
-    }
-}
-
-impl<'de> serde::Deserialize<'de> for Node {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Node, D::Error> {
-        d.deserialize_struct(spanned_proto::NAME, SPANNED_FIELDS, NodeVisitor)
+fn node(v: toml::Spanned<toml::de::DeValue<'_>>, errors: &mut Vec<ValueError>) -> Node {
+    use toml::de::DeValue;
+    let span = v.span();
+    let mut bad = |what: String| {
+        errors.push(ValueError {
+            span: span.clone(),
+            message: what,
+        });
+        // A placeholder: the error fails the parse, so no reader sees it.
+        Raw::Datetime
+    };
+    let value = match v.into_inner() {
+        DeValue::String(s) => Raw::Str(s.into_owned()),
+        DeValue::Integer(i) => match i64::from_str_radix(i.as_str(), i.radix()) {
+            Ok(n) => Raw::Int(n),
+            Err(_) => bad(format!(
+                "integer `{i}` does not fit in 64 bits (write it as a float, e.g. `{}.0`)",
+                i.as_str()
+            )),
+        },
+        DeValue::Float(f) => match f.as_str().parse::<f64>() {
+            // An infinite result from finite digits is an overflow, not `inf`.
+            Ok(x) if !x.is_infinite() || f.as_str().contains("inf") => Raw::Float(x),
+            Ok(_) | Err(_) => bad(format!("float `{f}` is beyond the f64 range")),
+        },
+        DeValue::Boolean(b) => Raw::Bool(b),
+        DeValue::Datetime(_) => Raw::Datetime,
+        DeValue::Array(a) => Raw::Array(a.into_iter().map(|x| node(x, errors)).collect()),
+        DeValue::Table(t) => table(t, errors),
+    };
+    Node {
+        span: Some(span),
+        value,
     }
 }
 

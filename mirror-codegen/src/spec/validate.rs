@@ -105,7 +105,7 @@ impl<'a> Cx<'a> {
     }
 
     pub(super) fn toml_error(&mut self, e: &toml::de::Error) {
-        let span = e.span().unwrap_or(0..0);
+        let mut span = e.span().unwrap_or(0..0);
         let msg = e
             .message()
             .lines()
@@ -113,27 +113,44 @@ impl<'a> Cx<'a> {
             .filter(|l| !l.is_empty())
             .collect::<Vec<_>>()
             .join("; ");
-        let key = duplicate_key_path(&msg).unwrap_or_default();
-        let message = if msg.starts_with("duplicate key") {
-            format!("{msg} (each key may appear only once)")
-        } else if msg.is_empty() {
-            // The TOML parser gives no words for some inputs (e.g. a lone carriage return).
-            let at = self.src.get(span.start..).unwrap_or_default();
-            if at.starts_with('\r') && !at.starts_with("\r\n") {
-                "TOML syntax error: carriage return (\\r) not followed by a newline; TOML lines \
-                 end in \\n or \\r\\n"
-                    .to_string()
-            } else {
-                let c = at
-                    .chars()
-                    .next()
-                    .map_or("the end of the file".to_string(), |c| format!("{c:?}"));
-                format!("TOML syntax error: unexpected {c}")
+        if msg == "duplicate key" {
+            // toml points at the second one without naming it: name it and its table.
+            let key = duplicate_key_at(self.src, &span).unwrap_or_default();
+            let named = match key.rsplit_once('.') {
+                Some((table, k)) => format!("duplicate key `{k}` in table `{table}`"),
+                None if !key.is_empty() => format!("duplicate key `{key}`"),
+                None => msg,
+            };
+            self.err(
+                &key,
+                span,
+                format!("{named} (each key may appear only once)"),
+            );
+            return;
+        }
+        let bytes = self.src.as_bytes();
+        let message = if msg.starts_with("carriage return") {
+            // toml points just past a lone CR; point at the CR itself.
+            if bytes.get(span.start) != Some(&b'\r')
+                && span.start > 0
+                && bytes.get(span.start - 1) == Some(&b'\r')
+            {
+                span = span.start - 1..span.start;
             }
+            "TOML syntax error: carriage return (\\r) not followed by a newline; TOML lines \
+             end in \\n or \\r\\n"
+                .to_string()
+        } else if msg.is_empty() {
+            let c = self
+                .src
+                .get(span.start..)
+                .and_then(|at| at.chars().next())
+                .map_or("the end of the file".to_string(), |c| format!("{c:?}"));
+            format!("TOML syntax error: unexpected {c}")
         } else {
             format!("TOML syntax error: {msg}")
         };
-        self.err(&key, span, message);
+        self.err("", span, message);
     }
 
     pub(super) fn unknown_keys(&mut self, t: &Tbl<'_>, known: &[&str]) {
@@ -499,17 +516,35 @@ pub(super) fn bad_module_name(s: &str) -> Option<String> {
     None
 }
 
-/// The key path in a toml "duplicate key" message, if it is one.
-pub(super) fn duplicate_key_path(msg: &str) -> Option<String> {
-    let rest = msg.strip_prefix("duplicate key `")?;
-    let (key, rest) = rest.split_once('`')?;
-    match rest
-        .strip_prefix(" in table `")
-        .and_then(|r| r.split_once('`'))
-    {
-        Some((table, _)) => Some(format!("{table}.{key}")),
-        None => Some(key.to_owned()),
+/// The key path of the duplicate key at `span` of `src`: the key as written, inside the last
+/// `[table]` header before it (a header's own key if it is the header that repeats).
+pub(super) fn duplicate_key_at(src: &str, span: &Range<usize>) -> Option<String> {
+    let clean = |k: &str| -> String {
+        k.split('.')
+            .map(|p| p.trim().trim_matches(|c| c == '"' || c == '\''))
+            .collect::<Vec<_>>()
+            .join(".")
+    };
+    let key = clean(src.get(span.clone())?);
+    if key.is_empty() {
+        return None;
     }
+    let before = src.get(..span.start)?;
+    let line = &before[before.rfind('\n').map_or(0, |i| i + 1)..];
+    if line.trim_start().starts_with('[') {
+        // A table defined twice: the key is the header's own.
+        return Some(key);
+    }
+    let header = before.lines().rev().find_map(|l| {
+        let l = l.trim_start();
+        let inner = l.strip_prefix("[[").or_else(|| l.strip_prefix('['))?;
+        let end = inner.find(']')?;
+        Some(clean(&inner[..end]))
+    });
+    Some(match header {
+        Some(h) if !h.is_empty() => format!("{h}.{key}"),
+        _ => key,
+    })
 }
 
 /// The closest known key to `name`, if close enough to be a likely typo.
