@@ -87,7 +87,10 @@ mod tests {
             .map(|(n, _)| format!("{n}.toml"))
             .collect();
         names.sort();
-        assert_eq!(on_disk, names, "geometries/ and builtin_devices() list different devices");
+        assert_eq!(
+            on_disk, names,
+            "geometries/ and builtin_devices() list different devices"
+        );
         for (name, src) in mirror_codegen::builtin_devices() {
             let file = std::fs::read_to_string(dir.join(format!("{name}.toml"))).expect("read");
             assert!(

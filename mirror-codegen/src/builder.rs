@@ -1,13 +1,22 @@
 //! The `build.rs` front end: device specs in, one generated Rust file in `OUT_DIR` out.
 //!
-//! ```no_run
-//! // build.rs
-//! mirror_codegen::Builder::new()
+//! ```
+//! # let out = std::env::temp_dir().join(format!("mirror-builder-doc-{}", std::process::id()));
+//! // build.rs: device paths are relative to the crate root; the file goes to $OUT_DIR.
+//! let path = mirror_codegen::Builder::new()
 //!     .device("geometries/rectangular.toml")
+//! #   .out_dir(&out)
+//! #   .cargo_directives(false)
 //!     .compile()
 //!     .unwrap_or_else(|e| panic!("{e}"));
 //! // lib.rs: include!(concat!(env!("OUT_DIR"), "/mirror_devices.rs"));
+//! # let src = std::fs::read_to_string(&path).unwrap();
+//! # assert!(src.contains("pub mod rectangular"), "{src}");
+//! # std::fs::remove_dir_all(&out).unwrap();
 //! ```
+//!
+//! (The example runs as a doc test from this crate's root, with the crate's own copy of
+//! `geometries/rectangular.toml`, into a temporary folder instead of `$OUT_DIR`.)
 
 use std::fmt;
 use std::path::{Path, PathBuf};

@@ -1,9 +1,9 @@
 //! Proc-macro front end of mirror: a device spec in, a generated controller module out.
 //!
-//! Two forms produce the same module as the Builder and `mirror generate`:
+//! The spec as Rust tokens, γ as a Rust expression; the macro expands to the same module
+//! as the Builder and `mirror generate` (here the paper's rectangular mirror):
 //!
-//! ```ignore
-//! // Inline: the spec as Rust tokens, γ as a Rust expression.
+//! ```
 //! mirror_derive::device! {
 //!     name = tilted,
 //!     geometry { L = 230e-6, d = 12e-6, W = 500e-6, eps = 8.85e-12 },
@@ -14,11 +14,22 @@
 //!     operation { v_bias = 200.0, theta_min_deg = -0.2, theta_max_deg = 2.7 },
 //!     controller { kappa = [0.0035, 1.0, 25.0], k = [1.0, 1.0, 1.0], sigma = [0.5, 0.5] },
 //! }
-//! // From a TOML file relative to CARGO_MANIFEST_DIR (rebuilt when the file changes).
-//! mirror_derive::device_file!("geometries/rectangular.toml");
-//! // The Builder's emission options, in either form: `no_std = true`, `f32 = true`.
-//! mirror_derive::device_file!("geometries/rectangular.toml", no_std = true, f32 = true);
+//!
+//! use mirror_runtime::{Controller, Plant};
+//! assert_eq!(tilted::V_B, 200.0);
+//! assert_eq!(tilted::Device.kappa(), [0.0035, 1.0, 25.0]);
+//! // γ(θ) → 1 as θ → 0 (a removable 0/0: the module evaluates its series there).
+//! let [g, ..] = tilted::gamma_family(0.0);
+//! assert!((g - 1.0).abs() < 1e-12, "γ(0) = {g}");
+//! // At rest with V_ap = V_B the electrode torques cancel.
+//! let [_, domega, _] = tilted::Device.rhs(&[0.0, 0.0, 200.0], 200.0);
+//! assert!(domega.abs() < 1e-6, "{domega}");
 //! ```
+//!
+//! `mirror_derive::device_file!("geometries/rectangular.toml")` reads the spec from a TOML
+//! file instead, relative to `CARGO_MANIFEST_DIR` (the crate is rebuilt when the file
+//! changes). Both forms take the Builder's emission options as trailing entries:
+//! `no_std = true`, `f32 = true`.
 //!
 //! The macro is a thin shell: the inline tokens are checked (expressions at their own
 //! tokens), turned into the TOML schema, and handed to `mirror_codegen`; every error is

@@ -3,6 +3,36 @@
 //! Expressions are parsed with `syn`, hash-consed into a [`Graph`], simplified on
 //! construction, differentiated, expanded in series at removable singularities and lowered
 //! into one CSE'd straight-line [`Program`] that is either evaluated or printed as Rust.
+//!
+//! ```
+//! use mirror_symbolic::{
+//!     emit_fn, format_items, lower, parse_str, EmitOptions, Evaluator, Graph, LowerOptions, Scope,
+//! };
+//!
+//! let mut g = Graph::new();
+//! let theta = g.symbol("theta");
+//! let scope = Scope::from([("theta".to_string(), g.sym(theta))]);
+//! // An expression in Rust syntax, and its derivative, simplified as they are built.
+//! let f = parse_str(&mut g, "sin(theta) * cos(theta)", &scope).expect("parses");
+//! let df = g.derivative(f, theta);
+//! let program = lower(
+//!     &mut g,
+//!     &[("theta".into(), theta)],
+//!     &[("f".into(), f), ("df".into(), df)],
+//!     &[],
+//!     &LowerOptions::default(),
+//! )
+//! .expect("lowers");
+//! // Interpreted ...
+//! let out = Evaluator::new(&program).eval_vec(&[0.5]);
+//! assert!((out[0] - 0.5f64.sin() * 0.5f64.cos()).abs() < 1e-15);
+//! assert!((out[1] - 1.0f64.cos()).abs() < 1e-15); // d/dθ sin θ cos θ = cos 2θ
+//! // ... or as Rust (one `sin_cos` call serves both outputs).
+//! let rust = format_items(&emit_fn(&program, "f_df", "f and f′.", &EmitOptions::default()))
+//!     .expect("formats");
+//! assert!(rust.contains("pub fn f_df(theta: f64) -> [f64; 2]"), "{rust}");
+//! assert!(rust.contains("sin_cos"), "{rust}");
+//! ```
 #![deny(missing_docs)]
 
 pub mod diff;
