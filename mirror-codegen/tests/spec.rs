@@ -702,3 +702,43 @@ fn arbitrary_input_never_panics() {
         }
     }
 }
+
+#[test]
+fn spec_from_tree_reports_errors_at_the_callers_spans() {
+    use mirror_codegen::spec::tree::{Key, Node, Raw};
+    let key = |name: &str, at: usize| Key {
+        name: name.into(),
+        span: Some(at..at + 1),
+    };
+    let node = |value: Raw, at: usize| Node {
+        span: Some(at..at + 1),
+        value,
+    };
+    let device = Raw::Table(vec![
+        (key("name", 11), node(Raw::Int(5), 12)),
+        (key("descripton", 13), node(Raw::Str("x".into()), 14)),
+    ]);
+    let errors = spec_from_tree(Raw::Table(vec![(key("device", 10), node(device, 10))]))
+        .expect_err("an incomplete spec");
+    let at = |k: &str| {
+        errors
+            .iter()
+            .find(|e| e.key == k)
+            .unwrap_or_else(|| panic!("no error at {k}: {errors:#?}"))
+    };
+    assert_eq!(at("device.name").span, 12..13);
+    assert!(at("device.name").message.contains("string"), "{errors:#?}");
+    assert_eq!(at("device.descripton").span, 13..14);
+    assert!(
+        at("device.descripton")
+            .message
+            .contains("did you mean `description`?"),
+        "{errors:#?}"
+    );
+    // The missing tables are blamed on the root; errors come in span order; no text, no line.
+    assert!(errors.iter().any(|e| e.key == "capacitance"), "{errors:#?}");
+    assert!(errors
+        .windows(2)
+        .all(|w| w[0].span.start <= w[1].span.start));
+    assert!(errors.iter().all(|e| (e.line, e.column) == (1, 1)));
+}

@@ -32,8 +32,9 @@
 //! `no_std = true`, `f32 = true`.
 //!
 //! The macro is a thin shell: the inline tokens are checked (expressions at their own
-//! tokens), turned into the TOML schema, and handed to `mirror_codegen`; every error is
-//! reported at the token it concerns, combined with `syn::Error::combine`.
+//! tokens), turned into the spec's tree (`mirror_codegen::spec::tree`, each key and value
+//! spanned by its token) and validated by the one schema (`mirror_codegen::spec::spec_from_tree`);
+//! every error is reported at the token it concerns, combined with `syn::Error::combine`.
 
 use proc_macro::TokenStream;
 use proc_macro2::{Span, TokenStream as TokenStream2};
@@ -41,7 +42,10 @@ use syn::parse::{Parse, ParseStream};
 use syn::punctuated::Punctuated;
 use syn::{braced, Expr, Ident, Token};
 
+use mirror_codegen::spec::tree::{Key, Node, Raw};
+use mirror_codegen::spec::{spec_from_tree, CAPACITANCE_KEYS, DEVICE_KEYS};
 use mirror_codegen::{derive_for, module_tokens, parse_spec, ModuleOptions};
+use std::collections::BTreeMap;
 
 /// Generates a device module from an inline spec (see the crate docs for the syntax).
 #[proc_macro]
@@ -106,122 +110,160 @@ impl Parse for Spec {
     }
 }
 
-const SECTIONS: [&str; 6] = [
-    "geometry",
-    "helpers",
-    "mechanics",
-    "electrical",
-    "operation",
-    "controller",
-];
 const EXPR_KEYS: [&str; 2] = ["gamma", "c0"];
 
-/// A TOML document under construction, remembering which token each line came from.
-struct Toml {
-    text: String,
-    lines: Vec<(usize, String, Span)>,
+/// The sections the inline form takes as `section { ... }`: the schema's tables but
+/// `[device]` and `[capacitance]`, whose keys are written at the top level.
+fn sections() -> impl Iterator<Item = &'static str> {
+    mirror_codegen::spec::ROOT_KEYS
+        .iter()
+        .copied()
+        .filter(|t| *t != "device" && *t != "capacitance")
 }
 
-impl Toml {
-    fn line(&mut self, key_path: String, span: Span, text: String) {
-        self.text.push_str(&text);
-        self.text.push('\n');
-        let n = self.text.matches('\n').count();
-        self.lines.push((n, key_path, span));
+/// The spec tree under construction. Every key and value gets the span `i..i + 1`, `i` its
+/// index in `spans`, the macro token it came from: the schema's errors carry those spans
+/// back, so each one is reported at its token.
+#[derive(Default)]
+struct Tree {
+    spans: Vec<Span>,
+    /// The value token of each key path that was written (where design errors go).
+    values: BTreeMap<String, Span>,
+    /// Errors of entries that are no spec values.
+    errs: Vec<syn::Error>,
+    /// The key paths those entries leave out.
+    left_out: Vec<String>,
+}
+
+impl Tree {
+    fn at(&mut self, span: Span) -> Option<std::ops::Range<usize>> {
+        self.spans.push(span);
+        Some(self.spans.len() - 1..self.spans.len())
     }
 
-    fn span_for(&self, line: usize, key: &str) -> Span {
-        self.lines
-            .iter()
-            .find(|(_, k, _)| !key.is_empty() && k == key)
-            .or_else(|| self.lines.iter().find(|(l, _, _)| *l == line))
-            .or_else(|| {
-                let sec = key.split('.').next().unwrap_or("");
-                self.lines.iter().find(|(_, k, _)| k == sec)
-            })
-            .map(|(_, _, s)| *s)
+    fn key(&mut self, k: &Ident) -> Key {
+        Key {
+            name: k.to_string(),
+            span: self.at(k.span()),
+        }
+    }
+
+    fn node(&mut self, span: Span, value: Raw) -> Node {
+        Node {
+            span: self.at(span),
+            value,
+        }
+    }
+
+    /// The entry `k = v` at `path`, or None (an error recorded) if `v` is no spec value.
+    fn entry(&mut self, path: String, k: &Ident, v: &Expr, as_expr: bool) -> Option<(Key, Node)> {
+        match value_node(self, v, as_expr) {
+            Ok(n) => {
+                self.values.insert(path, syn::spanned::Spanned::span(v));
+                Some((self.key(k), n))
+            }
+            Err(e) => {
+                self.errs.push(e);
+                self.left_out.push(path);
+                None
+            }
+        }
+    }
+
+    /// The table `name` of the root, blamed on `span`.
+    fn table(&mut self, name: &str, span: Span, entries: Vec<(Key, Node)>) -> (Key, Node) {
+        let key = Key {
+            name: name.to_string(),
+            span: self.at(span),
+        };
+        (key, self.node(span, Raw::Table(entries)))
+    }
+
+    /// The token of an error's span.
+    fn span_of(&self, range: &std::ops::Range<usize>) -> Span {
+        self.spans
+            .get(range.start)
+            .copied()
+            .unwrap_or_else(Span::call_site)
+    }
+
+    /// The token of a key path: its value as written, also for `theta_max` written as
+    /// `theta_max_deg`, else its section.
+    fn locate(&self, key: &str) -> Span {
+        let section = key.split('.').next().unwrap_or("");
+        self.values
+            .get(key)
+            .or_else(|| self.values.get(&format!("{key}_deg")))
+            .or_else(|| self.values.get(section))
+            .copied()
             .unwrap_or_else(Span::call_site)
     }
 }
 
-fn toml_string(s: &str) -> String {
-    let mut o = String::from("\"");
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            '\n' => o.push(' '),
-            // TOML basic strings take no raw control characters (a CR in a description).
-            c if c.is_control() => o.push_str(&format!("\\u{:04X}", c as u32)),
-            c => o.push(c),
-        }
-    }
-    o.push('"');
-    o
-}
-
-/// A numeric literal (possibly negated) as TOML, or None.
-fn number(e: &Expr) -> Option<String> {
+/// A numeric literal (possibly negated), or None.
+fn number(e: &Expr) -> Option<f64> {
     match e {
         Expr::Lit(l) => match &l.lit {
-            syn::Lit::Float(f) if f.suffix().is_empty() => {
-                f.base10_parse::<f64>().ok().map(|v| format!("{v:?}"))
-            }
-            syn::Lit::Int(i) if i.suffix().is_empty() => {
-                i.base10_parse::<f64>().ok().map(|v| format!("{v:?}"))
-            }
+            syn::Lit::Float(f) if f.suffix().is_empty() => f.base10_parse::<f64>().ok(),
+            syn::Lit::Int(i) if i.suffix().is_empty() => i.base10_parse::<f64>().ok(),
             _ => None,
         },
-        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => {
-            number(&u.expr).map(|s| format!("-{s}"))
-        }
+        Expr::Unary(u) if matches!(u.op, syn::UnOp::Neg(_)) => number(&u.expr).map(|v| -v),
         Expr::Paren(p) => number(&p.expr),
         _ => None,
     }
 }
 
-fn value_toml(e: &Expr, as_expr: bool) -> syn::Result<String> {
+/// An entry's value as a tree node: an expression (as its Rust text), a number, an array of
+/// them, a string, an identifier (as a string) or a boolean.
+fn value_node(t: &mut Tree, e: &Expr, as_expr: bool) -> syn::Result<Node> {
+    let span = syn::spanned::Spanned::span(e);
     if as_expr {
-        return Ok(toml_string(&quote::quote!(#e).to_string()));
+        return Ok(t.node(span, Raw::Str(quote::quote!(#e).to_string())));
     }
-    if let Some(n) = number(e) {
-        return Ok(n);
+    if let Some(v) = number(e) {
+        return Ok(t.node(span, Raw::Float(v)));
     }
-    match e {
+    let value = match e {
         Expr::Array(a) => {
             let mut items = Vec::new();
             let mut errs = Vec::new();
             for x in &a.elems {
-                match value_toml(x, false) {
+                match value_node(t, x, false) {
                     Ok(v) => items.push(v),
                     Err(e) => errs.push(e),
                 }
             }
-            match combine(errs) {
-                Some(e) => Err(e),
-                None => Ok(format!("[{}]", items.join(", "))),
+            if let Some(e) = combine(errs) {
+                return Err(e);
             }
+            Raw::Array(items)
         }
         Expr::Lit(syn::ExprLit {
             lit: syn::Lit::Bool(b),
             ..
-        }) => Ok(b.value.to_string()),
+        }) => Raw::Bool(b.value),
         Expr::Lit(syn::ExprLit {
             lit: syn::Lit::Str(s),
             ..
-        }) => Ok(toml_string(&s.value())),
+        }) => Raw::Str(s.value()),
         Expr::Path(p) if p.path.get_ident().is_some() => {
-            Ok(toml_string(&p.path.segments[0].ident.to_string()))
+            Raw::Str(p.path.segments[0].ident.to_string())
         }
-        Expr::Lit(l) => Err(syn::Error::new_spanned(
-            l,
-            "invalid number: write a plain decimal literal such as `3.9e-6` (no suffix)",
-        )),
-        other => Err(syn::Error::new_spanned(
-            other,
-            "expected a number, an array of numbers, a string or a boolean",
-        )),
-    }
+        Expr::Lit(l) => {
+            return Err(syn::Error::new_spanned(
+                l,
+                "invalid number: write a plain decimal literal such as `3.9e-6` (no suffix)",
+            ))
+        }
+        other => {
+            return Err(syn::Error::new_spanned(
+                other,
+                "expected a number, an array of numbers, a string or a boolean",
+            ))
+        }
+    };
+    Ok(t.node(span, value))
 }
 
 fn combine(errs: Vec<syn::Error>) -> Option<syn::Error> {
@@ -271,113 +313,85 @@ fn check_expressions(spec: &Spec) -> Vec<syn::Error> {
     errs
 }
 
-/// The spec as a TOML document, and the errors of the entries that could not be written
-/// (with the key paths they leave out, so that the schema's "missing key" for them is not
-/// reported on top).
-fn to_toml(spec: &Spec) -> (Toml, Vec<syn::Error>, Vec<String>) {
-    let mut t = Toml {
-        text: String::new(),
-        lines: Vec::new(),
-    };
-    let mut errs = Vec::new();
-    let mut left_out = Vec::new();
-    let mut device = Vec::new();
-    let mut cap = Vec::new();
-    let mut sections = Vec::new();
-    let mut has_gamma = false;
+/// The spec as the schema's tree; `t.errs` gets the errors of the entries that could not be
+/// put in it, and `t.left_out` the key paths they leave out (so that the schema's "missing
+/// key" for them is not reported on top).
+fn to_tree(spec: &Spec, t: &mut Tree) -> Raw {
+    let (mut device, mut cap, mut sections_in) = (Vec::new(), Vec::new(), Vec::new());
     for e in &spec.entries {
         match e {
             Entry::Value { key, value } => {
                 let k = key.to_string();
-                match k.as_str() {
-                    "name" | "description" => device.push((key, value)),
-                    // Emission options, the same as the Builder's.
-                    "no_std" | "f32" => {}
-                    "gamma" | "c0" | "normalize" => {
-                        has_gamma |= k == "gamma";
-                        cap.push((key, value));
-                    }
-                    _ => errs.push(syn::Error::new(
+                if DEVICE_KEYS.contains(&k.as_str()) {
+                    device.push((key, value));
+                } else if CAPACITANCE_KEYS.contains(&k.as_str()) {
+                    cap.push((key, value));
+                } else if k != "no_std" && k != "f32" {
+                    // (no_std and f32 are the Builder's emission options, read below.)
+                    let known = DEVICE_KEYS.iter().chain(CAPACITANCE_KEYS);
+                    t.errs.push(syn::Error::new(
                         key.span(),
-                        format!("unknown key `{k}`: expected name, description, gamma, c0, normalize or a section ({})", SECTIONS.join(", ")),
-                    )),
+                        format!(
+                            "unknown key `{k}`: expected {} or a section ({})",
+                            known.copied().collect::<Vec<_>>().join(", "),
+                            sections().collect::<Vec<_>>().join(", ")
+                        ),
+                    ));
                 }
             }
             Entry::Section { key, entries } => {
-                if SECTIONS.contains(&key.to_string().as_str()) {
-                    sections.push((key, entries));
+                if sections().any(|s| key == s) {
+                    sections_in.push((key, entries));
                 } else {
-                    errs.push(syn::Error::new(
+                    t.errs.push(syn::Error::new(
                         key.span(),
                         format!(
                             "unknown section `{key}`: expected one of {}",
-                            SECTIONS.join(", ")
+                            sections().collect::<Vec<_>>().join(", ")
                         ),
                     ));
                 }
             }
         }
     }
-    if !has_gamma {
-        errs.push(syn::Error::new(
+    if !cap.iter().any(|(k, _)| *k == "gamma") {
+        t.errs.push(syn::Error::new(
             Span::call_site(),
             "missing `gamma = <expression in theta>`: the capacitance scaling γ(θ) is required",
         ));
+        t.left_out.push("capacitance.gamma".to_string());
     }
-    t.line("device".into(), Span::call_site(), "[device]".into());
-    for (k, v) in device {
-        match value_toml(v, false) {
-            Ok(s) => t.line(format!("device.{k}"), k.span(), format!("{k} = {s}")),
-            Err(e) => {
-                errs.push(e);
-                left_out.push(format!("device.{k}"));
-            }
-        }
-    }
-    t.line(
-        "capacitance".into(),
-        Span::call_site(),
-        "[capacitance]".into(),
-    );
-    for (k, v) in cap {
-        let as_expr = EXPR_KEYS.contains(&k.to_string().as_str()) && number(v).is_none();
-        match value_toml(v, as_expr) {
-            Ok(s) => t.line(
-                format!("capacitance.{k}"),
-                syn::spanned::Spanned::span(v),
-                format!("{k} = {s}"),
-            ),
-            Err(e) => {
-                errs.push(e);
-                left_out.push(format!("capacitance.{k}"));
-            }
-        }
-    }
-    for (sec, entries) in sections {
-        t.line(sec.to_string(), sec.span(), format!("[{sec}]"));
+    let mut root = Vec::new();
+    let d = device
+        .into_iter()
+        .filter_map(|(k, v)| t.entry(format!("device.{k}"), k, v, false))
+        .collect();
+    root.push(t.table("device", Span::call_site(), d));
+    let c = cap
+        .into_iter()
+        .filter_map(|(k, v)| {
+            let as_expr = EXPR_KEYS.contains(&k.to_string().as_str()) && number(v).is_none();
+            t.entry(format!("capacitance.{k}"), k, v, as_expr)
+        })
+        .collect();
+    root.push(t.table("capacitance", Span::call_site(), c));
+    for (sec, entries) in sections_in {
+        t.values.insert(sec.to_string(), sec.span());
+        let mut items = Vec::new();
         for x in entries {
             match x {
-                Entry::Value { key, value } => match value_toml(value, *sec == "helpers") {
-                    Ok(s) => t.line(
-                        format!("{sec}.{key}"),
-                        syn::spanned::Spanned::span(value),
-                        format!("{key} = {s}"),
-                    ),
-                    Err(e) => {
-                        errs.push(e);
-                        left_out.push(format!("{sec}.{key}"));
-                    }
-                },
-                Entry::Section { key, .. } => {
-                    errs.push(syn::Error::new(key.span(), "sections do not nest"))
+                Entry::Value { key, value } => {
+                    let path = format!("{sec}.{key}");
+                    items.extend(t.entry(path, key, value, *sec == "helpers"));
                 }
+                Entry::Section { key, .. } => t
+                    .errs
+                    .push(syn::Error::new(key.span(), "sections do not nest")),
             }
         }
+        root.push(t.table(&sec.to_string(), sec.span(), items));
     }
-    if !has_gamma {
-        left_out.push("capacitance.gamma".into());
-    }
-    (t, errs, left_out)
+    Raw::Table(root)
 }
 
 /// Derives and checks the design; every error (derivation or failed check) is placed at
@@ -419,19 +433,20 @@ fn already_reported(key: &str, left_out: &[String]) -> bool {
 
 fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
     // Every error of the spec at once, as the TOML path reports them: the expressions at
-    // their tokens, the entries that are not TOML values, and the schema's checks of the rest.
+    // their tokens, the entries that are no spec values, and the schema's checks of the rest.
     let mut errs = check_expressions(&spec);
-    let (toml, toml_errs, left_out) = to_toml(&spec);
-    errs.extend(toml_errs);
-    let parsed = match parse_spec(&toml.text) {
+    let mut tree = Tree::default();
+    let root = to_tree(&spec, &mut tree);
+    errs.append(&mut tree.errs);
+    let parsed = match spec_from_tree(root) {
         Ok(p) => Some(p),
         Err(es) => {
             errs.extend(
                 es.iter()
-                    .filter(|e| !already_reported(&e.key, &left_out))
+                    .filter(|e| !already_reported(&e.key, &tree.left_out))
                     .map(|e| {
                         syn::Error::new(
-                            toml.span_for(e.line, &e.key),
+                            tree.span_of(&e.span),
                             format!("{} (key `{}`)", e.message, e.key),
                         )
                     }),
@@ -449,15 +464,10 @@ fn expand_inline(spec: Spec) -> syn::Result<TokenStream2> {
     let (Some(parsed), Ok(options)) = (parsed, options) else {
         return Err(syn::Error::new(Span::call_site(), "invalid spec"));
     };
-    // A design error names a key; `theta_max` may have been written as `theta_max_deg`.
-    let locate = |key: &str| -> Span {
-        if toml.lines.iter().any(|(_, k, _)| k == key) {
-            toml.span_for(0, key)
-        } else {
-            toml.span_for(0, &format!("{key}_deg"))
-        }
-    };
-    design_module(&parsed, &options, &locate, &|e| e.to_string())
+    // A design error names a key: it is reported at that key's value.
+    design_module(&parsed, &options, &|key| tree.locate(key), &|e| {
+        e.to_string()
+    })
 }
 
 /// `no_std = true` and `f32 = true` at the top level of the inline form.

@@ -15,8 +15,10 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 mod tables;
-mod tree;
+pub mod tree;
 mod validate;
+
+pub use validate::{CAPACITANCE_KEYS, DEVICE_KEYS, ROOT_KEYS};
 
 use tree::*;
 use validate::*;
@@ -498,6 +500,21 @@ pub fn load_spec(path: &Path) -> Result<DeviceSpec, SpecLoadError> {
 
 /// Parses and validates a device spec; on failure returns every error found, by position.
 pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
+    validate_tree(source, None)
+}
+
+/// Validates a spec given as a tree instead of TOML text (what the proc-macro builds from its
+/// tokens), with the same schema and messages as [`parse_spec`]. `root` is a
+/// [`tree::Raw::Table`] of the TOML document's tables. Its spans are the caller's own
+/// positions (e.g. token numbers `i..i + 1`): each error carries the span of the key or
+/// value it concerns in [`SpecError::span`], errors come ordered by span, and their line and
+/// column refer to no text (always 1:1).
+pub fn spec_from_tree(root: tree::Raw) -> Result<DeviceSpec, Vec<SpecError>> {
+    validate_tree("", Some(root))
+}
+
+/// Validates `root`, or the tree parsed from `source` when `root` is None.
+fn validate_tree(source: &str, root: Option<Raw>) -> Result<DeviceSpec, Vec<SpecError>> {
     let mut cx = Cx {
         src: source,
         lines: LineIndex::new(source),
@@ -505,7 +522,7 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
         suggested: Vec::new(),
         locations: BTreeMap::new(),
     };
-    let root: Raw = match parse_tree(source) {
+    let root: Raw = match root.map_or_else(|| parse_tree(source), Ok) {
         Ok(r) => r,
         Err(TreeError::Toml(e)) => {
             cx.toml_error(&e);

@@ -1,33 +1,47 @@
-//! The spanned TOML tree: keys and values with their byte spans, from toml's public span API,
-//! and the line index and string decoding that map spans inside strings back to the file.
+//! The spanned tree a spec is validated from: keys and values with their spans. A TOML file
+//! becomes one through toml's public span API ([`parse_spec`]); the proc-macro builds one
+//! from its tokens ([`spec_from_tree`]). Also the line index and string decoding that map
+//! spans inside strings back to the file.
 
 use super::*;
 // ---------------------------------------------------------------------------------------------
 // A spanned TOML tree
 // ---------------------------------------------------------------------------------------------
 
-/// A TOML key with its span (toml gives every key one; the readers fall back on the value's).
+/// A key with its span (toml gives every key one; the readers fall back on the value's).
 #[derive(Debug)]
-pub(super) struct Key {
-    pub(super) name: String,
-    pub(super) span: Option<Range<usize>>,
+pub struct Key {
+    /// The key as written (unquoted).
+    pub name: String,
+    /// Its byte range in the source, or the caller's own position for [`spec_from_tree`].
+    pub span: Option<Range<usize>>,
 }
 
-/// A TOML value with its span (an implicit or dotted-key table's is its key's).
+/// A value with its span (an implicit or dotted-key table's is its key's).
 #[derive(Debug)]
-pub(super) struct Node {
-    pub(super) span: Option<Range<usize>>,
-    pub(super) value: Raw,
+pub struct Node {
+    /// Its byte range in the source, or the caller's own position for [`spec_from_tree`].
+    pub span: Option<Range<usize>>,
+    /// The value.
+    pub value: Raw,
 }
 
+/// A TOML value.
 #[derive(Debug)]
-pub(super) enum Raw {
+pub enum Raw {
+    /// A string (expressions are strings too).
     Str(String),
+    /// An integer.
     Int(i64),
+    /// A float.
     Float(f64),
+    /// A boolean.
     Bool(bool),
+    /// A datetime (no key of the schema takes one).
     Datetime,
+    /// An array.
     Array(Vec<Node>),
+    /// A table, entries in the order written.
     Table(Vec<(Key, Node)>),
 }
 

@@ -56,7 +56,8 @@ pub(super) enum Bound {
     Any,
 }
 
-pub(super) const ROOT_KEYS: &[&str] = &[
+/// The tables of a spec, in the order the schema reads them.
+pub const ROOT_KEYS: &[&str] = &[
     "device",
     "geometry",
     "helpers",
@@ -66,8 +67,10 @@ pub(super) const ROOT_KEYS: &[&str] = &[
     "operation",
     "controller",
 ];
-pub(super) const DEVICE_KEYS: &[&str] = &["name", "description"];
-pub(super) const CAPACITANCE_KEYS: &[&str] = &["gamma", "c0", "normalize"];
+/// The keys of `[device]`.
+pub const DEVICE_KEYS: &[&str] = &["name", "description"];
+/// The keys of `[capacitance]`.
+pub const CAPACITANCE_KEYS: &[&str] = &["gamma", "c0", "normalize"];
 pub(super) const MECHANICS_KEYS: &[&str] = &["k", "omega_n", "j", "zeta", "b"];
 pub(super) const ELECTRICAL_KEYS: &[&str] = &["r", "cp"];
 pub(super) const OPERATION_KEYS: &[&str] = &[
