@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Cold-build timings: `cargo build --release` and `cargo test --workspace` from an empty
 # target directory, each with cargo's --timings report (an HTML file per build, listing
-# every crate's compile time).
+# every crate's compile time), then the test run (each line stamped with the seconds since
+# the script began) and `cargo package --workspace` as .ci/run runs them.
 #
 #   scripts/cold-timings.sh [SOURCE_DIR] [TARGET_DIR]
 #
@@ -44,5 +45,8 @@ stamped() { "$@" 2>&1 | while IFS= read -r l; do printf '%5d %s\n' "$SECONDS" "$
 step "cargo test --workspace (run, after the compile)" stamped cargo test --workspace
 grep -E "Running|Doc-tests|test result" "$reports/cargo test --workspace (run, after the compile).log" \
     >"$reports/test-runs.txt" || true
+# As .ci/run does it, after the tests in the same target directory.
+step "cargo package --workspace (verify, after the tests)" \
+    cargo package --workspace --exclude firmware-build --exclude mirror-no-std
 if [ "${KEEP_TARGET:-0}" != 1 ]; then rm -rf "$target"; fi
 echo "reports: $reports"
