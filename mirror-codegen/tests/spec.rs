@@ -399,6 +399,20 @@ fn malformed_cases() -> Vec<Case> {
             "finite",
         ),
         (
+            "integer beyond i64",
+            with_line(10, "k = 99999999999999999999"),
+            "",
+            10,
+            "TOML syntax error: integer `99999999999999999999` does not fit in 64 bits",
+        ),
+        (
+            "float literal beyond f64",
+            with_line(10, "k = 1e999"),
+            "",
+            10,
+            "TOML syntax error: float `1e999` is beyond the f64 range",
+        ),
+        (
             "infinite",
             with_line(10, "k = inf"),
             "mechanics.k",
