@@ -8,7 +8,8 @@
 #
 # SOURCE_DIR defaults to this checkout, TARGET_DIR to SOURCE_DIR/target/cold (under target/,
 # which git and the tests ignore; removed first, and again at the end unless KEEP_TARGET=1).
-# The reports (cargo's --timings HTML, the logs, summary.txt) go to TARGET_DIR-reports/. Honours CARGO_BUILD_JOBS (e.g. CARGO_BUILD_JOBS=2 for a 2-core CI).
+# The reports (cargo's --timings HTML, the logs, summary.txt) go to TARGET_DIR-reports/.
+# STEPS picks steps (default "release compile run package"; run and package need compile). Honours CARGO_BUILD_JOBS (e.g. CARGO_BUILD_JOBS=2 for a 2-core CI).
 # Prints one line per step, `step: N s`, wall-clock time; on a shared machine these are
 # upper bounds.
 set -euo pipefail
@@ -34,19 +35,23 @@ step() {
 }
 echo "jobs: ${CARGO_BUILD_JOBS:-all cores} ($(nproc) cores), $(date -u +%FT%TZ), $(git rev-parse --short HEAD 2>/dev/null || echo no-git)" \
     | tee "$reports/summary.txt"
-step "cargo build --release (cold)" cargo build --release --timings
-cp "$target"/cargo-timings/cargo-timing.html "$reports/release.html"
-rm -rf "$target"
+steps=" ${STEPS:-release compile run package} "
+if [[ $steps == *" release "* ]]; then
+    step "cargo build --release (cold)" cargo build --release --timings
+    cp "$target"/cargo-timings/cargo-timing.html "$reports/release.html"
+    rm -rf "$target"
+fi
+[[ $steps == *" compile "* ]] || { rm -rf "$target"; exit 0; }
 step "cargo test --workspace --no-run (cold compile)" cargo test --workspace --no-run --timings
 cp "$target"/cargo-timings/cargo-timing.html "$reports/test-compile.html"
 # Each output line prefixed with the seconds since the run began: the gap between one
 # `Running` line and the next is that test binary's time (macro_ui's includes trybuild's build).
 stamped() { "$@" 2>&1 | while IFS= read -r l; do printf '%5d %s\n' "$SECONDS" "$l"; done; return "${PIPESTATUS[0]}"; }
-step "cargo test --workspace (run, after the compile)" stamped cargo test --workspace
+[[ $steps == *" run "* ]] && step "cargo test --workspace (run, after the compile)" stamped cargo test --workspace
 grep -E "Running|Doc-tests|test result" "$reports/cargo test --workspace (run, after the compile).log" \
     >"$reports/test-runs.txt" || true
 # As .ci/run does it, after the tests in the same target directory.
-step "cargo package --workspace (verify, after the tests)" \
+[[ $steps == *" package "* ]] && step "cargo package --workspace (verify, after the tests)" \
     cargo package --workspace --exclude firmware-build --exclude mirror-no-std
 if [ "${KEEP_TARGET:-0}" != 1 ]; then rm -rf "$target"; fi
 echo "reports: $reports"

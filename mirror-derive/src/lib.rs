@@ -157,10 +157,12 @@ impl Tree {
 
     /// The entry `k = v` at `path`, or None (an error recorded) if `v` is no spec value.
     fn entry(&mut self, path: String, k: &Ident, v: &Expr, as_expr: bool) -> Option<(Key, Node)> {
+        // The key's span first: errors come in span order, as in a file.
+        let key = self.key(k);
         match value_node(self, v, as_expr) {
             Ok(n) => {
                 self.values.insert(path, syn::spanned::Spanned::span(v));
-                Some((self.key(k), n))
+                Some((key, n))
             }
             Err(e) => {
                 self.errs.push(e);
