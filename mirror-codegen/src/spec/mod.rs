@@ -16,8 +16,10 @@ use std::path::{Path, PathBuf};
 
 mod electrodes;
 mod tables;
-mod tree;
+pub mod tree;
 mod validate;
+
+pub use validate::{CAPACITANCE_KEYS, DEVICE_KEYS, ROOT_KEYS};
 
 use tree::*;
 use validate::*;
@@ -492,23 +494,27 @@ pub const MAX_NAMES: usize = 1000;
 pub const MAX_MAGNITUDE: f64 = 1e30;
 
 /// The built-in devices as (name, TOML source), `rectangular` first.
+///
+/// The sources are the crate's own copies (`mirror-codegen/geometries/`, so that the packaged
+/// crate builds); the workspace's `geometries/*.toml` must match them byte for byte (a unit
+/// test of the `mirror` crate, `builtin::tests`, checks it).
 pub fn builtin_devices() -> &'static [(&'static str, &'static str)] {
     const BUILTINS: &[(&str, &str)] = &[
         (
             "rectangular",
-            include_str!("../../../geometries/rectangular.toml"),
+            include_str!("../../geometries/rectangular.toml"),
         ),
         (
             "parallel_plate",
-            include_str!("../../../geometries/parallel_plate.toml"),
+            include_str!("../../geometries/parallel_plate.toml"),
         ),
         (
             "partial_electrode",
-            include_str!("../../../geometries/partial_electrode.toml"),
+            include_str!("../../geometries/partial_electrode.toml"),
         ),
         (
             "one_sided",
-            include_str!("../../../geometries/one_sided.toml"),
+            include_str!("../../geometries/one_sided.toml"),
         ),
     ];
     BUILTINS
@@ -619,6 +625,21 @@ pub fn load_spec(path: &Path) -> Result<DeviceSpec, SpecLoadError> {
 
 /// Parses and validates a device spec; on failure returns every error found, by position.
 pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
+    validate_tree(source, None)
+}
+
+/// Validates a spec given as a tree instead of TOML text (what the proc-macro builds from its
+/// tokens), with the same schema and messages as [`parse_spec`]. `root` is a
+/// [`tree::Raw::Table`] of the TOML document's tables. Its spans are the caller's own
+/// positions (e.g. token numbers `i..i + 1`): each error carries the span of the key or
+/// value it concerns in [`SpecError::span`], errors come ordered by span, and their line and
+/// column refer to no text (always 1:1).
+pub fn spec_from_tree(root: tree::Raw) -> Result<DeviceSpec, Vec<SpecError>> {
+    validate_tree("", Some(root))
+}
+
+/// Validates `root`, or the tree parsed from `source` when `root` is None.
+fn validate_tree(source: &str, root: Option<Raw>) -> Result<DeviceSpec, Vec<SpecError>> {
     let mut cx = Cx {
         src: source,
         lines: LineIndex::new(source),
@@ -626,10 +647,16 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
         suggested: Vec::new(),
         locations: BTreeMap::new(),
     };
-    let root: Raw = match toml::from_str(source) {
+    let root: Raw = match root.map_or_else(|| parse_tree(source), Ok) {
         Ok(r) => r,
-        Err(e) => {
+        Err(TreeError::Toml(e)) => {
             cx.toml_error(&e);
+            return Err(cx.finish_err());
+        }
+        Err(TreeError::Values(es)) => {
+            for e in es {
+                cx.err("", e.span, format!("TOML syntax error: {}", e.message));
+            }
             return Err(cx.finish_err());
         }
     };
