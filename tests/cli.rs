@@ -1069,3 +1069,120 @@ fn explain_prints_the_libraries_explanation() {
         );
     }
 }
+
+/// Output feedback from the command line: `--observer` reads θ and V_ap only, `check`
+/// reports the observer and the internal states, `simulate` tracks the paper's scan with the
+/// observer's states as CSV columns, and an unknown kind is a one-line input error.
+#[test]
+fn observer_flag_runs_output_feedback() {
+    let c = json(&["check", "--observer", "extended_state", "--json"], 0);
+    assert_eq!(c["observer"]["kind"], "extended_state");
+    assert_eq!(c["measured_states"], serde_json::json!(["theta", "vap"]));
+    let names: Vec<&str> = c["controller_states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["theta_hat", "omega_hat", "d_hat"]);
+    assert_eq!(c["conditions"]["obs"], true);
+    let dir = scratch("observer");
+    let csv = dir.join("trace.csv");
+    let v = json(
+        &[
+            "simulate",
+            "--observer",
+            "high_gain",
+            "--json",
+            "--csv",
+            csv.to_str().unwrap(),
+        ],
+        0,
+    );
+    assert_eq!(v["stop_reason"], "completed");
+    assert!(f(&v["max_tracking_error_rad"]) < 1e-9, "{v}");
+    assert_eq!(v["control"], "continuous");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(header.ends_with(",theta_hat,omega_hat"), "{header}");
+    // ω̂ follows ω on the nominal plant: column 2 (ω) against the last (ω̂).
+    let worst = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (c[2] - c[c.len() - 1]).abs()
+        })
+        .fold(0.0, f64::max);
+    // Measured 2.3e-5 rad/s of a 6.9 rad/s peak (integration tolerance, rtol 1e-9).
+    assert!(worst < 1e-4, "max |ω̂ − ω| = {worst:e} rad/s");
+    assert_bad_input(
+        &["check", "--observer", "kalman"],
+        "unknown observer kind `kalman`",
+    );
+}
+
+/// The one-sided built-in through the CLI: checked (with what the missing bias costs),
+/// generated, simulated on its default set-points (starting at the first one, inside the
+/// range), and the scan, which starts at θ = 0 outside its range, refused with exit 2.
+#[test]
+fn one_sided_builtin_is_checked_generated_and_simulated() {
+    let o = mirror(&["check", "--device", "one_sided"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("drive layout                  one-sided"),
+        "{text}"
+    );
+    assert!(
+        text.contains("what the missing bias costs   no θ ≤ 0 can be held"),
+        "{text}"
+    );
+    let j = json(&["check", "--device", "one_sided", "--json"], 0);
+    assert_eq!(j["drive_layout"]["one_sided"], true);
+    assert_eq!(
+        j["drive_layout"]["electrodes"].as_array().map(Vec::len),
+        Some(1)
+    );
+    let r = json(&["check", "--json"], 0);
+    assert_eq!(r["drive_layout"]["one_sided"], false);
+    assert_eq!(r["drive_layout"]["electrodes"][1]["mirror_of"], "positive");
+    assert_eq!(r["drive_layout"]["electrodes"][1]["voltage_v"], 200.0);
+    let o = mirror(&["generate", "--device", "one_sided"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("pub mod one_sided"));
+    for law in ["barrier_backstepping", "flatness_feedback"] {
+        let s = simulate(&[
+            "--device",
+            "one_sided",
+            "--scenario",
+            "setpoint",
+            "--law",
+            law,
+        ]);
+        assert_eq!(s["stop_reason"], "completed", "{law}");
+        assert_eq!(s["barrier_violated"], false, "{law}");
+        let x0 = s["x0"][0].as_f64().expect("θ(0)");
+        assert!(
+            (x0 - 1.5f64.to_radians()).abs() < 1e-15,
+            "{law}: starts at {x0}"
+        );
+        let e = s["max_tracking_error_rad"].as_f64().expect("error");
+        assert!(e < 1e-10, "{law}: {e}");
+    }
+    let o = mirror(&["simulate", "--device", "one_sided", "--scenario", "scan"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("the scan runs from θ = 0, outside the operating range"));
+    // The paper's scenarios start at the flat position too: refused before anything is written.
+    let out = scratch("one_sided_paper").join("out");
+    let o = mirror(&[
+        "paper",
+        "--device",
+        "one_sided",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the paper's scenarios start at θ = 0"));
+    assert!(!out.exists(), "nothing is written");
+}

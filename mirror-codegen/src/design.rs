@@ -93,8 +93,10 @@ pub struct Params {
     pub r: f64,
     /// Cp, F.
     pub cp: f64,
-    /// V_B, V.
+    /// V_B, V: the fixed electrode's voltage (0 when the layout has none).
     pub v_bias: f64,
+    /// Whether the layout has a fixed (bias) electrode, C0·γ(−θ) at V_B.
+    pub bias_electrode: bool,
     /// θ_min, rad.
     pub theta_min: f64,
     /// θ_max, rad.
@@ -237,6 +239,10 @@ pub struct Design {
     pub lyapunov: Program,
     /// θ ↦ v_ap*(θ), the static v_ap = V_ap² holding θ at the bias (may be negative).
     pub static_vap2: Program,
+    /// (θ, V_B) ↦ the statics ([`crate::statics::STATICS_OUTPUTS`]): static v_ap, the
+    /// stiffness with V_ap held and at V_ap = V_B, the bias's softening, derived from the
+    /// actuator stage with V_B as an input.
+    pub statics: Program,
     /// The graph every program came from (for further derivations, e.g. statics).
     pub graph: Graph,
     /// γ as a kernel of the graph.
@@ -251,8 +257,15 @@ pub struct Design {
     pub controller_inputs: Vec<String>,
     /// Controller inputs ↦ ẋ_c (one output per internal state), when there are any.
     pub controller_state: Option<Program>,
+    /// Controller inputs and `dt` ↦ the controller's outputs, then x_c after one classical
+    /// RK4 step of `dt` with the measurement and the reference held
+    /// (`StatefulController::sample`): one program per sample, so that what depends only on
+    /// the measurement is computed once.
+    pub controller_step: Option<Program>,
     /// The observer, when there is one: its kind and ω_o (rad/s).
     pub observer: Option<(crate::spec::ObserverKind, f64)>,
+    /// The observer's gains l1, l2 (, l3) of (s + ω_o)ⁿ (empty without an observer).
+    pub observer_gains: Vec<f64>,
     /// (θ, ω, V_ap, y_d…y_d‴, x_c) ↦ (z1, z2, z3, α2) with the true states, for monitoring,
     /// when the controller's own outputs use estimates (an observer).
     pub monitor: Option<Program>,
@@ -320,7 +333,14 @@ pub(crate) fn build_expressions(
 ) -> Result<(NodeId, f64, Scope), Vec<DesignError>> {
     let mut scope = Scope::new();
     for p in &spec.geometry {
-        let c = geometry.node(g, &format!("{GEOMETRY_PREFIX}{}", p.name), p.value);
+        // The geometry is γ's: constants (folded into γ's series) or, for the explanation,
+        // symbols.
+        let c = match geometry {
+            crate::actuator::Quantities::Values | crate::actuator::Quantities::ValuesExcept(_) => {
+                g.constant(p.value)
+            }
+            crate::actuator::Quantities::Symbols => g.var(&format!("{GEOMETRY_PREFIX}{}", p.name)),
+        };
         scope.insert(p.name.clone(), c);
     }
     let theta = g.var("theta");
@@ -489,6 +509,11 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     derive_inner(spec, eps).map_err(|es| {
         es.into_iter()
             .map(|mut e| {
+                // Stages name γ by its shorthand key; an `[[electrode]]` layout writes it as
+                // the amplifier electrode's `gamma`.
+                if e.key == "capacitance.gamma" {
+                    e.key.clone_from(&spec.capacitance.gamma.key);
+                }
                 if e.location.is_none() {
                     e.location = spec.location(&e.key).map(|l| (l.line, l.column));
                 }
@@ -588,6 +613,31 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
             lower_err,
         )?)
     };
+    let controller_step = if out.states.is_empty() {
+        None
+    } else {
+        let dt = g.symbol("dt");
+        let next = rk4_step(&mut g, &out.states, dt);
+        let mut step_in = ctrl_in.clone();
+        step_in.push(("dt".to_string(), dt));
+        // The law's outputs first, then x_c one step on: one program per sample.
+        let mut named = out.outputs.clone();
+        named.extend(
+            out.states
+                .iter()
+                .zip(next)
+                .map(|(s, e)| (format!("next_{}", s.name), e)),
+        );
+        ensure_budget(&g, &gkey, "the controller's RK4 state update")?;
+        let r = lower(&mut g, &step_in, &named, &act.branches, &lower_opts);
+        Some(staged(
+            &g,
+            &gkey,
+            "the controller's RK4 state update",
+            r,
+            lower_err,
+        )?)
+    };
     // Monitoring programs read the true states (all three) and x_c.
     let mut mon_in: Vec<(String, SymbolId)> = act
         .state_names
@@ -618,6 +668,8 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
     let lyapunov = staged(&g, &gkey, "the Lyapunov function", r, lower_err)?;
     let static_vap2 = crate::checks::static_vap2(&mut g, &act, &form)?;
     let mut checks = crate::checks::run(&mut g, &act, &static_vap2)?;
+    // On a scratch copy: the statics add nothing to the graph the modules are emitted from.
+    let statics = crate::statics::derive(&mut g.clone(), &act)?;
     let controller_states: Vec<ControllerState> = out
         .states
         .iter()
@@ -657,6 +709,7 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         controller,
         lyapunov,
         static_vap2,
+        statics,
         graph: g,
         gamma: act.gamma,
         g2_abs_max: form.g2_abs_max,
@@ -664,6 +717,11 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         controller_states,
         controller_inputs: ctrl_in.into_iter().map(|(n, _)| n).collect(),
         controller_state,
+        controller_step,
+        observer_gains: attached
+            .as_ref()
+            .map(|a| a.gains.clone())
+            .unwrap_or_default(),
         observer: attached.map(|a| (spec.observer.expect("attached").kind, a.omega_o)),
         monitor,
     })
@@ -687,6 +745,37 @@ pub fn consistent_inputs(
         "d_hat" => 0.0,
         _ => s.initial,
     }));
+}
+
+/// x_c + dt/6·(k1 + 2k2 + 2k3 + k4), the classical RK4 step of the states' derivatives with
+/// everything else held, as expressions of the states' symbols and `dt`.
+fn rk4_step(g: &mut Graph, states: &[crate::law::LawState], dt: SymbolId) -> Vec<NodeId> {
+    let dtn = g.sym(dt);
+    let x: Vec<NodeId> = states.iter().map(|s| g.sym(s.symbol)).collect();
+    let f: Vec<NodeId> = states.iter().map(|s| s.derivative).collect();
+    let at = |g: &mut Graph, k: &[NodeId], h: f64| -> Vec<NodeId> {
+        let hdt = g.scale(h, dtn);
+        let mut map = BTreeMap::new();
+        for (i, s) in states.iter().enumerate() {
+            let step = g.mul(hdt, k[i]);
+            map.insert(s.symbol, g.add(x[i], step));
+        }
+        f.iter().map(|e| g.substitute(*e, &map)).collect()
+    };
+    let k1 = f.clone();
+    let k2 = at(g, &k1, 0.5);
+    let k3 = at(g, &k2, 0.5);
+    let k4 = at(g, &k3, 1.0);
+    let sixth = g.scale(1.0 / 6.0, dtn);
+    (0..states.len())
+        .map(|i| {
+            let two_k2 = g.scale(2.0, k2[i]);
+            let two_k3 = g.scale(2.0, k3[i]);
+            let sum = g.sum(&[k1[i], two_k2, two_k3, k4[i]]);
+            let inc = g.mul(sixth, sum);
+            g.add(x[i], inc)
+        })
+        .collect()
 }
 
 /// The law's outputs and state derivatives read only measured states, the reference and
@@ -746,6 +835,18 @@ impl Design {
             });
         };
         let ch = &self.checks;
+        // One-sided: θ = 0 is held by V_ap = 0, where the drive gain g3 ∝ V_ap vanishes,
+        // and no θ < 0 can be held at all (the only torque pulls towards θ > 0).
+        let one_sided_at_flat = !self.params.bias_electrode && self.params.theta_min <= 0.0;
+        if one_sided_at_flat {
+            push(
+                "operation.theta_min",
+                format!(
+                    "θ_min = {:.4}°: without a fixed (bias) electrode the flat position θ = 0 is held by V_ap = 0, where the drive gain g3 = ∂v̇_ap/∂V_sp vanishes (the laws divide by it), and no θ < 0 can be held; operate on θ_min > 0 (a bias electrode, `drive = \"fixed\"` with `mirror_of`, buys the range around θ = 0)",
+                    self.params.theta_min.to_degrees()
+                ),
+            );
+        }
         if !ch.structural_assumption_holds {
             let key = if self.params.theta_max >= -self.params.theta_min {
                 "operation.theta_max"
@@ -805,7 +906,11 @@ impl Design {
         };
         for c in self.conditions.iter().filter(|c| !c.holds) {
             push(
-                gains_key,
+                if c.label == "(obs)" {
+                    "observer.bandwidth_hz"
+                } else {
+                    gains_key
+                },
                 format!(
                     "gain condition {} fails: {:.6e} < required {:.6e}",
                     c.label, c.value, c.bound
@@ -813,22 +918,31 @@ impl Design {
             );
         }
         let vap_sign = &self.gain_signs[1];
-        if !vap_sign.holds {
+        if !vap_sign.holds && !one_sided_at_flat {
             push(
                 "electrical.cp",
                 format!(
                     "the drive gain g3 = ∂v̇_ap/∂V_sp (state v_ap) must be finite and positive on \
-                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = V_B)",
+                     [θ_min, θ_max]; it fails at θ = {:.4}° (range [{:e}, {:e}] at V_ap = {})",
                     vap_sign.first_failure.unwrap_or(f64::NAN).to_degrees(),
                     vap_sign.range[0],
-                    vap_sign.range[1]
+                    vap_sign.range[1],
+                    if self.params.bias_electrode {
+                        "V_B"
+                    } else {
+                        "the static V_ap(θ)"
+                    }
                 ),
             );
         }
         // A γ that is not positive or not finite is the culprit, not the bias.
-        if ch.infeasible_static_angles > 0 && gamma_positive && ch.domain.is_none() {
+        if ch.infeasible_static_angles > 0
+            && gamma_positive
+            && ch.domain.is_none()
+            && !one_sided_at_flat
+        {
             push(
-                "operation.v_bias",
+                &self.spec.bias_key(),
                 format!(
                     "{} angles of the range cannot be held statically at V_B = {} V (no real V_ap)",
                     ch.infeasible_static_angles, self.params.v_bias

@@ -2,6 +2,8 @@
 //! series branch, the plant, the controller, the Lyapunov function, and a `Device` type
 //! implementing the runtime's `Plant` and `Controller` traits.
 
+use std::collections::BTreeMap;
+
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
 
@@ -21,6 +23,9 @@ pub struct ModuleOptions {
     pub no_std: bool,
     /// Path of the runtime crate in the generated code.
     pub runtime_path: String,
+    /// Write the spec's parameters and gains into the bodies as literals instead of naming
+    /// the module's consts (the same values; for measuring that naming them costs nothing).
+    pub literal_consts: bool,
 }
 
 impl Default for ModuleOptions {
@@ -29,6 +34,7 @@ impl Default for ModuleOptions {
             float: FloatTy::F64,
             no_std: false,
             runtime_path: "::mirror_runtime".into(),
+            literal_consts: false,
         }
     }
 }
@@ -65,6 +71,11 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         },
         // From the parsed path, so that an invalid `runtime_path` falls back consistently.
         libm_path: format!("{}::libm", quote!(#rt)).replace(' ', ""),
+        constants: if opts.literal_consts {
+            BTreeMap::new()
+        } else {
+            const_names(design)
+        },
     };
     let name = Ident::new(&design.spec.name, Span::call_site());
     let consts = consts_block(design, opts);
@@ -77,7 +88,38 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     );
     let law = crate::law::law(design.law).expect("a design's law is registered");
     let controller = emit_fn(&design.controller, "controller", law.controller_doc(), &eo);
-    let lyap = emit_fn(&design.lyapunov, "lyapunov", law.lyapunov_doc(), &eo);
+    let lyap = emit_fn(
+        &design.lyapunov,
+        "lyapunov",
+        &lyapunov_doc(design, law.lyapunov_doc()),
+        &eo,
+    );
+    let state_fn = design.controller_state.as_ref().map(|p| {
+        emit_fn(
+            p,
+            "controller_state",
+            "Derivative ẋ_c of the controller's internal state (`STATE_NAMES` order) from the same inputs as `controller`.",
+            &eo,
+        )
+    });
+    let step_fn = design.controller_step.as_ref().map(|p| {
+        emit_fn(
+            p,
+            "controller_sample",
+            "One sample (`StatefulController::sample`): the five outputs of `controller`, then x_c after one classical RK4 step of `dt` with the measurement and the reference held, from the inputs of `controller` and `dt`; what depends only on the measurement is computed once.",
+            &eo,
+        )
+    });
+    let device_law = device_law_impl(design, &rt, &ty, opts.float);
+    let sampling = design.spec.controller.sample_rate_hz.map(|r| {
+        let (rl, tl) = (literal(r, f), literal(1.0 / r, f));
+        quote! {
+            /// The declared firmware sample rate, `[controller] sample_rate_hz`, in Hz.
+            pub const SAMPLE_RATE_HZ: #ty = #rl;
+            /// The sample period T = 1/`SAMPLE_RATE_HZ` to pass to `Sampled::step`, in s.
+            pub const SAMPLE_PERIOD: #ty = #tl;
+        }
+    });
     let doc = module_doc(design);
     quote! {
         #doc
@@ -88,6 +130,8 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             #family
             #plant
             #controller
+            #state_fn
+            #step_fn
             #lyap
 
             /// The device: plant (7) and controller (21) behind the runtime traits.
@@ -103,6 +147,29 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
                 }
             }
 
+            #device_law
+            #sampling
+        }
+    }
+}
+
+/// The `lyapunov` function's doc: the law's, plus the order of its inputs when the
+/// controller has internal states.
+fn lyapunov_doc(design: &Design, law_doc: &str) -> String {
+    if design.controller_states.is_empty() {
+        law_doc.to_string()
+    } else {
+        format!("{law_doc} Inputs: the true plant state, the reference and the controller's internal state x_c.")
+    }
+}
+
+/// The `Device`'s law: `Controller` for a static law that measures θ, ω and V_ap (the
+/// paper's form), else `StatefulController` with its dimensions, measurement and outputs,
+/// plus the consts `STATES`, `STATE_NAMES`, `INITIAL_STATE` and `MEASURED`.
+fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy) -> TokenStream {
+    let nc = design.controller_states.len();
+    if nc == 0 && design.measured == [true; 3] {
+        return quote! {
             impl #rt::Controller<#ty> for Device {
                 fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
                     let o = controller(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
@@ -112,8 +179,157 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
                     KAPPA
                 }
             }
+        };
+    }
+    let un = proc_macro2::Literal::usize_unsuffixed;
+    let measured: Vec<proc_macro2::Literal> =
+        (0..3).filter(|&i| design.measured[i]).map(un).collect();
+    let measured_idx: Vec<usize> = (0..3).filter(|&i| design.measured[i]).collect();
+    let ny = un(measured.len());
+    let y_args = (0..measured.len()).map(|k| {
+        let k = un(k);
+        quote!(y[#k])
+    });
+    let xc_args: Vec<TokenStream> = (0..nc)
+        .map(|k| {
+            let k = un(k);
+            quote!(xc[#k])
+        })
+        .collect();
+    let nc_lit = un(nc);
+    let args = quote!(#(#y_args,)* yd[0], yd[1], yd[2], yd[3] #(, #xc_args)*);
+    let names = design.controller_states.iter().map(|s| s.name.as_str());
+    let init: Vec<TokenStream> = design
+        .controller_states
+        .iter()
+        .map(|s| literal(s.initial, f))
+        .collect();
+    let state_docs = design
+        .controller_states
+        .iter()
+        .map(|s| format!("`{}`: {} ({})", s.name, s.doc, s.unit))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let names_doc = doc_attrs(&format!(
+        "Names of the controller's internal states: {state_docs}."
+    ));
+    let measured_doc = doc_attrs(&format!(
+        "The plant states the controller reads, as indices into [θ, ω, V_ap]: {}.",
+        measured_idx
+            .iter()
+            .map(|&i| crate::spec::STATE_NAMES[i])
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    let advance = (nc > 0).then(|| {
+        quote! {
+            fn advance(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty) {
+                let r = controller_sample(#args, dt);
+                xc[..#nc_lit].copy_from_slice(&r[5..]);
+            }
+
+            fn sample(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty, out: &mut [#ty]) {
+                let r = controller_sample(#args, dt);
+                out[..5].copy_from_slice(&r[..5]);
+                xc[..#nc_lit].copy_from_slice(&r[5..]);
+            }
+        }
+    });
+    let derivative = if nc > 0 {
+        quote! {
+            let d = controller_state(#args);
+            dxc[..#nc_lit].copy_from_slice(&d);
+        }
+    } else {
+        quote!(let _ = (xc, y, yd, dxc);)
+    };
+    let observer = design.observer.map(|(kind, wo)| {
+        let n = un(design.observer_gains.len());
+        let ls: Vec<TokenStream> = design
+            .observer_gains
+            .iter()
+            .map(|&l| literal(l, f))
+            .collect();
+        let wo = literal(wo, f);
+        let doc = doc_attrs(&format!(
+            "Observer gains [l1, l2{}] of the `{}` observer: (s + ω_o)ⁿ, n = {}.",
+            if design.observer_gains.len() > 2 {
+                ", l3"
+            } else {
+                ""
+            },
+            kind.as_str(),
+            design.observer_gains.len()
+        ));
+        quote! {
+            /// Observer bandwidth ω_o = 2π·`[observer] bandwidth_hz`, in rad/s.
+            pub const OMEGA_O: #ty = #wo;
+            #doc
+            pub const OBSERVER_GAINS: [#ty; #n] = [#(#ls),*];
+        }
+    });
+    quote! {
+        #observer
+        /// Number of the controller's internal states.
+        pub const STATES: usize = #nc_lit;
+        #names_doc
+        pub const STATE_NAMES: [&str; #nc_lit] = [#(#names),*];
+        /// The controller's initial internal state x_c(0).
+        pub const INITIAL_STATE: [#ty; #nc_lit] = [#(#init),*];
+        #measured_doc
+        pub const MEASURED: [usize; #ny] = [#(#measured),*];
+
+        impl #rt::StatefulController<#ty> for Device {
+            const STATES: usize = STATES;
+            const MEASURED: &'static [usize] = &MEASURED;
+            const OUTPUTS: &'static [&'static str] = &["u", "z1", "z2", "z3", "alpha2"];
+
+            fn outputs(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], out: &mut [#ty]) {
+                let o = controller(#args);
+                out[..5].copy_from_slice(&o);
+            }
+
+            fn state_derivative(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], dxc: &mut [#ty]) {
+                #derivative
+            }
+
+            #advance
         }
     }
+}
+
+/// The module const each named quantity of the design is written as in the emitted code:
+/// the parameters by their consts, κ_i and k_i as `KAPPA[i − 1]` and `K_BARRIER[i − 1]`, and
+/// the law's gains (named by the first word of their labels, e.g. `c1`, `k0`) as `GAINS[i]`.
+/// So the bodies name the spec's quantities, and a changed σ or κ changes the consts block
+/// (and what truly depends on the value), not the temporaries.
+pub fn const_names(design: &Design) -> BTreeMap<String, String> {
+    let mut m: BTreeMap<String, String> = [
+        ("C0", "C0"),
+        ("k", "K"),
+        ("J", "J"),
+        ("b", "B"),
+        ("R", "R"),
+        ("Cp", "CP"),
+        ("V_B", "V_B"),
+    ]
+    .into_iter()
+    .map(|(a, b)| (a.to_string(), b.to_string()))
+    .collect();
+    for i in 0..3 {
+        m.insert(format!("κ{}", i + 1), format!("KAPPA[{i}]"));
+        m.insert(format!("k{}", i + 1), format!("K_BARRIER[{i}]"));
+    }
+    for i in 0..design.observer_gains.len() {
+        m.insert(format!("l{}", i + 1), format!("OBSERVER_GAINS[{i}]"));
+    }
+    // A law's gain names win over the barrier weights' (the flatness law's k1, k2).
+    for (i, label) in design.gains.labels.iter().enumerate() {
+        if let Some(name) = label.split_whitespace().next() {
+            m.insert(name.to_string(), format!("GAINS[{i}]"));
+        }
+    }
+    m
 }
 
 /// The float type's tokens.
@@ -155,7 +371,11 @@ fn consts_block(design: &Design, opts: &ModuleOptions) -> TokenStream {
         (
             "V_B",
             p.v_bias,
-            "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B).",
+            if p.bias_electrode {
+                "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B)."
+            } else {
+                "Bias voltage V_B, in V (V_sp = u + V_B): 0, the layout is one-sided (no fixed electrode)."
+            },
         ),
         (
             "THETA_MIN",

@@ -21,6 +21,15 @@ pub struct LawSample {
     pub expected: Option<f64>,
 }
 
+/// Largest rate × sampling period at which the sampled controller keeps its continuous-time
+/// accuracy (ZOH on u, one RK4 step of x_c per sample with the measurement held). Measured on
+/// the built-in rectangular mirror under the flatness law (r·T = 0.47) with an extended-state
+/// observer, sampled at 200 kHz on the 0 → 0.5° → 0 set-points: ω_o·T = 0.47 tracks to
+/// 3.3e-5 rad, 0.50 to 6.4e-5 rad, 0.79 to 2.3e-4 rad, and at 1.26 the set-point is lost. The
+/// error grows with the measurement's hold over the sample, not with RK4's own accuracy
+/// (RK4 is unstable only beyond |λT| = 2.785).
+pub const MAX_RATE_TIMES_PERIOD: f64 = 0.6;
+
 /// Largest one-electrode holding voltage that is plausible for an electrostatic micro-mirror, V.
 const MAX_PLAUSIBLE_VOLTAGE: f64 = 1e5;
 
@@ -29,7 +38,7 @@ const STATIC_U_TOLERANCE: f64 = 1e-3;
 
 /// Evaluates the control law (u, z, α2) over the operating range at the static states
 /// (ω = 0, V_ap holding θ at the bias, y_d = θ), at the states with z_i = ±κ_i/2 around them,
-/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
+/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B; with a bias electrode); returns the first state where an output is not
 /// finite. Angles where no static V_ap exists are reported by the static check instead.
 pub(crate) fn law_non_finite(
     mut controller: impl FnMut(&[f64; 7], &mut [f64; 5]),
@@ -63,12 +72,16 @@ pub(crate) fn law_non_finite(
             expected: Some(want),
         })
     };
-    let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
-    if let Some(s) = probe(rest, &mut out) {
-        return Some(s);
-    }
-    if let Some(s) = static_u(rest, out[0]) {
-        return Some(s);
+    // Rest is an operating state only with a bias electrode (one-sided, V_ap = 0 holds
+    // θ = 0 and the drive gain vanishes there: the range check names that instead).
+    if p.bias_electrode {
+        let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
+        if let Some(s) = probe(rest, &mut out) {
+            return Some(s);
+        }
+        if let Some(s) = static_u(rest, out[0]) {
+            return Some(s);
+        }
     }
     let n = 32;
     let half = p.kappa.map(|k| 0.5 * k);
@@ -216,7 +229,7 @@ impl Design {
         }
         if p.v_bias > MAX_PLAUSIBLE_VOLTAGE {
             v.push(self.error_at(
-                "operation.v_bias",
+                &self.spec.bias_key(),
                 format!(
                     "V_B = {:e} V is beyond any micro-mirror amplifier (> {MAX_PLAUSIBLE_VOLTAGE:e} V); the law's arithmetic on V_B² loses all precision",
                     p.v_bias
@@ -345,10 +358,11 @@ impl Design {
             InertiaInput::OmegaN => "mechanics.omega_n",
             InertiaInput::J => "mechanics.j",
         };
+        let bias_key = self.spec.bias_key();
         // (key, what, value, unit, plausible largest value)
         let candidates = [
             (gains_key, "the largest gain max c_i", cmax, "1/s", 1e12),
-            ("operation.v_bias", "V_B", p.v_bias, "V", 1e5),
+            (bias_key.as_str(), "V_B", p.v_bias, "V", 1e5),
             (inertia_key, "ω_n", p.omega_n, "rad/s", 1e10),
             ("controller.kappa", "κ2", p.kappa[1], "rad/s", 1e6),
             ("controller.kappa", "κ3", p.kappa[2], "V²", 1e10),
@@ -412,7 +426,8 @@ impl Design {
     }
 
     /// Warnings (the design still works): geometry parameters and helpers that neither γ nor
-    /// C0 uses, at the key that defines them.
+    /// C0 uses, at the key that defines them, and a declared sample rate too slow for the law
+    /// or its observer.
     pub fn warnings(&self) -> Vec<DesignError> {
         let spec = &self.spec;
         let mut roots = vec![spec.capacitance.gamma.text.as_str()];
@@ -431,6 +446,30 @@ impl Design {
                     ),
                     location: Some((p.loc.line, p.loc.column)),
                 });
+            }
+        }
+        if let Some(rate) = spec.controller.sample_rate_hz {
+            let t = 1.0 / rate;
+            let mut fast = vec![("the law's fastest rate", self.gains.loop_rate)];
+            if let Some((_, wo)) = self.observer {
+                fast.push(("the observer's ω_o", wo));
+            }
+            for (what, r) in fast {
+                if r * t > MAX_RATE_TIMES_PERIOD {
+                    v.push(DesignError {
+                        key: "controller.sample_rate_hz".into(),
+                        message: format!(
+                            "{what} r = {r:.3e} 1/s is fast for sampling at {rate} Hz: r·T = {:.2} > \
+                             {MAX_RATE_TIMES_PERIOD} (the sampled law holds u and steps its state by \
+                             one RK4 step of T = {t:.3e} s); sample at ≥ {:.3e} Hz or lower the rate",
+                            r * t,
+                            r / MAX_RATE_TIMES_PERIOD
+                        ),
+                        location: spec
+                            .location("controller.sample_rate_hz")
+                            .map(|l| (l.line, l.column)),
+                    });
+                }
             }
         }
         for h in &spec.helpers {

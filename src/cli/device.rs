@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mirror::analyze::InterpretedFamily;
+use mirror::analyze::{InterpretedFamily, InterpretedStatics};
 use mirror::codegen::InterpretedDevice;
 use mirror::codegen::{
     builtin_devices, derive, load_spec, parse_spec, Design, DeviceSpec, SpecLoadError,
@@ -69,6 +69,13 @@ impl Loaded {
                 Box::new(move |t| fam.eval(t))
             }
         }
+    }
+
+    /// The statics of the design ([`mirror::analyze::Statics`]): always the interpreted
+    /// statics program, derived from the actuator stage (compiled modules do not carry it).
+    pub fn statics(&self) -> Box<dyn Fn(f64, f64) -> [f64; 4] + Sync + '_> {
+        let st = InterpretedStatics::new(&self.design);
+        Box::new(move |t, vb| st.eval(t, vb))
     }
 
     /// The device as a figure title names it: `name (law law)`.
@@ -199,6 +206,34 @@ pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
             c.law = law.name();
             src.builtin = None;
         }
+    }
+    if let Some(kind) = &args.observer {
+        use mirror::codegen::spec::{Measurement, Observer, ObserverKind};
+        let kind = ObserverKind::ALL
+            .iter()
+            .find(|(n, _)| *n == kind.as_str())
+            .map(|(_, k)| *k)
+            .ok_or_else(|| {
+                CliError::input(format!(
+                    "error: unknown observer kind `{kind}` for --observer (kinds: high_gain, extended_state)"
+                ))
+            })?;
+        if let Some(hz) = args.observer_bandwidth_hz {
+            if !(hz.is_finite() && hz > 0.0) {
+                return Err(CliError::input(format!(
+                    "error: --observer-bandwidth-hz must be finite and > 0, found {hz}"
+                )));
+            }
+        }
+        src.spec.observer = Some(Observer {
+            kind,
+            bandwidth_hz: args.observer_bandwidth_hz,
+        });
+        src.spec.measurement = Measurement {
+            states: [true, false, true],
+        };
+        // The compiled built-in has no observer: the design is interpreted.
+        src.builtin = None;
     }
     Ok(src)
 }

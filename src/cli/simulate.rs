@@ -128,6 +128,10 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     opts.output_interval = args.output_us * 1e-6;
     let dev = load(&args.device)?;
     opts.theta_range = dev.theta_range();
+    if opts.sample_rate_hz.is_none() {
+        // A declared firmware rate makes the run sampled unless --sample-rate-hz says otherwise.
+        opts.sample_rate_hz = dev.design.spec.controller.sample_rate_hz;
+    }
     let sc = args
         .reference
         .scenario(args.scenario, dev.theta_range(), &dev.label)?;
@@ -144,7 +148,9 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     )
     .map_err(|e| CliError::input(format!("error: {e}")))?;
 
-    if let Some(v) = paper::check_initial(&dev, &sc, opts.start).map_err(sim_error)? {
+    if let Some(v) =
+        paper::check_initial(&dev, &sc, opts.start, opts.theta_range).map_err(sim_error)?
+    {
         for l in v.explain() {
             eprintln!("{l}");
         }
@@ -165,9 +171,18 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         write_output(p, svg.as_bytes(), &args.device.inputs())?;
     }
     let gains = dev.design.gains.c;
+    let control = match (opts.sample_rate_hz, args.sample_rate_hz) {
+        (None, _) => "continuous".to_string(),
+        (Some(r), Some(_)) => format!("sampled at {r} Hz (--sample-rate-hz), zero-order hold"),
+        (Some(r), None) => {
+            format!("sampled at {r} Hz ([controller] sample_rate_hz), zero-order hold")
+        }
+    };
     if args.json {
         let mut v = result_json(&result, gains, &sc, dev.backend_name());
         v["broken_constraints"] = broken_constraints(&result, opts.theta_range).into();
+        v["control"] = control.into();
+        v["sample_rate_hz"] = opts.sample_rate_hz.into();
         print_json(&v);
     } else {
         print_text(
@@ -176,6 +191,7 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
             dev.backend_name(),
             opts.duration.unwrap_or(sc.duration),
         );
+        outln!("  control              {control}");
     }
     if result.stop_reason != StopReason::Completed {
         eprintln!(
@@ -184,14 +200,19 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         );
     }
     if let Some(rate) = opts.sample_rate_hz {
-        let c_max = gains.iter().copied().fold(0.0, f64::max);
+        // The fastest rate of the controller: the law's gains, or its observer.
+        let d = &dev.design;
+        let (c_max, what) = match d.observer {
+            Some((_, wo)) if wo > d.gains.loop_rate => (wo, "the observer's ω_o"),
+            _ => (d.gains.loop_rate, "the law's fastest rate"),
+        };
         if (result.stop_reason != StopReason::Completed || result.metrics.barrier_violated)
             && rate < 2.0 * c_max
         {
             eprintln!(
                 "note: sampled-data control at {rate} Hz holds u for 1/F = {:.3e} s, long against the \
-                 controller's time scale 1/max c_i = {:.3e} s; try --sample-rate-hz ≥ {:.3e} (2·max c_i) \
-                 or continuous control (no --sample-rate-hz)",
+                 controller's time scale 1/r = {:.3e} s ({what}, r = {c_max:.3e} 1/s); try \
+                 --sample-rate-hz ≥ {:.3e} (2·r) or continuous control (no --sample-rate-hz)",
                 1.0 / rate,
                 1.0 / c_max,
                 2.0 * c_max
