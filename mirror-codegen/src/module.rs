@@ -23,6 +23,9 @@ pub struct ModuleOptions {
     pub no_std: bool,
     /// Path of the runtime crate in the generated code.
     pub runtime_path: String,
+    /// Write the spec's parameters and gains into the bodies as literals instead of naming
+    /// the module's consts (the same values; for measuring that naming them costs nothing).
+    pub literal_consts: bool,
 }
 
 impl Default for ModuleOptions {
@@ -31,6 +34,7 @@ impl Default for ModuleOptions {
             float: FloatTy::F64,
             no_std: false,
             runtime_path: "::mirror_runtime".into(),
+            literal_consts: false,
         }
     }
 }
@@ -67,7 +71,11 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         },
         // From the parsed path, so that an invalid `runtime_path` falls back consistently.
         libm_path: format!("{}::libm", quote!(#rt)).replace(' ', ""),
-        constants: const_names(design),
+        constants: if opts.literal_consts {
+            BTreeMap::new()
+        } else {
+            const_names(design)
+        },
     };
     let name = Ident::new(&design.spec.name, Span::call_site());
     let consts = consts_block(design, opts);
@@ -94,6 +102,14 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             &eo,
         )
     });
+    let step_fn = design.controller_step.as_ref().map(|p| {
+        emit_fn(
+            p,
+            "controller_sample",
+            "One sample (`StatefulController::sample`): the five outputs of `controller`, then x_c after one classical RK4 step of `dt` with the measurement and the reference held, from the inputs of `controller` and `dt`; what depends only on the measurement is computed once.",
+            &eo,
+        )
+    });
     let device_law = device_law_impl(design, &rt, &ty, opts.float);
     let sampling = design.spec.controller.sample_rate_hz.map(|r| {
         let (rl, tl) = (literal(r, f), literal(1.0 / r, f));
@@ -115,6 +131,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             #plant
             #controller
             #state_fn
+            #step_fn
             #lyap
 
             /// The device: plant (7) and controller (21) behind the runtime traits.
@@ -204,6 +221,20 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
             .collect::<Vec<_>>()
             .join(", ")
     ));
+    let advance = (nc > 0).then(|| {
+        quote! {
+            fn advance(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty) {
+                let r = controller_sample(#args, dt);
+                xc[..#nc_lit].copy_from_slice(&r[5..]);
+            }
+
+            fn sample(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty, out: &mut [#ty]) {
+                let r = controller_sample(#args, dt);
+                out[..5].copy_from_slice(&r[..5]);
+                xc[..#nc_lit].copy_from_slice(&r[5..]);
+            }
+        }
+    });
     let derivative = if nc > 0 {
         quote! {
             let d = controller_state(#args);
@@ -261,6 +292,8 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
             fn state_derivative(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], dxc: &mut [#ty]) {
                 #derivative
             }
+
+            #advance
         }
     }
 }
@@ -338,7 +371,11 @@ fn consts_block(design: &Design, opts: &ModuleOptions) -> TokenStream {
         (
             "V_B",
             p.v_bias,
-            "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B).",
+            if p.bias_electrode {
+                "Bias voltage V_B on the negative electrode, in V (V_sp = u + V_B)."
+            } else {
+                "Bias voltage V_B, in V (V_sp = u + V_B): 0, the layout is one-sided (no fixed electrode)."
+            },
         ),
         (
             "THETA_MIN",

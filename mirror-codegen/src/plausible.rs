@@ -38,7 +38,7 @@ const STATIC_U_TOLERANCE: f64 = 1e-3;
 
 /// Evaluates the control law (u, z, α2) over the operating range at the static states
 /// (ω = 0, V_ap holding θ at the bias, y_d = θ), at the states with z_i = ±κ_i/2 around them,
-/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B); returns the first state where an output is not
+/// (for a law with barriers, `barrier_domain`), and at rest (θ = 0, ω = 0, V_ap = V_B; with a bias electrode); returns the first state where an output is not
 /// finite. Angles where no static V_ap exists are reported by the static check instead.
 pub(crate) fn law_non_finite(
     mut controller: impl FnMut(&[f64; 7], &mut [f64; 5]),
@@ -72,12 +72,16 @@ pub(crate) fn law_non_finite(
             expected: Some(want),
         })
     };
-    let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
-    if let Some(s) = probe(rest, &mut out) {
-        return Some(s);
-    }
-    if let Some(s) = static_u(rest, out[0]) {
-        return Some(s);
+    // Rest is an operating state only with a bias electrode (one-sided, V_ap = 0 holds
+    // θ = 0 and the drive gain vanishes there: the range check names that instead).
+    if p.bias_electrode {
+        let rest = [0.0, 0.0, p.v_bias, 0.0, 0.0, 0.0, 0.0];
+        if let Some(s) = probe(rest, &mut out) {
+            return Some(s);
+        }
+        if let Some(s) = static_u(rest, out[0]) {
+            return Some(s);
+        }
     }
     let n = 32;
     let half = p.kappa.map(|k| 0.5 * k);
@@ -225,7 +229,7 @@ impl Design {
         }
         if p.v_bias > MAX_PLAUSIBLE_VOLTAGE {
             v.push(self.error_at(
-                "operation.v_bias",
+                &self.spec.bias_key(),
                 format!(
                     "V_B = {:e} V is beyond any micro-mirror amplifier (> {MAX_PLAUSIBLE_VOLTAGE:e} V); the law's arithmetic on V_B² loses all precision",
                     p.v_bias
@@ -354,10 +358,11 @@ impl Design {
             InertiaInput::OmegaN => "mechanics.omega_n",
             InertiaInput::J => "mechanics.j",
         };
+        let bias_key = self.spec.bias_key();
         // (key, what, value, unit, plausible largest value)
         let candidates = [
             (gains_key, "the largest gain max c_i", cmax, "1/s", 1e12),
-            ("operation.v_bias", "V_B", p.v_bias, "V", 1e5),
+            (bias_key.as_str(), "V_B", p.v_bias, "V", 1e5),
             (inertia_key, "ω_n", p.omega_n, "rad/s", 1e10),
             ("controller.kappa", "κ2", p.kappa[1], "rad/s", 1e6),
             ("controller.kappa", "κ3", p.kappa[2], "V²", 1e10),

@@ -47,6 +47,9 @@ pub struct StrictFeedback {
     pub omega_dot: NodeId,
     /// V̇_ap as a function of (θ, ω, V_ap, V_sp).
     pub vap_dot: NodeId,
+    /// The electrostatic torque T_e(θ, V_ap) of the actuator stage (the adaptive law
+    /// separates it from the uncertain mechanics).
+    pub torque: NodeId,
     /// The drive input V_sp.
     pub input: SymbolId,
     /// The sign of g2 over [θ_min, θ_max] and of g3 there at V_ap = V_B.
@@ -82,7 +85,7 @@ fn drive_step(g: &mut Graph, v2: NodeId, vap_dot: NodeId, input: SymbolId) -> (N
 /// Extracts the strict-feedback form of `act`'s plant on `g`.
 pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, Vec<DesignError>> {
     let key = "capacitance.gamma";
-    let mut form = symbolic(g, act.states, act.rhs, act.input)?;
+    let mut form = symbolic(g, act.states, act.rhs, act.torque, act.input)?;
     // Step 3 and the signs on a scratch copy: checking adds nothing to the design's graph.
     let mut scratch = g.clone();
     let (_, g3) = drive_step(&mut scratch, form.x[2], form.vap_dot, act.input);
@@ -92,7 +95,7 @@ pub(crate) fn extract(g: &mut Graph, act: &Actuator) -> Result<StrictFeedback, V
             "v̇_ap is not affine in the drive V_sp: not a strict-feedback form",
         )]);
     }
-    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, form.g[1], g3)?;
+    let (signs, g2_abs_max) = gain_signs(&mut scratch, act, [form.f[1], form.g[1]], g3)?;
     form.signs = signs;
     form.g2_abs_max = g2_abs_max;
     Ok(form)
@@ -105,6 +108,7 @@ pub(crate) fn symbolic(
     g: &mut Graph,
     states: [SymbolId; 3],
     rhs: [NodeId; 3],
+    torque: NodeId,
     input: SymbolId,
 ) -> Result<StrictFeedback, Vec<DesignError>> {
     let key = "capacitance.gamma";
@@ -152,23 +156,37 @@ pub(crate) fn symbolic(
         g: [one, g2],
         omega_dot: domega,
         vap_dot: dv,
+        torque,
         input,
         signs: [holds("omega"), holds("vap")],
         g2_abs_max: f64::NAN,
     })
 }
 
-/// The signs of g2(θ) and g3(θ, V_B) over the range grid, and max |g2|.
+/// The signs of g2(θ) and g3(θ, V_B) (one-sided: g3 at the static V_ap(θ)) over the range
+/// grid, and max |g2|.
 fn gain_signs(
     g: &mut Graph,
     act: &Actuator,
-    g2: NodeId,
+    [f2, g2]: [NodeId; 2],
     g3: NodeId,
 ) -> Result<([GainSign; 2], f64), Vec<DesignError>> {
     let [theta_s, om_s, v_s] = act.states;
     let p = &act.params;
-    let vb = g.constant(p.v_bias);
     let zero = g.constant(0.0);
+    // g3 ∝ V_ap: at V_ap = V_B with a bias electrode; without one, V_B = 0 would make it
+    // vanish everywhere, so at the static V_ap(θ) = √(−f2/g2) that holds θ (ω = 0).
+    let vb = if p.bias_electrode {
+        g.constant(p.v_bias)
+    } else {
+        let mut at_rest = BTreeMap::new();
+        at_rest.insert(om_s, zero);
+        let f2 = g.substitute(f2, &at_rest);
+        let nf = g.neg(f2);
+        let v2 = g.div(nf, g2);
+        let half = g.constant(0.5);
+        g.powf(v2, half)
+    };
     let mut at = BTreeMap::new();
     at.insert(v_s, vb);
     at.insert(om_s, zero);

@@ -14,9 +14,14 @@ use std::fmt;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
+mod electrodes;
 mod tables;
-mod tree;
+pub mod tree;
+mod uncertainty;
 mod validate;
+
+pub use uncertainty::{ParamBound, Uncertainty, DEFAULT_RELATIVE_UNCERTAINTY, UNCERTAIN_PARAMS};
+pub use validate::{CAPACITANCE_KEYS, DEVICE_KEYS, ROOT_KEYS};
 
 use tree::*;
 use validate::*;
@@ -159,6 +164,40 @@ pub struct Capacitance {
     pub normalize: bool,
 }
 
+/// What an electrode's capacitance scaling is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ElectrodeShape {
+    /// Its own γ: the amplifier electrode's is [`DeviceSpec::capacitance`].
+    Gamma,
+    /// The mirror image γ(−θ) of the named electrode (same C0).
+    MirrorOf(String),
+}
+
+/// How an electrode is driven.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Drive {
+    /// Through the amplifier (R, Cp): the controlled electrode, voltage V_ap.
+    Amplifier,
+    /// Held at a fixed voltage (V), e.g. the bias V_B.
+    Fixed(f64),
+}
+
+/// One electrode of the drive layout (`[[electrode]]`, or the shorthand `[capacitance]` +
+/// `v_bias`, which desugars into an amplifier electrode `positive` with γ and a fixed
+/// electrode `negative`, the mirror of `positive`, at V_B).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Electrode {
+    /// Its name (`name = "…"`).
+    pub name: String,
+    /// Its capacitance scaling.
+    pub shape: ElectrodeShape,
+    /// Its drive.
+    pub drive: Drive,
+    /// The key path of the table that declared it (`electrode[1]`, or `capacitance` /
+    /// `operation.v_bias` for the shorthand).
+    pub key: String,
+}
+
 /// Which inertia parameter the file gave.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InertiaInput {
@@ -231,6 +270,8 @@ pub struct Controller {
     pub law: &'static str,
     /// Closed-loop bandwidth of `flatness_feedback` (Hz), if given.
     pub bandwidth_hz: Option<f64>,
+    /// Adaptation frequencies [ω_k, ω_b, ω_c] of `adaptive_barrier` (rad/s), if given.
+    pub adaptation: Option<[f64; 3]>,
     /// The rate (Hz) the controller is sampled at in firmware, if declared: simulations and
     /// `robust` run it sampled by default, and `check` warns when a rate of the law or the
     /// observer is too fast for it.
@@ -301,8 +342,10 @@ pub struct DeviceSpec {
     pub geometry: Vec<Named<f64>>,
     /// Named intermediate expressions in file order.
     pub helpers: Vec<Named<ExprSource>>,
-    /// The capacitance model.
+    /// The capacitance model of the amplifier electrode (γ, C0, normalisation).
     pub capacitance: Capacitance,
+    /// The drive layout: exactly one amplifier electrode (first), then the fixed ones.
+    pub electrodes: Vec<Electrode>,
     /// Mechanical parameters.
     pub mechanics: Mechanics,
     /// Electrical parameters.
@@ -315,6 +358,8 @@ pub struct DeviceSpec {
     pub measurement: Measurement,
     /// The observer of the unmeasured states, if any.
     pub observer: Option<Observer>,
+    /// The plant parameters' box for the adaptive law (the default box when absent).
+    pub uncertainty: Uncertainty,
     /// Where each key is written in the source (key path → line, column), for errors found
     /// after parsing (design checks). Empty for specs built in code.
     pub locations: BTreeMap<String, SourceLoc>,
@@ -334,6 +379,29 @@ impl DeviceSpec {
                     .map(|(_, l)| l)
             })
             .copied()
+    }
+
+    /// The fixed electrode, if the layout has one (the bias electrode at V_B).
+    pub fn fixed_electrode(&self) -> Option<&Electrode> {
+        self.electrodes
+            .iter()
+            .find(|e| matches!(e.drive, Drive::Fixed(_)))
+    }
+
+    /// The key that sets the bias V_B: `operation.v_bias` in the shorthand, the fixed
+    /// electrode's `voltage` in an `[[electrode]]` layout, the amplifier electrode's table
+    /// when there is no fixed electrode (V_B = 0).
+    pub fn bias_key(&self) -> String {
+        match self.fixed_electrode() {
+            Some(e) if e.key.starts_with("electrode") => format!("{}.voltage", e.key),
+            Some(_) => "operation.v_bias".to_string(),
+            None => self
+                .electrodes
+                .first()
+                .map_or("operation.v_bias".to_string(), |e| {
+                    format!("{}.drive", e.key)
+                }),
+        }
     }
 
     /// The value of geometry parameter `name`, if defined.
@@ -432,19 +500,27 @@ pub const MAX_NAMES: usize = 1000;
 pub const MAX_MAGNITUDE: f64 = 1e30;
 
 /// The built-in devices as (name, TOML source), `rectangular` first.
+///
+/// The sources are the crate's own copies (`mirror-codegen/geometries/`, so that the packaged
+/// crate builds); the workspace's `geometries/*.toml` must match them byte for byte (a unit
+/// test of the `mirror` crate, `builtin::tests`, checks it).
 pub fn builtin_devices() -> &'static [(&'static str, &'static str)] {
     const BUILTINS: &[(&str, &str)] = &[
         (
             "rectangular",
-            include_str!("../../../geometries/rectangular.toml"),
+            include_str!("../../geometries/rectangular.toml"),
         ),
         (
             "parallel_plate",
-            include_str!("../../../geometries/parallel_plate.toml"),
+            include_str!("../../geometries/parallel_plate.toml"),
         ),
         (
             "partial_electrode",
-            include_str!("../../../geometries/partial_electrode.toml"),
+            include_str!("../../geometries/partial_electrode.toml"),
+        ),
+        (
+            "one_sided",
+            include_str!("../../geometries/one_sided.toml"),
         ),
     ];
     BUILTINS
@@ -555,6 +631,21 @@ pub fn load_spec(path: &Path) -> Result<DeviceSpec, SpecLoadError> {
 
 /// Parses and validates a device spec; on failure returns every error found, by position.
 pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
+    validate_tree(source, None)
+}
+
+/// Validates a spec given as a tree instead of TOML text (what the proc-macro builds from its
+/// tokens), with the same schema and messages as [`parse_spec`]. `root` is a
+/// [`tree::Raw::Table`] of the TOML document's tables. Its spans are the caller's own
+/// positions (e.g. token numbers `i..i + 1`): each error carries the span of the key or
+/// value it concerns in [`SpecError::span`], errors come ordered by span, and their line and
+/// column refer to no text (always 1:1).
+pub fn spec_from_tree(root: tree::Raw) -> Result<DeviceSpec, Vec<SpecError>> {
+    validate_tree("", Some(root))
+}
+
+/// Validates `root`, or the tree parsed from `source` when `root` is None.
+fn validate_tree(source: &str, root: Option<Raw>) -> Result<DeviceSpec, Vec<SpecError>> {
     let mut cx = Cx {
         src: source,
         lines: LineIndex::new(source),
@@ -562,10 +653,16 @@ pub fn parse_spec(source: &str) -> Result<DeviceSpec, Vec<SpecError>> {
         suggested: Vec::new(),
         locations: BTreeMap::new(),
     };
-    let root: Raw = match toml::from_str(source) {
+    let root: Raw = match root.map_or_else(|| parse_tree(source), Ok) {
         Ok(r) => r,
-        Err(e) => {
+        Err(TreeError::Toml(e)) => {
             cx.toml_error(&e);
+            return Err(cx.finish_err());
+        }
+        Err(TreeError::Values(es)) => {
+            for e in es {
+                cx.err("", e.span, format!("TOML syntax error: {}", e.message));
+            }
             return Err(cx.finish_err());
         }
     };

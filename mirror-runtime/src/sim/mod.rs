@@ -14,8 +14,10 @@ pub use run::{initial_loop, initial_state, simulate, simulate_loop};
 pub enum Start {
     /// Rest: θ = 0, ω = 0, V_ap = V_B.
     Rest,
-    /// Pre-charged: θ = 0, ω = 0, V_ap = √α2(0), with α2(0) from the controller at the rest
-    /// state and y_d(0), so that z3(0) = 0. α2(0) ≤ 0 is [`SimError::PrechargeInfeasible`].
+    /// Pre-charged: θ = 0 (or θ = y_d(0) when the monitored range [`SimOptions::theta_range`]
+    /// excludes 0, as a one-sided device's does), ω = 0, V_ap = √α2(0), with α2(0) from the
+    /// controller at that state and y_d(0), so that z3(0) = 0. α2(0) ≤ 0 is
+    /// [`SimError::PrechargeInfeasible`].
     Precharge,
     /// An explicit state `[θ, ω, V_ap]`.
     State([f64; 3]),

@@ -6,19 +6,21 @@ use crate::integrate::{hermite, rk4_step_with, Dp45, IntegrateError, Rodas, Step
 use crate::law::{LoopController, Static};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
 
-/// The initial state chosen by `start` and the controller output there.
+/// The initial state chosen by `start` and the controller output there, for a run monitored
+/// on `theta_range` (a pre-charge starts at θ = 0 inside it, else at y_d(0)).
 pub fn initial_state<P, C, R>(
     plant: &P,
     ctrl: &C,
     reference: &R,
     start: Start,
+    theta_range: [f64; 2],
 ) -> Result<([f64; 3], ControlOutput), SimError>
 where
     P: Plant,
     C: Controller,
     R: Reference + ?Sized,
 {
-    initial_loop(plant, &Static(ctrl), &[], reference, start)
+    initial_loop(plant, &Static(ctrl), &[], reference, start, theta_range)
 }
 
 /// [`initial_state`] for a controller with internal state `xc`.
@@ -28,6 +30,7 @@ pub fn initial_loop<P, L, R>(
     xc: &[f64],
     reference: &R,
     start: Start,
+    theta_range: [f64; 2],
 ) -> Result<([f64; 3], ControlOutput), SimError>
 where
     P: Plant,
@@ -40,11 +43,13 @@ where
         Start::Rest => rest,
         Start::State(x) => x,
         Start::Precharge => {
-            let a2 = ctrl.control(xc, &rest, &yd0).alpha2;
+            let flat = theta_range[0] <= 0.0 && 0.0 <= theta_range[1];
+            let th0 = if flat { 0.0 } else { yd0[0] };
+            let a2 = ctrl.control(xc, &[th0, 0.0, plant.bias()], &yd0).alpha2;
             if !(a2 > 0.0 && a2.is_finite()) {
                 return Err(SimError::PrechargeInfeasible { alpha2: a2 });
             }
-            [0.0, 0.0, libm::sqrt(a2)]
+            [th0, 0.0, libm::sqrt(a2)]
         }
     };
     Ok((x0, ctrl.control(xc, &x0, &yd0)))
@@ -335,7 +340,7 @@ fn widen<const N: usize, L: LoopController + ?Sized>(
 }
 
 /// One RK4 step of `dt` of the controller's state with the measurement `x` and the
-/// reference `yd` held.
+/// reference `yd` held (what [`Sampled::step`](crate::Sampled::step) does in firmware).
 fn advance_controller<L: LoopController + ?Sized>(
     ctrl: &L,
     xc: &mut [f64],
@@ -343,23 +348,7 @@ fn advance_controller<L: LoopController + ?Sized>(
     yd: &[f64; 4],
     dt: f64,
 ) {
-    let n = xc.len();
-    let mut k = [[0.0; MAX_CONTROLLER_STATES]; 4];
-    let mut tmp = [0.0; MAX_CONTROLLER_STATES];
-    let weights = [0.0, 0.5, 0.5, 1.0];
-    for s in 0..4 {
-        for i in 0..n {
-            tmp[i] = if s == 0 {
-                xc[i]
-            } else {
-                xc[i] + weights[s] * dt * k[s - 1][i]
-            };
-        }
-        ctrl.state_derivative(&tmp[..n], x, yd, &mut k[s][..n]);
-    }
-    for i in 0..n {
-        xc[i] += dt / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-    }
+    crate::law::rk4_advance(xc, dt, |s, d| ctrl.state_derivative(s, x, yd, d));
 }
 
 fn core<const N: usize, P, L, R, O>(
@@ -378,7 +367,14 @@ where
     let nc = N - 3;
     let mut xc0 = [0.0; MAX_CONTROLLER_STATES];
     ctrl.initial_state(&mut xc0[..nc]);
-    let (x0, out0) = initial_loop(plant, ctrl, &xc0[..nc], reference, opts.start)?;
+    let (x0, out0) = initial_loop(
+        plant,
+        ctrl,
+        &xc0[..nc],
+        reference,
+        opts.start,
+        opts.theta_range,
+    )?;
     let kappa = ctrl.kappa();
     let mut run = Run {
         ctrl,
