@@ -472,7 +472,8 @@ fn exit_code_table_is_in_every_help_and_the_readme() {
     let codes: Vec<&str> = rows.iter().map(|(c, _)| c.as_str()).collect();
     assert_eq!(codes, ["0", "1", "2", "141"]);
     for cmd in [
-        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "bench", "explain",
+        "check", "eval", "simulate", "paper", "analyze", "generate", "robust", "tune", "bench",
+        "explain",
     ] {
         let o = mirror(&[cmd, "--help"]);
         assert_eq!(o.status.code(), Some(0));
@@ -1173,4 +1174,16 @@ fn one_sided_builtin_is_checked_generated_and_simulated() {
     let o = mirror(&["simulate", "--device", "one_sided", "--scenario", "scan"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("the scan runs from θ = 0, outside the operating range"));
+    // The paper's scenarios start at the flat position too: refused before anything is written.
+    let out = scratch("one_sided_paper").join("out");
+    let o = mirror(&[
+        "paper",
+        "--device",
+        "one_sided",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the paper's scenarios start at θ = 0"));
+    assert!(!out.exists(), "nothing is written");
 }

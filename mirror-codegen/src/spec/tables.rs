@@ -82,6 +82,10 @@ impl Cx<'_> {
             Some(t) => self.observer(&t).map(Some),
             None => Some(None),
         };
+        let uncertainty = match self.table(&rt, "uncertainty", false) {
+            Some(t) => self.uncertainty(&t),
+            None => Some(Uncertainty::default()),
+        };
         let (capacitance, electrodes) = capacitance?;
         let mut operation = operation?;
         let electrodes = if layout_form {
@@ -109,6 +113,7 @@ impl Cx<'_> {
             controller: controller?,
             measurement: measurement?,
             observer: observer?,
+            uncertainty: uncertainty?,
             locations: BTreeMap::new(),
         })
     }
@@ -530,13 +535,14 @@ impl Cx<'_> {
                 .as_number(&t.key_path("bandwidth_hz"), k, n, Bound::Positive)
                 .map(Some),
         };
+        let adaptation = self.adaptation(t, law);
         let sample_rate_hz = match t.get("sample_rate_hz") {
             None => Some(None),
             Some((k, n)) => self
                 .as_number(&t.key_path("sample_rate_hz"), k, n, Bound::Positive)
                 .map(Some),
         };
-        let backstepping = law == Some("barrier_backstepping");
+        let backstepping = matches!(law, Some("barrier_backstepping" | "adaptive_barrier"));
         if backstepping && t.get("sigma").is_none() && t.get("c").is_none() {
             self.err(
                 &t.key_path("sigma"),
@@ -555,6 +561,7 @@ impl Cx<'_> {
             c: c?,
             law: law?,
             bandwidth_hz: bandwidth_hz?,
+            adaptation: adaptation?,
             sample_rate_hz: sample_rate_hz?,
         })
     }
