@@ -33,7 +33,7 @@ pub(crate) fn derive(g: &mut Graph, act: &Actuator) -> Result<Program, Vec<Desig
     let p = &act.params;
     let eq = plant_equations(g, act.gamma, p, Quantities::ValuesExcept("V_B"));
     let vb_s = g.symbol("V_B");
-    let form = crate::strict_feedback::symbolic(g, eq.states, eq.rhs, eq.input)?;
+    let form = crate::strict_feedback::symbolic(g, eq.states, eq.rhs, eq.torque, eq.input)?;
     let [theta_s, om_s, v_s] = eq.states;
     let zero = g.constant(0.0);
     let mut at_rest = BTreeMap::new();

@@ -518,10 +518,7 @@ pub fn builtin_devices() -> &'static [(&'static str, &'static str)] {
             "partial_electrode",
             include_str!("../../geometries/partial_electrode.toml"),
         ),
-        (
-            "one_sided",
-            include_str!("../../geometries/one_sided.toml"),
-        ),
+        ("one_sided", include_str!("../../geometries/one_sided.toml")),
     ];
     BUILTINS
 }
