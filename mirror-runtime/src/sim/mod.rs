@@ -1,4 +1,5 @@
-//! Closed-loop simulation of a [`Plant`] under a [`Controller`] tracking a [`Reference`].
+//! Closed-loop simulation of a [`Plant`](crate::Plant) under a [`Controller`](crate::Controller)
+//! tracking a [`Reference`](crate::Reference).
 //!
 //! Allocation-free: traces go to an [`Observer`] at fixed output times (dense output), and the
 //! run returns a [`SimResult`] with metrics, the initial errors `z(0)` and a [`StopReason`].
@@ -53,11 +54,11 @@ pub enum SampledMethod {
 /// The adaptive integrator of the continuous closed loop ([`Mode::Continuous`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Integrator {
-    /// Dormand–Prince 5(4), explicit ([`Dp45`]); its steps are bounded by the loop's stiff
+    /// Dormand–Prince 5(4), explicit ([`Dp45`](crate::Dp45)); its steps are bounded by the loop's stiff
     /// eigenvalues (gains c ≈ 1e5…5e5 1/s).
     #[default]
     Dp45,
-    /// RODAS4, Rosenbrock, L-stable ([`Rodas`]), with the exact Jacobian of the closed loop
+    /// RODAS4, Rosenbrock, L-stable ([`Rodas`](crate::Rodas)), with the exact Jacobian of the closed loop
     /// ∂(plant ∘ law)/∂x when the plant ([`Plant::jacobian`](crate::Plant::jacobian)) and
     /// the law ([`LoopController::gradient`](crate::LoopController::gradient)) have their
     /// derivatives, else finite differences.
