@@ -565,6 +565,17 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         reference,
     };
     let mut out = law.derive(&mut g, &input)?;
+    if let Some(rate) = spec.controller.sample_rate_hz {
+        crate::sampled::compensate(
+            &mut g,
+            act.rhs[2],
+            act.input,
+            act.params.v_bias,
+            1.0 / rate,
+            crate::actuator::Quantities::Values,
+            &mut out,
+        );
+    }
     let attached = match (&spec.observer, &prepared) {
         (Some(o), Some((_, syms))) => Some(crate::observer::attach(
             &mut g,

@@ -223,7 +223,18 @@ pub fn explain(design: &Design) -> Result<String, Vec<DesignError>> {
         form: &form,
         reference,
     };
-    let out = the_law.derive(&mut g, &input)?;
+    let mut out = the_law.derive(&mut g, &input)?;
+    if let Some(rate) = spec.controller.sample_rate_hz {
+        crate::sampled::compensate(
+            &mut g,
+            eq.rhs[2],
+            eq.input,
+            p.v_bias,
+            1.0 / rate,
+            Quantities::Symbols,
+            &mut out,
+        );
+    }
     let (f3, g3) = form.drive_step(&mut g);
     if g.exhausted() {
         return Err(vec![DesignError::at(

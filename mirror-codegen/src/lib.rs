@@ -45,6 +45,7 @@ pub mod law;
 pub mod module;
 pub mod observer;
 pub mod plausible;
+pub(crate) mod sampled;
 pub mod spec;
 pub mod statics;
 pub mod strict_feedback;

@@ -1,0 +1,64 @@
+//! The sampled-data drive correction (`[controller] sample_rate_hz`, see
+//! `mirror_codegen`'s `sampled` stage): a law derived in continuous time loses a/2 of its
+//! drive gain to the zero-order hold on the amplifier circuit (a = T/τ, τ = R·(Cp + C0·γ)),
+//! which biases every move. Declaring the rate folds the exact ZOH discretisation of the
+//! circuit into u. Measured here on the built-in device under `flatness_feedback` at 1 kHz
+//! with the full state measured, sampled at 1 MHz: the same law with the rate declared
+//! tracks 32× closer than without it (worst |z1|/κ1 0.49 → 0.015).
+
+use mirror::codegen::explain::explain;
+use mirror::codegen::{derive, parse_spec, Design};
+use mirror::paper::Scenario;
+use mirror::robust::{self, Settings};
+
+const RECT: &str = include_str!("../geometries/rectangular.toml");
+
+/// The built-in device under `flatness_feedback` at 1 kHz, with `extra` in `[controller]`.
+fn design(extra: &str) -> Design {
+    let src = RECT.replace(
+        "sigma = [0.5, 0.5]",
+        &format!("sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 1000.0\n{extra}"),
+    );
+    derive(&parse_spec(&src).expect("spec parses")).expect("design derives")
+}
+
+/// 0 → 2.5° → 0 with 5 ms moves and 2 ms holds (`mirror robust`'s default set-point),
+/// sampled at `rate`, nominal plant: the worst |z1|/κ1.
+fn worst_z1(d: &Design, rate: f64) -> f64 {
+    let sc = Scenario::setpoints("setpoint", &[2.5f64.to_radians(), 0.0], 5e-3, 2e-3).unwrap();
+    let mut s = Settings::new(sc, 1);
+    s.tol = [0.0; mirror::robust::NPARAMS];
+    s.sample_rate_hz = Some(rate);
+    s.threads = 1;
+    let r = robust::run(d, &s, &|_, _| {}).expect("runs");
+    assert_eq!(r.fraction_tracking_ok(), 1.0);
+    r.worst_max_z_over_kappa()[0]
+}
+
+#[test]
+fn declaring_the_rate_removes_the_hold_bias() {
+    let plain = worst_z1(&design(""), 1e6);
+    let sampled = worst_z1(&design("sample_rate_hz = 1e6"), 1e6);
+    eprintln!(
+        "worst |z1|/κ1 at 1 MHz: continuous design {plain:.3e}, sampled design {sampled:.3e}"
+    );
+    assert!(
+        sampled * 20.0 < plain,
+        "the correction gains less than 20×: {plain:e} → {sampled:e}"
+    );
+}
+
+#[test]
+fn explain_shows_the_corrected_drive() {
+    let src = RECT.replace(
+        "sigma = [0.5, 0.5]",
+        "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nsample_rate_hz = 2e5",
+    );
+    let d = derive(&parse_spec(&src).expect("spec")).expect("design");
+    let text = explain(&d).expect("explains");
+    assert!(
+        text.contains("u_s = u + (ρ − 1)·V̇_ap(x, u + V_B)/b"),
+        "{text}"
+    );
+    assert!(text.contains("T_s"), "{text}");
+}
