@@ -347,3 +347,41 @@ fn output_feedback_tracks_the_paper_scenarios_under_sensor_noise() {
         }
     }
 }
+
+/// #15's firmware target: a design `mirror tune` finds at 100 kHz (`flatness_feedback` at
+/// 3 kHz, extended-state observer at 9 kHz, θ and V_ap measured, the rate declared so that u
+/// carries the zero-order-hold correction of the drive) tracks under ±10 % in k and C0 with
+/// θ noise 1e-7 rad and V_ap noise 0.01 V, with |z1| ≤ κ1/2 (tune's 16 samples: worst
+/// |z1|/κ1 0.48; here its first 4: 0.34).
+#[test]
+fn the_tuned_100_khz_design_tracks_under_uncertainty_and_noise() {
+    // `[controller]` is the built-in's last table: its keys, then the new tables, follow σ.
+    let src = include_str!("../geometries/rectangular.toml").replace(
+        "sigma = [0.5, 0.5]",
+        "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 3000.0\nsample_rate_hz = 1e5\n\n\
+         [measurement]\nstates = [\"theta\", \"vap\"]\n\n[observer]\nkind = \"extended_state\"\nbandwidth_hz = 9000.0",
+    );
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("tuned_100khz.toml");
+    std::fs::write(&path, src).expect("write the spec");
+    let v = json(&[
+        "robust",
+        path.to_str().expect("utf-8 path"),
+        "--samples",
+        "4",
+        "--k-tol",
+        "0.1",
+        "--c0-tol",
+        "0.1",
+        "--noise-theta",
+        "1e-7",
+        "--noise-vap",
+        "0.01",
+        "--require-ok",
+        "0",
+        "--json",
+    ]);
+    assert_eq!(v["settings"]["sample_rate_hz"].as_f64(), Some(1e5), "{v}");
+    assert_eq!(v["fraction_tracking_ok"].as_f64(), Some(1.0), "{v}");
+    let z = arr(&v["worst_max_z_over_kappa"]);
+    assert!(z[0] <= 0.5, "|z1|/κ1 = {}", z[0]);
+}
