@@ -314,25 +314,15 @@ impl ControlLaw for AdaptiveBarrier {
         let form = input.form;
         let p = input.params;
         let q = input.quantities;
-        if spec
-            .observer
-            .is_some_and(|o| o.kind == crate::spec::ObserverKind::ExtendedState)
-        {
-            return Err(vec![DesignError::at(
-                "observer.kind",
-                "the `adaptive_barrier` law estimates the mechanics itself; combine it with \
-                 `high_gain`, not `extended_state` (whose lumped d would duplicate the estimates)",
-            )]);
-        }
+        refuse_extended_state(spec)?;
         let (mut gains, _) =
             super::barrier_backstepping::gains_and_conditions(spec, p, form.g2_abs_max);
         let [c1, c2, c3] = gains.c;
         let gam = spec.controller.adaptation.unwrap_or(DEFAULT_ADAPTATION);
         let pbox = parameter_box(spec, p).map_err(|e| vec![e])?;
         let est = estimates(p, &pbox);
-        let [theta_s, om_s, vap_s] = input.states;
-        let th = g.sym(theta_s);
-        let om = g.sym(om_s);
+        let om_s = input.states[1];
+        let [th, om] = [input.states[0], om_s].map(|s| g.sym(s));
         let v2 = form.x[2];
         let y: Vec<NodeId> = input.reference.iter().map(|&s| g.sym(s)).collect();
         let node = |g: &mut Graph, name: &str, v: f64| q.node(g, name, v);
@@ -344,23 +334,7 @@ impl ControlLaw for AdaptiveBarrier {
             .collect();
         // Φ = T_e/C0 = g·v_ap + q, with v_ap = V_ap².
         let c0 = node(g, "C0", p.c0);
-        let phi = g.div(form.torque, c0);
-        let vsym = g.symbol("v_ap");
-        let vnode = g.sym(vsym);
-        let mut sub_v = BTreeMap::new();
-        sub_v.insert(vap_s, g.call(Func::Sqrt, vnode));
-        let phi_v = g.substitute(phi, &sub_v);
-        let gphi = g.derivative(phi_v, vsym);
-        let zero = g.constant(0.0);
-        let mut at0 = BTreeMap::new();
-        at0.insert(vsym, zero);
-        let qphi = g.substitute(phi_v, &at0);
-        if g.depends_on(gphi, vsym) || g.depends_on(gphi, om_s) {
-            return Err(vec![DesignError::at(
-                &spec.capacitance.gamma.key,
-                "the torque is not affine in v_ap = V_ap²: the adaptive law needs T_e = C0·(g(θ)·V_ap² + q(θ))",
-            )]);
-        }
+        let (phi, gphi, qphi) = torque_split(g, input, c0)?;
         // The estimates, as states relative to their scale.
         let syms: Vec<SymbolId> = ESTIMATES.iter().map(|(n, _, _)| g.symbol(n)).collect();
         let hat: Vec<NodeId> = (0..6)
@@ -433,23 +407,7 @@ impl ControlLaw for AdaptiveBarrier {
             let c = g.mul(hat[5], mom);
             g.sum(&[a, b, c])
         };
-        let mut terms = Vec::new();
-        let d_th = g.derivative(alpha2, theta_s);
-        terms.push(g.mul(d_th, om));
-        terms.push(g.mul(dth_a2, omdot_hat));
-        if g.depends_on(alpha2, vap_s) {
-            let d_v = g.derivative(alpha2, vap_s);
-            terms.push(g.mul(d_v, form.vap_dot));
-        }
-        for i in 0..3 {
-            let d = g.derivative(alpha2, input.reference[i]);
-            terms.push(g.mul(d, y[i + 1]));
-        }
-        for i in 0..6 {
-            let d = g.derivative(alpha2, syms[i]);
-            terms.push(g.mul(d, updates[i]));
-        }
-        let dalpha2 = g.sum(&terms);
+        let dalpha2 = alpha2_dot(g, input, alpha2, omdot_hat, &syms, &updates);
         // Step 3: the drive.
         let (f3, g3) = form.drive_step(g);
         let c3n = node(g, "c3", c3);
@@ -467,100 +425,32 @@ impl ControlLaw for AdaptiveBarrier {
         let u = g.sub(vsp, vb);
         // V at the nominal parameters.
         let a0 = node(g, "J/C0", p.j / p.c0);
-        let mut vt = vec![
-            g.mul(kw[0], b1),
-            g.product(&[kw[1], a0, b2]),
-            g.mul(kw[2], b3),
-        ];
-        for i in 0..6 {
-            let x0 = g.constant(est[i].nominal / est[i].scale);
-            let e = g.sub(x0, xs[i]);
-            let ee = g.powi(e, 2);
-            let inv = g.powi(gnode[i], -1);
-            let half = g.constant(0.5);
-            vt.push(g.product(&[half, inv, ee]));
-        }
-        let lyapunov = g.sum(&vt);
+        let lyapunov = lyapunov(g, &kw, a0, [b1, b2, b3], &est, &xs, &gnode);
         let outputs = CONTROLLER_OUTPUTS
             .iter()
             .map(|s| s.to_string())
             .zip([u, z1, z2, z3, alpha2])
             .collect();
-        let states = (0..6)
-            .map(|i| LawState {
-                name: ESTIMATES[i].0.to_string(),
-                symbol: syms[i],
-                derivative: updates[i],
-                initial: est[i].nominal / est[i].scale,
-                scale: 1.0,
-                unit: "1",
-                doc: format!(
-                    "estimate of {} relative to {:e}, kept in [{:.6}, {:.6}] ± {:.2e}",
-                    ESTIMATES[i].1,
-                    est[i].scale,
-                    est[i].relative()[0],
-                    est[i].relative()[1],
-                    est[i].layer
-                ),
-            })
-            .collect();
-        let mut steps = vec![
-            LawStep::formed("Φ", "T_e/C0 = g·v_ap + q", "the torque per unit C0", phi),
-            LawStep::formed("z1", "θ − y_d", "(11)", z1),
-            LawStep::formed("α1", "−c1·z1 + ẏ_d", "(11)", alpha1),
-            LawStep::formed("z2", "ω − α1", "(11)", z2),
-            LawStep::time_derivative("α̇1", "parameter-free", alpha1, dalpha1),
-            LawStep::formed(
-                "α2",
-                "(â·(α̇1 − c2·z2) + k̂′θ + b̂′ω − q − (k1/k2)(κ2² − z2²)z1/(κ1² − z1²))/g",
-                "step 2, a·ω̇ = −k′θ − b′ω + Φ",
+        let states = estimate_states(&syms, &updates, &est);
+        let steps = steps(
+            &Named {
+                phi,
+                z1,
+                alpha1,
+                z2,
+                dalpha1,
                 alpha2,
-            ),
-            LawStep::formed("z3", "v_ap − α2", "step 3", z3),
-            LawStep::formed("ω̂̇", "p̂_c·Φ − p̂_k·θ − p̂_b·ω", "the estimated ω̇", omdot_hat),
-            LawStep::formed(
-                "α̇2",
-                "∂α2/∂θ·ω + ∂α2/∂ω·ω̂̇ + Σ∂α2/∂y_d⁽ⁱ⁾·y_d⁽ⁱ⁺¹⁾ + Σ∂α2/∂x̂_j·x̂̇_j",
-                "total derivative with the estimates",
+                z3,
+                omdot_hat,
                 dalpha2,
-            ),
-            LawStep::formed(
-                "u",
-                "(α̇2 − c3·z3 − (k2/k3)(κ3² − z3²)·g·z2/(κ2² − z2²) − f3)/g3 − V_B",
-                "step 3",
                 u,
-            ),
-            LawStep::formed(
-                "V",
-                "k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/Γ_i",
-                "adaptive BLF",
                 lyapunov,
-            ),
-        ];
-        for (i, (name, rule)) in UPDATE_RULES.iter().enumerate() {
-            steps.push(LawStep::formed(
-                name,
-                rule,
-                "update law, projected onto [lo − δ, hi + δ]",
-                updates[i],
-            ));
-        }
+            },
+            &updates,
+        );
         let vap_dot = (q == crate::actuator::Quantities::Values).then_some(form.vap_dot);
         let conditions = conditions(g, input, &est, gains.c, gam, vap_dot);
-        gains.rules = match gains.source {
-            crate::design::GainSource::Given => ["given ([controller] c)"; 3],
-            crate::design::GainSource::Synthesised => [
-                "the paper's c1 for σ (this law needs only c1 > 0)",
-                "the paper's c2 for σ (this law needs only c2 > 0)",
-                "the paper's c3 for σ (this law needs only c3 > 0)",
-            ],
-        };
-        gains.inputs.extend([
-            ("adaptation ω_k (rad/s)", gam[0]),
-            ("adaptation ω_b (rad/s)", gam[1]),
-            ("adaptation ω_c (rad/s)", gam[2]),
-        ]);
-        gains.inputs.extend(GAIN_NAMES.iter().copied().zip(gint));
+        report_gains(&mut gains, gam, gint);
         Ok(LawDesign {
             outputs,
             lyapunov,
@@ -695,4 +585,209 @@ fn circuit_ratio(g: &mut Graph, input: &LawInput<'_>, vap_dot: NodeId) -> f64 {
         }
     }
     worst
+}
+
+/// α̇2 along the plant with the estimates: the plant's θ̇ and the reference exactly, ω̇ from
+/// p̂ (`omdot_hat`), and the estimates' derivatives from their update laws.
+fn alpha2_dot(
+    g: &mut Graph,
+    input: &LawInput<'_>,
+    alpha2: NodeId,
+    omdot_hat: NodeId,
+    syms: &[SymbolId],
+    updates: &[NodeId],
+) -> NodeId {
+    let [theta_s, om_s, vap_s] = input.states;
+    let om = g.sym(om_s);
+    let mut terms = Vec::new();
+    let d_th = g.derivative(alpha2, theta_s);
+    terms.push(g.mul(d_th, om));
+    let d_om = g.derivative(alpha2, om_s);
+    terms.push(g.mul(d_om, omdot_hat));
+    if g.depends_on(alpha2, vap_s) {
+        let d_v = g.derivative(alpha2, vap_s);
+        terms.push(g.mul(d_v, input.form.vap_dot));
+    }
+    for i in 0..3 {
+        let d = g.derivative(alpha2, input.reference[i]);
+        let next = g.sym(input.reference[i + 1]);
+        terms.push(g.mul(d, next));
+    }
+    for (&s, &u) in syms.iter().zip(updates) {
+        let d = g.derivative(alpha2, s);
+        terms.push(g.mul(d, u));
+    }
+    g.sum(&terms)
+}
+
+/// V = k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/Γ_i at the nominal parameters (`a0`
+/// = J/C0), with the estimates `xs` relative to their scales.
+fn lyapunov(
+    g: &mut Graph,
+    kw: &[NodeId],
+    a0: NodeId,
+    blf: [NodeId; 3],
+    est: &[Estimate],
+    xs: &[NodeId],
+    gnode: &[NodeId],
+) -> NodeId {
+    let mut vt = vec![
+        g.mul(kw[0], blf[0]),
+        g.product(&[kw[1], a0, blf[1]]),
+        g.mul(kw[2], blf[2]),
+    ];
+    for i in 0..6 {
+        let x0 = g.constant(est[i].nominal / est[i].scale);
+        let e = g.sub(x0, xs[i]);
+        let ee = g.powi(e, 2);
+        let inv = g.powi(gnode[i], -1);
+        let half = g.constant(0.5);
+        vt.push(g.product(&[half, inv, ee]));
+    }
+    g.sum(&vt)
+}
+
+/// The six estimates as the law's states, relative to their scales, with their update laws.
+fn estimate_states(syms: &[SymbolId], updates: &[NodeId], est: &[Estimate]) -> Vec<LawState> {
+    (0..6)
+        .map(|i| LawState {
+            name: ESTIMATES[i].0.to_string(),
+            symbol: syms[i],
+            derivative: updates[i],
+            initial: est[i].nominal / est[i].scale,
+            scale: 1.0,
+            unit: "1",
+            doc: format!(
+                "estimate of {} relative to {:e}, kept in [{:.6}, {:.6}] ± {:.2e}",
+                ESTIMATES[i].1,
+                est[i].scale,
+                est[i].relative()[0],
+                est[i].relative()[1],
+                est[i].layer
+            ),
+        })
+        .collect()
+}
+
+/// The gains' rules and the numbers that went in: the paper's c_i for σ, the adaptation
+/// frequencies and the internal gains Γ.
+fn report_gains(gains: &mut crate::design::Gains, gam: [f64; 3], gint: [f64; 6]) {
+    gains.rules = match gains.source {
+        crate::design::GainSource::Given => ["given ([controller] c)"; 3],
+        crate::design::GainSource::Synthesised => [
+            "the paper's c1 for σ (this law needs only c1 > 0)",
+            "the paper's c2 for σ (this law needs only c2 > 0)",
+            "the paper's c3 for σ (this law needs only c3 > 0)",
+        ],
+    };
+    gains.inputs.extend([
+        ("adaptation ω_k (rad/s)", gam[0]),
+        ("adaptation ω_b (rad/s)", gam[1]),
+        ("adaptation ω_c (rad/s)", gam[2]),
+    ]);
+    gains.inputs.extend(GAIN_NAMES.iter().copied().zip(gint));
+}
+
+/// The law's named nodes, for its steps in `explain`.
+struct Named {
+    phi: NodeId,
+    z1: NodeId,
+    alpha1: NodeId,
+    z2: NodeId,
+    dalpha1: NodeId,
+    alpha2: NodeId,
+    z3: NodeId,
+    omdot_hat: NodeId,
+    dalpha2: NodeId,
+    u: NodeId,
+    lyapunov: NodeId,
+}
+
+/// The law's derivation in named steps, then the update laws.
+fn steps(n: &Named, updates: &[NodeId]) -> Vec<LawStep> {
+    let mut steps = vec![
+        LawStep::formed("Φ", "T_e/C0 = g·v_ap + q", "the torque per unit C0", n.phi),
+        LawStep::formed("z1", "θ − y_d", "(11)", n.z1),
+        LawStep::formed("α1", "−c1·z1 + ẏ_d", "(11)", n.alpha1),
+        LawStep::formed("z2", "ω − α1", "(11)", n.z2),
+        LawStep::time_derivative("α̇1", "parameter-free", n.alpha1, n.dalpha1),
+        LawStep::formed(
+            "α2",
+            "(â·(α̇1 − c2·z2) + k̂′θ + b̂′ω − q − (k1/k2)(κ2² − z2²)z1/(κ1² − z1²))/g",
+            "step 2, a·ω̇ = −k′θ − b′ω + Φ",
+            n.alpha2,
+        ),
+        LawStep::formed("z3", "v_ap − α2", "step 3", n.z3),
+        LawStep::formed("ω̂̇", "p̂_c·Φ − p̂_k·θ − p̂_b·ω", "the estimated ω̇", n.omdot_hat),
+        LawStep::formed(
+            "α̇2",
+            "∂α2/∂θ·ω + ∂α2/∂ω·ω̂̇ + Σ∂α2/∂y_d⁽ⁱ⁾·y_d⁽ⁱ⁺¹⁾ + Σ∂α2/∂x̂_j·x̂̇_j",
+            "total derivative with the estimates",
+            n.dalpha2,
+        ),
+        LawStep::formed(
+            "u",
+            "(α̇2 − c3·z3 − (k2/k3)(κ3² − z3²)·g·z2/(κ2² − z2²) − f3)/g3 − V_B",
+            "step 3",
+            n.u,
+        ),
+        LawStep::formed(
+            "V",
+            "k1·BLF1 + k2·a·BLF2 + k3·BLF3 + ½Σ(x_i − x̂_i)²/Γ_i",
+            "adaptive BLF",
+            n.lyapunov,
+        ),
+    ];
+    for (i, (name, rule)) in UPDATE_RULES.iter().enumerate() {
+        steps.push(LawStep::formed(
+            name,
+            rule,
+            "update law, projected onto [lo − δ, hi + δ]",
+            updates[i],
+        ));
+    }
+    steps
+}
+
+/// Φ = T_e/C0 split as g(θ)·v_ap + q(θ) with v_ap = V_ap² (`c0`: the C0 node): (Φ, g, q),
+/// or the error that the torque is not affine in v_ap.
+fn torque_split(
+    g: &mut Graph,
+    input: &LawInput<'_>,
+    c0: NodeId,
+) -> Result<(NodeId, NodeId, NodeId), Vec<DesignError>> {
+    let [_, om_s, vap_s] = input.states;
+    let phi = g.div(input.form.torque, c0);
+    let vsym = g.symbol("v_ap");
+    let vnode = g.sym(vsym);
+    let mut sub_v = BTreeMap::new();
+    sub_v.insert(vap_s, g.call(Func::Sqrt, vnode));
+    let phi_v = g.substitute(phi, &sub_v);
+    let gphi = g.derivative(phi_v, vsym);
+    let zero = g.constant(0.0);
+    let mut at0 = BTreeMap::new();
+    at0.insert(vsym, zero);
+    let qphi = g.substitute(phi_v, &at0);
+    if g.depends_on(gphi, vsym) || g.depends_on(gphi, om_s) {
+        return Err(vec![DesignError::at(
+            &input.spec.capacitance.gamma.key,
+            "the torque is not affine in v_ap = V_ap²: the adaptive law needs T_e = C0·(g(θ)·V_ap² + q(θ))",
+        )]);
+    }
+    Ok((phi, gphi, qphi))
+}
+
+/// The extended-state observer's lumped d would duplicate the law's estimates: refused.
+fn refuse_extended_state(spec: &crate::spec::DeviceSpec) -> Result<(), Vec<DesignError>> {
+    if spec
+        .observer
+        .is_some_and(|o| o.kind == crate::spec::ObserverKind::ExtendedState)
+    {
+        return Err(vec![DesignError::at(
+            "observer.kind",
+            "the `adaptive_barrier` law estimates the mechanics itself; combine it with \
+             `high_gain`, not `extended_state` (whose lumped d would duplicate the estimates)",
+        )]);
+    }
+    Ok(())
 }
