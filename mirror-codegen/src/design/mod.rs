@@ -459,7 +459,7 @@ fn lower_programs(
     let lower_err = |e: mirror_symbolic::LowerError| vec![DesignError::at(gkey, e.to_string())];
     let lower_opts = LowerOptions::default();
     ensure_budget(g, gkey, "the controller's time derivatives and u")?;
-    let r = lower(g, &ctrl_in, &out.outputs, &act.branches, &lower_opts);
+    let r = lower(g, ctrl_in, &out.outputs, &act.branches, &lower_opts);
     let controller = staged(g, gkey, "the controller", r, lower_err)?;
     let controller_state = if out.states.is_empty() {
         None
@@ -469,10 +469,10 @@ fn lower_programs(
             .iter()
             .map(|s| (format!("d_{}", s.name), s.derivative))
             .collect();
-        let r = lower(g, &ctrl_in, &ds, &act.branches, &lower_opts);
+        let r = lower(g, ctrl_in, &ds, &act.branches, &lower_opts);
         Some(staged(
-            &g,
-            &gkey,
+            g,
+            gkey,
             "the controller's state derivative",
             r,
             lower_err,
@@ -496,8 +496,8 @@ fn lower_programs(
         ensure_budget(g, gkey, "the controller's RK4 state update")?;
         let r = lower(g, &step_in, &named, &act.branches, &lower_opts);
         Some(staged(
-            &g,
-            &gkey,
+            g,
+            gkey,
             "the controller's RK4 state update",
             r,
             lower_err,
