@@ -385,3 +385,62 @@ fn the_tuned_100_khz_design_tracks_under_uncertainty_and_noise() {
     let z = arr(&v["worst_max_z_over_kappa"]);
     assert!(z[0] <= 0.5, "|z1|/κ1 = {}", z[0]);
 }
+
+/// `[measurement]` noise keys: `mirror robust` adds the declared noise by default (and a
+/// flag overrides it); noise on an unmeasured ω is refused at its key.
+#[test]
+fn declared_sensor_noise_is_robust_s_default() {
+    let base = include_str!("../geometries/rectangular.toml").replace(
+        "sigma = [0.5, 0.5]",
+        "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\n\n[measurement]\nstates = [\"theta\", \"vap\"]\n\
+         noise_theta = 1e-7\nnoise_vap = 0.01\n\n[observer]\nkind = \"extended_state\"",
+    );
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join("declared_noise.toml");
+    std::fs::write(&path, &base).expect("write the spec");
+    let p = path.to_str().expect("utf-8 path");
+    let common = [
+        "--samples",
+        "1",
+        "--k-tol",
+        "0",
+        "--c0-tol",
+        "0",
+        "--require-ok",
+        "0",
+    ];
+    let mut args = vec!["robust", p];
+    args.extend_from_slice(&common);
+    args.push("--json");
+    let v = json(&args);
+    let noise = &v["settings"]["noise"];
+    assert_eq!(noise["theta_rad"].as_f64(), Some(1e-7), "{v}");
+    assert_eq!(noise["vap_v"].as_f64(), Some(0.01), "{v}");
+    // Noise needs sampled control: 1 MHz by default, as for the flags.
+    assert_eq!(v["settings"]["sample_rate_hz"].as_f64(), Some(1e6), "{v}");
+    let mut args = vec!["robust", p, "--noise-theta", "0"];
+    args.extend_from_slice(&common);
+    args.push("--json");
+    let v = json(&args);
+    assert_eq!(
+        v["settings"]["noise"]["theta_rad"].as_f64(),
+        Some(0.0),
+        "{v}"
+    );
+    assert_eq!(v["settings"]["noise"]["vap_v"].as_f64(), Some(0.01), "{v}");
+    // ω is not measured: its noise is an error at the key.
+    let bad = dir.join("omega_noise.toml");
+    std::fs::write(
+        &bad,
+        base.replace("noise_vap = 0.01", "noise_vap = 0.01\nnoise_omega = 0.1"),
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_mirror"))
+        .args(["check", bad.to_str().expect("utf-8")])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("measurement.noise_omega"), "{err}");
+    assert!(err.contains("not measured"), "{err}");
+}

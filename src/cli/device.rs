@@ -231,6 +231,7 @@ pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
         });
         src.spec.measurement = Measurement {
             states: [true, false, true],
+            noise: src.spec.measurement.noise,
         };
         // The compiled built-in has no observer: the design is interpreted.
         src.builtin = None;

@@ -79,30 +79,15 @@ pub struct RobustArgs {
     /// (e.g. `--scale r=10,cp=2`).
     #[arg(long, value_name = "NAME=F,...", value_delimiter = ',')]
     scale: Vec<String>,
-    /// Measurement noise σ on θ, in rad.
-    #[arg(
-        long,
-        value_name = "RAD",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    noise_theta: f64,
-    /// Measurement noise σ on ω, in rad/s.
-    #[arg(
-        long,
-        value_name = "RAD_S",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    noise_omega: f64,
-    /// Measurement noise σ on V_ap, in V.
-    #[arg(
-        long,
-        value_name = "V",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
-    noise_vap: f64,
+    /// Measurement noise σ on θ, in rad [default: the spec's `[measurement] noise_theta`, else 0].
+    #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
+    noise_theta: Option<f64>,
+    /// Measurement noise σ on ω, in rad/s [default: the spec's `[measurement] noise_omega`, else 0].
+    #[arg(long, value_name = "RAD_S", allow_negative_numbers = true)]
+    noise_omega: Option<f64>,
+    /// Measurement noise σ on V_ap, in V [default: the spec's `[measurement] noise_vap`, else 0].
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
+    noise_vap: Option<f64>,
     /// Sampled-data control at this rate (zero-order hold on u); continuous when absent,
     /// except with noise (then 1 MHz).
     #[arg(long, value_name = "F", allow_negative_numbers = true)]
@@ -160,12 +145,23 @@ fn scales(list: &[String]) -> Result<[f64; NPARAMS], CliError> {
 }
 
 /// The settings described by the arguments (validated).
-fn settings(a: &RobustArgs, range: [f64; 2], label: &str) -> Result<Settings, CliError> {
+fn settings(
+    a: &RobustArgs,
+    range: [f64; 2],
+    label: &str,
+    spec_noise: [f64; 3],
+) -> Result<Settings, CliError> {
     let mut s = Settings::new(a.reference.scenario(a.scenario, range, label)?, a.samples);
     s.seed = a.seed;
     s.tol = [a.k_tol, a.c0_tol, a.cp_tol, a.r_tol, a.zeta_tol, a.d_tol];
     s.scale = scales(&a.scale)?;
-    s.noise = [a.noise_theta, a.noise_omega, a.noise_vap];
+    s.noise = [a.noise_theta, a.noise_omega, a.noise_vap]
+        .iter()
+        .zip(spec_noise)
+        .map(|(flag, spec)| flag.unwrap_or(spec))
+        .collect::<Vec<_>>()
+        .try_into()
+        .expect("three noise levels");
     s.sample_rate_hz = a.sample_rate_hz;
     s.vmax = a.vmax;
     s.integrator = a.integrator.get();
@@ -198,7 +194,7 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     }
     super::device::print_warnings(&src.label, &design);
     let range = [design.params.theta_min, design.params.theta_max];
-    let mut s = settings(a, range, &src.label)?;
+    let mut s = settings(a, range, &src.label, design.spec.measurement.noise)?;
     if s.sample_rate_hz.is_none() {
         s.sample_rate_hz = design.spec.controller.sample_rate_hz;
         s.rate_from_spec = s.sample_rate_hz.is_some();

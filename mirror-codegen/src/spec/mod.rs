@@ -278,16 +278,22 @@ pub struct Controller {
     pub sample_rate_hz: Option<f64>,
 }
 
-/// The `[measurement]` table: which plant states the controller reads.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The `[measurement]` table: which plant states the controller reads, and their noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
     /// Whether θ, ω and V_ap are measured (all three when the table is absent).
     pub states: [bool; 3],
+    /// The sensors' noise σ on θ (rad), ω (rad/s) and V_ap (V): what `mirror robust` adds
+    /// by default (`noise_theta`, `noise_omega`, `noise_vap`; 0 when not given).
+    pub noise: [f64; 3],
 }
 
 impl Default for Measurement {
     fn default() -> Self {
-        Measurement { states: [true; 3] }
+        Measurement {
+            states: [true; 3],
+            noise: [0.0; 3],
+        }
     }
 }
 

@@ -676,7 +676,29 @@ impl Cx<'_> {
             );
             ok = false;
         }
-        ok.then_some(Measurement { states })
+        let mut noise = [0.0; 3];
+        for (i, key) in ["noise_theta", "noise_omega", "noise_vap"]
+            .iter()
+            .enumerate()
+        {
+            if let Some((k, n)) = t.get(key) {
+                match self.as_number(&t.key_path(key), k, n, Bound::NonNegative) {
+                    Some(v) if i == 1 && v > 0.0 && ok && !states[1] => {
+                        self.err(
+                            &t.key_path(key),
+                            node_span(k, n),
+                            "noise on ω, which is not measured: list `\"omega\"` in \
+                             `measurement.states`, or drop the key"
+                                .to_string(),
+                        );
+                        ok = false;
+                    }
+                    Some(v) => noise[i] = v,
+                    None => ok = false,
+                }
+            }
+        }
+        ok.then_some(Measurement { states, noise })
     }
 
     /// `[observer]`: `kind` (required) and `bandwidth_hz`.

@@ -84,7 +84,7 @@ pub(super) const OPERATION_KEYS: &[&str] = &[
     "theta_min_deg",
     "theta_max_deg",
 ];
-pub(super) const MEASUREMENT_KEYS: &[&str] = &["states"];
+pub(super) const MEASUREMENT_KEYS: &[&str] = &["states", "noise_theta", "noise_omega", "noise_vap"];
 pub(super) const OBSERVER_KEYS: &[&str] = &["kind", "bandwidth_hz"];
 pub(super) const CONTROLLER_KEYS: &[&str] = &[
     "law",
