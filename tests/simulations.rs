@@ -70,8 +70,13 @@ fn round(x: f64, res: f64) -> String {
     format!("{:.*e}", (digits - 1) as usize, x)
 }
 
-/// The snapshot text of one run.
-fn run_text(spec_src: &str, law: &'static str, scenario: &Scenario, k_scale: f64) -> String {
+/// The snapshot text of one run, and whether u is printed at [`U_RESOLUTION_WITH_STATES`].
+fn run_text(
+    spec_src: &str,
+    law: &'static str,
+    scenario: &Scenario,
+    k_scale: f64,
+) -> (String, bool) {
     let mut spec = parse_spec(spec_src).expect("spec");
     spec.controller.law = law;
     spec.mechanics.k *= k_scale;
@@ -80,10 +85,11 @@ fn run_text(spec_src: &str, law: &'static str, scenario: &Scenario, k_scale: f64
     let range = [d.params.theta_min, d.params.theta_max];
     let (r, trace) = run_scenario(&dev, scenario, &RunOptions::new(range)).expect("runs");
     let m = &r.metrics;
-    let u_res = if d.controller_states.is_empty() {
-        resolution("u")
-    } else {
+    let coarse_u = !d.controller_states.is_empty();
+    let u_res = if coarse_u {
         U_RESOLUTION_WITH_STATES
+    } else {
+        resolution("u")
     };
     let mut s = String::new();
     let _ = writeln!(
@@ -145,7 +151,7 @@ fn run_text(spec_src: &str, law: &'static str, scenario: &Scenario, k_scale: f64
             round(sm.u, u_res)
         );
     }
-    s
+    (s, coarse_u)
 }
 
 /// The scan (5 ms) and set-point (2.5° → 0) scenarios; for a device whose range excludes
@@ -176,7 +182,7 @@ fn simulations_of_every_builtin_and_law() {
     for (name, src) in builtin_devices() {
         for law in laws() {
             for sc in scenarios(src) {
-                let text = run_text(src, law.name(), &sc, 1.0);
+                let (text, _) = run_text(src, law.name(), &sc, 1.0);
                 insta::assert_snapshot!(format!("sim_{name}_{}_{}", law.name(), sc.name), text);
             }
         }
@@ -190,13 +196,13 @@ fn rounding_survives_a_perturbed_run() {
     for (_, src) in builtin_devices().iter().take(1) {
         for law in laws() {
             for sc in scenarios(src) {
-                let a = run_text(src, law.name(), &sc, 1.0);
-                let b = run_text(src, law.name(), &sc, 1.0 + 1e-12);
-                if !law.name().starts_with("adaptive") {
+                let (a, coarse_u) = run_text(src, law.name(), &sc, 1.0);
+                let (b, _) = run_text(src, law.name(), &sc, 1.0 + 1e-12);
+                if !coarse_u {
                     assert_eq!(a, b, "a perturbation of 1e-12 in k flips a digit");
                     continue;
                 }
-                // The adaptive law's u (see `U_RESOLUTION_WITH_STATES`): its noise is 1 % of
+                // u of a law with states (see `U_RESOLUTION_WITH_STATES`): its noise is 1 % of
                 // the printed resolution, so a value next to a rounding boundary may move by
                 // one unit of its last digit; everything else must not move at all.
                 for (la, lb) in a.lines().zip(b.lines()) {

@@ -155,13 +155,8 @@ fn settings(
     s.seed = a.seed;
     s.tol = [a.k_tol, a.c0_tol, a.cp_tol, a.r_tol, a.zeta_tol, a.d_tol];
     s.scale = scales(&a.scale)?;
-    s.noise = [a.noise_theta, a.noise_omega, a.noise_vap]
-        .iter()
-        .zip(spec_noise)
-        .map(|(flag, spec)| flag.unwrap_or(spec))
-        .collect::<Vec<_>>()
-        .try_into()
-        .expect("three noise levels");
+    let flags = [a.noise_theta, a.noise_omega, a.noise_vap];
+    s.noise = std::array::from_fn(|i| flags[i].unwrap_or(spec_noise[i]));
     s.sample_rate_hz = a.sample_rate_hz;
     s.vmax = a.vmax;
     s.integrator = a.integrator.get();
