@@ -52,6 +52,9 @@
 
 /// Re-export of `libm`, the math that generated `no_std` code calls.
 pub use libm;
+/// Re-export of `nalgebra`, whose statically sized `SMatrix`/`SVector` the runtime and
+/// generated code use for states, gains and the integrators' linear algebra.
+pub use nalgebra;
 
 pub mod integrate;
 pub mod law;
