@@ -112,6 +112,11 @@ fn written_design_passes_check_and_reproduces_its_row() {
         written.contains("states = [\"theta\", \"vap\"]"),
         "{written}"
     );
+    // The noise the design was verified with is declared, so robust adds it by default.
+    assert!(
+        written.contains("noise_theta = 1e-7\nnoise_vap = 0.01\n"),
+        "{written}"
+    );
     // Every other table is the input's.
     let builtin = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -127,10 +132,11 @@ fn written_design_passes_check_and_reproduces_its_row() {
     // `check` accepts it (warnings about the rate are allowed, failures are not).
     let c = mirror(&["check", o]);
     assert_eq!(c.status.code(), Some(0), "{}", text(&c.stderr));
-    // `mirror robust` on it, with the same settings, gives the same numbers.
+    // `mirror robust` on it, with the same samples, seed and tolerances (the noise from its
+    // `[measurement]`), gives the same numbers.
     let mut rargs = vec!["robust", o, "--require-ok", "0", "--json"];
     rargs.extend(SHORT);
-    rargs.extend(MC);
+    rargs.extend(&MC[..8]);
     let r = json(&rargs, 0);
     assert_eq!(r["settings"]["sample_rate_hz"], chosen["sample_rate_hz"]);
     assert_eq!(
@@ -314,4 +320,56 @@ fn parallel_plate_finds_a_design_or_says_why() {
         Some(1) => assert!(v["why_none"].as_str().is_some_and(|w| !w.is_empty()), "{v}"),
         c => panic!("exit {c:?}: {}", text(&o.stderr)),
     }
+}
+
+/// tune's noise is the flag's, else the spec's `[measurement]` keys, else its own defaults.
+#[test]
+fn noise_defaults_to_the_spec_s_declaration() {
+    let dir = scratch("noise");
+    let spec = dir.join("noisy.toml");
+    let builtin = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/geometries/rectangular.toml"
+    ))
+    .unwrap();
+    std::fs::write(
+        &spec,
+        format!(
+            "{builtin}\n[measurement]\nstates = [\"theta\", \"omega\", \"vap\"]\n\
+             noise_theta = 2e-7\nnoise_vap = 0.02\n"
+        ),
+    )
+    .unwrap();
+    // θ's and V_ap's noise of a one-sample search on `spec` (the built-in without).
+    let noise = |spec: Option<&str>, extra: &[&str]| {
+        let mut a = vec!["tune"];
+        a.extend(spec);
+        a.extend([
+            "--law",
+            "flatness_feedback",
+            "--bandwidths-hz",
+            "3000",
+            "--observer",
+            "none",
+            "--sample-rate-hz",
+            "1e6",
+            "--samples",
+            "1",
+            "--require-tracking",
+            "0",
+            "--max-z1",
+            "1e9",
+            "--json",
+        ]);
+        a.extend(SHORT);
+        a.extend(extra);
+        let v = json(&a, 0);
+        let n = &v["settings"]["robust"]["noise"];
+        [f(&n["theta_rad"]), f(&n["vap_v"])]
+    };
+    let s = spec.to_str();
+    assert_eq!(noise(s, &[]), [2e-7, 0.02]);
+    assert_eq!(noise(s, &["--noise-theta", "3e-7"]), [3e-7, 0.02]);
+    assert_eq!(noise(None, &[]), [1e-7, 0.01]);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -149,14 +149,14 @@ fn settings(
     a: &RobustArgs,
     range: [f64; 2],
     label: &str,
-    spec_noise: [f64; 3],
+    spec_noise: [Option<f64>; 3],
 ) -> Result<Settings, CliError> {
     let mut s = Settings::new(a.reference.scenario(a.scenario, range, label)?, a.samples);
     s.seed = a.seed;
     s.tol = [a.k_tol, a.c0_tol, a.cp_tol, a.r_tol, a.zeta_tol, a.d_tol];
     s.scale = scales(&a.scale)?;
     let flags = [a.noise_theta, a.noise_omega, a.noise_vap];
-    s.noise = std::array::from_fn(|i| flags[i].unwrap_or(spec_noise[i]));
+    s.noise = std::array::from_fn(|i| flags[i].or(spec_noise[i]).unwrap_or(0.0));
     s.sample_rate_hz = a.sample_rate_hz;
     s.vmax = a.vmax;
     s.integrator = a.integrator.get();

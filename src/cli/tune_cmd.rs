@@ -85,22 +85,14 @@ pub struct TuneArgs {
         allow_negative_numbers = true
     )]
     c0_tol: f64,
-    /// Measurement noise σ on θ, in rad.
-    #[arg(
-        long,
-        value_name = "RAD",
-        default_value_t = 1e-7,
-        allow_negative_numbers = true
-    )]
-    noise_theta: f64,
-    /// Measurement noise σ on V_ap, in V.
-    #[arg(
-        long,
-        value_name = "V",
-        default_value_t = 0.01,
-        allow_negative_numbers = true
-    )]
-    noise_vap: f64,
+    /// Measurement noise σ on θ, in rad [default: the spec's `[measurement] noise_theta`, else
+    /// 1e-7].
+    #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
+    noise_theta: Option<f64>,
+    /// Measurement noise σ on V_ap, in V [default: the spec's `[measurement] noise_vap`, else
+    /// 0.01].
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
+    noise_vap: Option<f64>,
     /// Worker threads of each Monte Carlo (default: the available cores).
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -166,13 +158,27 @@ fn laws(list: &[String]) -> Result<Vec<&'static str>, CliError> {
         .collect()
 }
 
+/// The sensors' noise σ (θ in rad, ω, V_ap in V) tune designs for when neither a flag nor the
+/// spec's `[measurement]` gives it: the firmware targets of the output-feedback work. ω's is
+/// always 0 (tune compares full state and observers under the same sensors, θ and V_ap).
+const DEFAULT_NOISE: [f64; 3] = [1e-7, 0.0, 0.01];
+
 /// The settings described by the arguments (validated).
-fn settings(a: &TuneArgs, range: [f64; 2], label: &str) -> Result<TuneSettings, CliError> {
+fn settings(
+    a: &TuneArgs,
+    range: [f64; 2],
+    label: &str,
+    spec_noise: [Option<f64>; 3],
+) -> Result<TuneSettings, CliError> {
     let mut robust = Settings::new(a.reference.scenario(a.scenario, range, label)?, a.samples);
     robust.seed = a.seed;
     robust.tol[0] = a.k_tol;
     robust.tol[1] = a.c0_tol;
-    robust.noise = [a.noise_theta, 0.0, a.noise_vap];
+    robust.noise = [
+        a.noise_theta.or(spec_noise[0]).unwrap_or(DEFAULT_NOISE[0]),
+        0.0,
+        a.noise_vap.or(spec_noise[2]).unwrap_or(DEFAULT_NOISE[2]),
+    ];
     if let Some(t) = a.threads {
         robust.threads = t;
     }
@@ -240,10 +246,11 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
     }
     super::device::print_warnings(&src.label, &base);
     let range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
-    let s = settings(a, range, &src.label)?;
+    let s = settings(a, range, &src.label, src.spec.measurement.noise)?;
     let source = tune::Source {
         text,
         spec: src.spec,
+        noise: s.robust.noise,
     };
     let progress = super::progress_printer("tune candidates", super::show_progress(a.json));
     let outcome =
@@ -316,17 +323,16 @@ fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
     }
 }
 
-/// `mirror robust` arguments that reproduce a row on the written design.
+/// `mirror robust` arguments that reproduce a row on the written design (whose
+/// `[measurement]` carries the noise, so robust adds it by default).
 fn robust_command(a: &TuneArgs, out: &std::path::Path) -> String {
     let mut c = format!(
-        "mirror robust {} --samples {} --seed {} --k-tol {} --c0-tol {} --noise-theta {:e} --noise-vap {}",
+        "mirror robust {} --samples {} --seed {} --k-tol {} --c0-tol {}",
         out.display(),
         a.samples,
         a.seed,
         a.k_tol,
         a.c0_tol,
-        a.noise_theta,
-        a.noise_vap
     );
     if a.scenario == ScenarioKind::Scan {
         c.push_str(&format!(

@@ -114,6 +114,9 @@ pub struct Source {
     pub text: String,
     /// Its parse.
     pub spec: DeviceSpec,
+    /// The sensors' noise σ (θ, ω, V_ap) the designs are verified with, which the written
+    /// `[measurement]` declares.
+    pub noise: [f64; 3],
 }
 
 /// A knob set the design refused, with why.
@@ -141,6 +144,7 @@ impl Source {
             feedback,
             observer_bandwidth_hz,
             sample_rate_hz: rate_hz,
+            noise: self.noise,
         }
     }
 

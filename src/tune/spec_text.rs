@@ -23,7 +23,13 @@ pub struct Tables {
     pub observer_bandwidth_hz: Option<f64>,
     /// `[controller] sample_rate_hz`, if declared.
     pub sample_rate_hz: Option<f64>,
+    /// The sensors' noise σ on θ, ω and V_ap the design was verified with: `[measurement]`
+    /// declares each one above 0, so that `mirror robust` adds it by default.
+    pub noise: [f64; 3],
 }
+
+/// `[measurement]`'s noise keys, in the order of the plant states.
+const NOISE_KEYS: [&str; 3] = ["noise_theta", "noise_omega", "noise_vap"];
 
 /// A float as TOML that reads back to the same f64 (`{:?}` always has `.` or an exponent).
 fn f(v: f64) -> String {
@@ -61,8 +67,24 @@ impl Tables {
         if let Some(r) = self.sample_rate_hz {
             s.push_str(&format!("sample_rate_hz = {}\n", f(r)));
         }
-        if let Feedback::Observer { kind, .. } = self.feedback {
-            s.push_str("\n[measurement]\nstates = [\"theta\", \"vap\"]\n");
+        let observer = match self.feedback {
+            Feedback::Observer { kind, .. } => Some(kind),
+            Feedback::FullState => None,
+        };
+        if observer.is_some() || self.noise.iter().any(|n| *n > 0.0) {
+            s.push_str("\n[measurement]\n");
+            s.push_str(if observer.is_some() {
+                "states = [\"theta\", \"vap\"]\n"
+            } else {
+                "states = [\"theta\", \"omega\", \"vap\"]\n"
+            });
+            for (key, n) in NOISE_KEYS.iter().zip(self.noise) {
+                if n > 0.0 {
+                    s.push_str(&format!("{key} = {}\n", f(n)));
+                }
+            }
+        }
+        if let Some(kind) = observer {
             s.push_str(&format!("\n[observer]\nkind = \"{}\"\n", kind.as_str()));
             if let Some(bw) = self.observer_bandwidth_hz {
                 s.push_str(&format!("bandwidth_hz = {}\n", f(bw)));
@@ -89,6 +111,8 @@ impl Tables {
             }
             _ => false,
         };
+        let noise: [Option<f64>; 3] =
+            std::array::from_fn(|i| Some(self.noise[i]).filter(|n| *n > 0.0));
         c.law == self.knobs.law()
             && c.kappa == kappa
             && c.k == self.k
@@ -97,6 +121,7 @@ impl Tables {
             && c.bandwidth_hz == bw
             && c.sample_rate_hz == self.sample_rate_hz
             && observer_ok
+            && spec.measurement.noise == noise
     }
 }
 

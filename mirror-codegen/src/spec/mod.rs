@@ -283,16 +283,17 @@ pub struct Controller {
 pub struct Measurement {
     /// Whether θ, ω and V_ap are measured (all three when the table is absent).
     pub states: [bool; 3],
-    /// The sensors' noise σ on θ (rad), ω (rad/s) and V_ap (V): what `mirror robust` adds
-    /// by default (`noise_theta`, `noise_omega`, `noise_vap`; 0 when not given).
-    pub noise: [f64; 3],
+    /// The sensors' noise σ on θ (rad), ω (rad/s) and V_ap (V) as declared (`noise_theta`,
+    /// `noise_omega`, `noise_vap`; `None` when not given): what `mirror robust` adds and
+    /// `mirror tune` designs for by default.
+    pub noise: [Option<f64>; 3],
 }
 
 impl Default for Measurement {
     fn default() -> Self {
         Measurement {
             states: [true; 3],
-            noise: [0.0; 3],
+            noise: [None; 3],
         }
     }
 }

@@ -676,7 +676,7 @@ impl Cx<'_> {
             );
             ok = false;
         }
-        let mut noise = [0.0; 3];
+        let mut noise = [None; 3];
         for (i, key) in ["noise_theta", "noise_omega", "noise_vap"]
             .iter()
             .enumerate()
@@ -693,7 +693,7 @@ impl Cx<'_> {
                         );
                         ok = false;
                     }
-                    Some(v) => noise[i] = v,
+                    Some(v) => noise[i] = Some(v),
                     None => ok = false,
                 }
             }
