@@ -62,3 +62,51 @@ fn explain_shows_the_corrected_drive() {
     );
     assert!(text.contains("T_s"), "{text}");
 }
+
+/// `--sample-rate-hz` designs the controller for its rate, as declaring it in the spec does:
+/// `simulate` and `robust` on the built-in with the flag give the numbers of a spec that
+/// declares the rate.
+#[test]
+fn the_rate_flag_designs_for_its_rate() {
+    let dir = std::env::temp_dir().join(format!("mirror-rate-flag-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let declared = dir.join("declared.toml");
+    let src = RECT.replace(
+        "sigma = [0.5, 0.5]",
+        "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 1000.0\nsample_rate_hz = 2e5",
+    );
+    std::fs::write(&declared, src).unwrap();
+    let run = |args: &[&str]| -> serde_json::Value {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_mirror"))
+            .args(args)
+            .output()
+            .expect("mirror runs");
+        serde_json::from_slice(&o.stdout)
+            .unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&o.stderr)))
+    };
+    let d = declared.to_str().unwrap();
+    let flat = dir.join("flat.toml");
+    std::fs::write(
+        &flat,
+        RECT.replace(
+            "sigma = [0.5, 0.5]",
+            "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 1000.0",
+        ),
+    )
+    .unwrap();
+    let f = flat.to_str().unwrap();
+    let sim = ["--setpoints-deg", "2.5,0", "--json"];
+    let by_spec = run(&[&["simulate", d][..], &sim].concat());
+    let by_flag = run(&[&["simulate", f, "--sample-rate-hz", "2e5"][..], &sim].concat());
+    let peaks = |v: &serde_json::Value| (v["max_abs_z"].clone(), v["u_range_v"].clone());
+    assert_eq!(peaks(&by_spec), peaks(&by_flag), "{by_spec}\n{by_flag}");
+    let rob = ["--samples", "2", "--require-ok", "0", "--json"];
+    let by_spec = run(&[&["robust", d][..], &rob].concat());
+    let by_flag = run(&[&["robust", f, "--sample-rate-hz", "2e5"][..], &rob].concat());
+    assert_eq!(
+        by_spec["worst_max_z_over_kappa"], by_flag["worst_max_z_over_kappa"],
+        "{by_spec}\n{by_flag}"
+    );
+    assert_eq!(by_flag["settings"]["sample_rate_source"], "given");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -236,7 +236,20 @@ pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
         // The compiled built-in has no observer: the design is interpreted.
         src.builtin = None;
     }
+    design_for_rate(&mut src, args.sample_rate_hz);
     Ok(src)
+}
+
+/// Makes `src` a design for sampling at `rate_hz` (the drive's zero-order-hold correction at
+/// that rate) when that is not the rate its spec declares; `None` keeps the spec's. The
+/// compiled built-ins carry their spec's rate, so another rate is interpreted.
+pub fn design_for_rate(src: &mut SourceSpec, rate_hz: Option<f64>) {
+    if let Some(r) = rate_hz {
+        if src.spec.controller.sample_rate_hz != Some(r) {
+            src.spec.controller.sample_rate_hz = Some(r);
+            src.builtin = None;
+        }
+    }
 }
 
 fn load_spec_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpec, CliError> {
@@ -283,7 +296,12 @@ fn load_spec_source(file: Option<&Path>, name: Option<&str>) -> Result<SourceSpe
 /// Like [`load_unchecked`], but a design whose checks fail is bad input (exit 2), reported
 /// one line per failed check at the spec key it concerns.
 pub fn load(args: &DeviceArgs) -> Result<Loaded, CliError> {
-    let dev = load_unchecked(args)?;
+    load_from(load_source(args)?)
+}
+
+/// Derives a loaded spec source, requiring its checks to pass (warnings printed), as [`load`].
+pub fn load_from(src: SourceSpec) -> Result<Loaded, CliError> {
+    let dev = derive_source(src)?;
     let fails = dev.design.failure_errors();
     if fails.is_empty() {
         print_warnings(&dev.label, &dev.design);
@@ -297,11 +315,17 @@ pub fn load(args: &DeviceArgs) -> Result<Loaded, CliError> {
 
 /// Parses and derives a device (a file, or a built-in), without requiring its checks to pass.
 pub fn load_unchecked(args: &DeviceArgs) -> Result<Loaded, CliError> {
+    derive_source(load_source(args)?)
+}
+
+/// Derives a spec source (a built-in keeps its compiled code), without requiring its checks
+/// to pass.
+fn derive_source(src: SourceSpec) -> Result<Loaded, CliError> {
     let SourceSpec {
         label,
         spec,
         builtin,
-    } = load_source(args)?;
+    } = src;
     let design = derive(&spec)
         .map_err(|es| CliError::diagnosed(es.iter().map(|e| e.diagnostic(&label)).collect()))?;
     let backend = builtin

@@ -176,7 +176,16 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             a.require_ok
         )));
     }
-    let src = load_source(&a.device)?;
+    let mut src = load_source(&a.device)?;
+    let range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
+    let mut s = settings(a, range, &src.label, src.spec.measurement.noise)?;
+    if s.sample_rate_hz.is_none() {
+        s.sample_rate_hz = src.spec.controller.sample_rate_hz;
+        s.rate_from_spec = s.sample_rate_hz.is_some();
+    }
+    // The controller is designed for the rate it runs at (the zero-order-hold correction of
+    // the drive), whether the spec, --sample-rate-hz or the noise default sets it.
+    super::device::design_for_rate(&mut src, s.effective_rate_hz());
     let design = derive(&src.spec)
         .map_err(|es| CliError::diagnosed(es.iter().map(|e| e.diagnostic(&src.label)).collect()))?;
     // Like every other command, refuse a design whose checks fail: its controller is not
@@ -188,12 +197,6 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
         ));
     }
     super::device::print_warnings(&src.label, &design);
-    let range = [design.params.theta_min, design.params.theta_max];
-    let mut s = settings(a, range, &src.label, design.spec.measurement.noise)?;
-    if s.sample_rate_hz.is_none() {
-        s.sample_rate_hz = design.spec.controller.sample_rate_hz;
-        s.rate_from_spec = s.sample_rate_hz.is_some();
-    }
     if (s.tol[5] > 0.0 || s.scale[5] != 1.0) && !robust::has_gap(&design.spec) {
         return Err(CliError::input(format!(
             "{}: error: the device has no geometry parameter `d`; --d-tol and --scale d=F need one",

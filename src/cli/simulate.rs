@@ -7,7 +7,7 @@ use mirror::paper::{self, RunOptions, Scenario};
 use mirror::runtime::{plot, SimError, SimResult, Start, StopReason};
 use serde_json::{json, Value};
 
-use super::device::load;
+use super::device::{load_from, load_source};
 use super::reference::{positive, ReferenceArgs, ScenarioKind};
 use super::{print_json, write_output, CliError, DeviceArgs, IntegratorKind};
 
@@ -126,15 +126,20 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         return Err(CliError::input("error: --output-us must be finite and ≥ 0"));
     }
     opts.output_interval = args.output_us * 1e-6;
-    let dev = load(&args.device)?;
-    opts.theta_range = dev.theta_range();
+    // The controller is designed for the rate it is sampled at (the drive's zero-order-hold
+    // correction), the spec's unless --sample-rate-hz gives another; the run's limits are
+    // checked before the design is derived.
+    let mut device = args.device.clone();
+    device.sample_rate_hz = opts.sample_rate_hz;
+    let src = load_source(&device)?;
+    opts.theta_range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
     if opts.sample_rate_hz.is_none() {
         // A declared firmware rate makes the run sampled unless --sample-rate-hz says otherwise.
-        opts.sample_rate_hz = dev.design.spec.controller.sample_rate_hz;
+        opts.sample_rate_hz = src.spec.controller.sample_rate_hz;
     }
     let sc = args
         .reference
-        .scenario(args.scenario, dev.theta_range(), &dev.label)?;
+        .scenario(args.scenario, opts.theta_range, &src.label)?;
     let from = if args.duration_ms.is_some() {
         "--duration-ms"
     } else {
@@ -147,6 +152,7 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
         opts.sample_rate_hz,
     )
     .map_err(|e| CliError::input(format!("error: {e}")))?;
+    let dev = load_from(src)?;
 
     if let Some(v) =
         paper::check_initial(&dev, &sc, opts.start, opts.theta_range).map_err(sim_error)?
