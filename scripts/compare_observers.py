@@ -47,6 +47,13 @@ def main():
             base = ["robust", "--law", law] + flags + ["--require-ok", "0", "--json"]
             r = run(base + ["--setpoints-deg", "2.5", "--samples", "32", "--k-tol", "0.1",
                             "--c0-tol", "0.1"])
+            sensor = "sensor" if name == "full state" else name + " observer"
+            if "errors" in r:
+                # A combination the design refuses (e.g. adaptive_barrier with the
+                # extended-state observer): the reason instead of numbers.
+                why = r["errors"][0]["message"].replace("|", "\\|")
+                print(f"| {law} | {sensor} | refused: {why} | | | | |")
+                continue
             n = run(base + ["--samples", "16", "--k-tol", "0", "--c0-tol", "0",
                             "--noise-theta", "1e-7", "--sample-rate-hz", "1e6"])
             lowest = None
@@ -59,7 +66,6 @@ def main():
                     break
             z = ", ".join(f"{v:.2g}" for v in r["worst_max_z_over_kappa"])
             rate = "none of the rates" if lowest is None else f"{lowest / 1e3:g} kHz"
-            sensor = "sensor" if name == "full state" else name + " observer"
             print(f"| {law} | {sensor} | {r['fraction_ok']:.2f} / {r['fraction_tracking_ok']:.2f} "
                   f"| {z} | {r['worst_steady_state_error_rad']:.1e} "
                   f"| {n['fraction_ok']:.2f} / {n['fraction_tracking_ok']:.2f} | {rate} |")

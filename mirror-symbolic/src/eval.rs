@@ -3,7 +3,8 @@
 //! [`Evaluator::new`] lays out one register file — inputs first, then every distinct
 //! constant (preloaded), then the registers of the blocks (blocks share that last region,
 //! since only one block runs per call) — and translates each live [`Let`] into a compact
-//! instruction with `u32` slot indices. `Poly` coefficients live in a side table.
+//! instruction with `u32` slot indices. Lets on constants alone ([`Block::constant_lets`],
+//! which the emitter writes as `const` items) are folded here, once, into the constant table. `Poly` coefficients live in a side table.
 //! [`Evaluator::eval`] then copies the inputs in, picks the block by the guards and runs a
 //! tight `match` loop; it never allocates.
 
@@ -62,6 +63,10 @@ struct Builder<'p> {
     const_index: BTreeMap<u64, u32>,
     consts: Vec<f64>,
     coeffs: Vec<f64>,
+    /// Per block (in [`Builder::scan_consts`] order), the values of its constant lets
+    /// ([`Block::constant_lets`]) by register: folded once here, as the emitter makes them
+    /// `const` items, and read from the constant table at run time.
+    folded: Vec<BTreeMap<u32, f64>>,
 }
 
 impl Builder<'_> {
@@ -79,24 +84,53 @@ impl Builder<'_> {
         idx
     }
 
-    /// First pass over a block: collect its constants.
+    /// First pass over a block: fold its constant lets and collect its constants (the
+    /// operands of the lets left, the outputs, and the folded values that those read).
     fn scan_consts(&mut self, block: &Block) {
         let live = live_lets(block);
-        for (l, &is_live) in block.lets.iter().zip(&live) {
-            if !is_live {
-                continue;
+        let constant = block.constant_lets();
+        let mut folded = BTreeMap::new();
+        for ((l, &is_live), &k) in block.lets.iter().zip(&live).zip(&constant) {
+            if is_live && k {
+                // The same IEEE operation the run-time loop (and a Rust `const`) performs.
+                let v = |o: Operand| match o {
+                    Operand::Reg(r) => folded.get(&r).copied().unwrap_or(f64::NAN),
+                    _ => self.literal(o).unwrap_or(f64::NAN),
+                };
+                let x = match l.op {
+                    Op::Add(a, b) => v(a) + v(b),
+                    Op::Sub(a, b) => v(a) - v(b),
+                    Op::Mul(a, b) => v(a) * v(b),
+                    Op::Div(a, b) => v(a) / v(b),
+                    Op::Neg(a) => -v(a),
+                    _ => unreachable!("constant_lets marks + − × ÷ and negation only"),
+                };
+                folded.insert(l.dst, x);
             }
-            for o in op_operands(&l.op) {
-                if let Some(c) = self.literal(o) {
-                    self.constant(c);
+        }
+        let collect = |b: &mut Self, o: Operand| match o {
+            Operand::Reg(r) => {
+                if let Some(&x) = folded.get(&r) {
+                    b.constant(x);
+                }
+            }
+            _ => {
+                if let Some(c) = b.literal(o) {
+                    b.constant(c);
+                }
+            }
+        };
+        for ((l, &is_live), &k) in block.lets.iter().zip(&live).zip(&constant) {
+            if is_live && !k {
+                for o in op_operands(&l.op) {
+                    collect(self, o);
                 }
             }
         }
         for &o in &block.outputs {
-            if let Some(c) = self.literal(o) {
-                self.constant(c);
-            }
+            collect(self, o);
         }
+        self.folded.push(folded);
     }
 
     /// The value of a literal or named-constant operand.
@@ -119,9 +153,11 @@ impl Builder<'_> {
         }
     }
 
-    /// Second pass: resolve a block with registers starting at slot `reg_base`.
-    /// Returns the code and the number of register slots it uses.
-    fn resolve(&mut self, block: &Block, reg_base: u32, what: &str) -> (Code, u32) {
+    /// Second pass: resolve block number `index` with registers starting at slot
+    /// `reg_base`; its folded constant lets become constant-table slots. Returns the code
+    /// and the number of register slots it uses.
+    fn resolve(&mut self, index: usize, block: &Block, reg_base: u32, what: &str) -> (Code, u32) {
+        let folded = std::mem::take(&mut self.folded[index]);
         assert_eq!(
             block.outputs.len(),
             self.program.outputs.len(),
@@ -150,13 +186,16 @@ impl Builder<'_> {
                     let c = b.literal(o).unwrap_or(f64::NAN);
                     const_base + b.constant(c)
                 }
-                Operand::Reg(r) => *reg_slot.get(&r).unwrap_or_else(|| {
-                    panic!("Evaluator::new: register {r} is used before it is defined in the {what} block")
-                }),
+                Operand::Reg(r) => match folded.get(&r) {
+                    Some(&x) => const_base + b.constant(x),
+                    None => *reg_slot.get(&r).unwrap_or_else(|| {
+                        panic!("Evaluator::new: register {r} is used before it is defined in the {what} block")
+                    }),
+                },
             }
         };
         for (Let { dst, op }, &is_live) in block.lets.iter().zip(&live) {
-            if !is_live {
+            if !is_live || folded.contains_key(dst) {
                 continue;
             }
             let d = next;
@@ -283,6 +322,7 @@ impl Evaluator {
             const_index: BTreeMap::new(),
             consts: Vec::new(),
             coeffs: Vec::new(),
+            folded: Vec::new(),
         };
         let n_inputs = program.inputs.len();
         let blocks: Vec<&Block> = program
@@ -303,7 +343,7 @@ impl Evaluator {
             } else {
                 "fallback".to_string()
             };
-            let (c, used) = b.resolve(blk, reg_base, &what);
+            let (c, used) = b.resolve(k, blk, reg_base, &what);
             n_regs = n_regs.max(used);
             code.push(c);
         }
@@ -426,5 +466,58 @@ impl Evaluator {
         let mut out = vec![0.0; self.n_outputs];
         self.eval(inputs, &mut out);
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::program::NamedConst;
+
+    /// Lets on constants alone are folded when the evaluator is built, with the IEEE results
+    /// the run-time loop would give, and are not run per call.
+    #[test]
+    fn constant_lets_are_folded_once() {
+        let (j, r) = (5.553577785688857e-15, 100.0);
+        let let_ = |dst, op| Let { dst, op };
+        let block = Block {
+            lets: vec![
+                // t0 = J·R, t1 = t0 / 3, t2 = −t1: constants only.
+                let_(0, Op::Mul(Operand::Named(0), Operand::Named(1))),
+                let_(1, Op::Div(Operand::Reg(0), Operand::Const(3.0))),
+                let_(2, Op::Neg(Operand::Reg(1))),
+                // t3 = x·t2, t4 = t3 + t0: on the input.
+                let_(3, Op::Mul(Operand::Input(0), Operand::Reg(2))),
+                let_(4, Op::Add(Operand::Reg(3), Operand::Reg(0))),
+            ],
+            outputs: vec![Operand::Reg(4), Operand::Reg(1)],
+            fused_calls: 0,
+        };
+        let program = Program {
+            inputs: vec!["x".into()],
+            outputs: vec!["y".into(), "c".into()],
+            variants: Vec::new(),
+            fallback: block,
+            constants: vec![
+                NamedConst {
+                    name: "J".into(),
+                    value: j,
+                },
+                NamedConst {
+                    name: "R".into(),
+                    value: r,
+                },
+            ],
+        };
+        let mut ev = Evaluator::new(&program);
+        assert_eq!(ev.blocks[0].ins.len(), 2, "{:?}", ev.blocks[0].ins);
+        for x in [0.0, 1.5, -3.25e7] {
+            let t0 = j * r;
+            let t1 = t0 / 3.0;
+            let want = [x * -t1 + t0, t1];
+            let got = ev.eval_vec(&[x]);
+            assert_eq!(got[0].to_bits(), want[0].to_bits(), "x = {x}");
+            assert_eq!(got[1].to_bits(), want[1].to_bits());
+        }
     }
 }
