@@ -3,12 +3,16 @@
 //!
 //! All work on `[f64; N]` states with a right-hand side `FnMut(t, &y) -> dy/dt`, never
 //! allocate, and count accepted steps, rejected steps, RHS and Jacobian evaluations in
-//! [`Stats`].
+//! [`Stats`]. RODAS's Jacobians and stage systems are nalgebra's statically sized
+//! `SMatrix<f64, N, N>` / `SVector<f64, N>` (LU with partial pivoting, `no_std`); its
+//! generic code carries nalgebra's bound `Const<N>: DimMin<Const<N>, Output = Const<N>>`,
+//! which every concrete `N` satisfies.
 
 mod dp45;
-mod lu;
 mod rk4;
 mod rodas;
+
+use nalgebra::{SMatrix, SVector};
 
 pub use dp45::{dp45_integrate, Dp45, Dp45Options, StepInfo};
 pub use rk4::{rk4_integrate, rk4_step, rk4_step_with};
@@ -80,9 +84,14 @@ fn comb<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> [f6
     out
 }
 
-/// An exact Jacobian of a right-hand side `f(t, y)`: `(∂f/∂y, ∂f/∂t)`, row i of ∂f/∂y
-/// being `∂f_i/∂y`.
-pub type Jacobian<const N: usize> = ([[f64; N]; N], [f64; N]);
+/// The Jacobian of a right-hand side `f(t, y)` at one point, as RODAS uses it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Jacobian<const N: usize> {
+    /// `∂f/∂y`: row i, column j is `∂f_i/∂y_j`.
+    pub dy: SMatrix<f64, N, N>,
+    /// `∂f/∂t`.
+    pub dt: SVector<f64, N>,
+}
 
 /// An adaptive one-step integrator driven step by step with dense output: [`Dp45`] and
 /// [`Rodas`] behind one interface, so that a simulation loop can take either.
@@ -166,7 +175,7 @@ pub fn hermite<const N: usize>(
 
 #[cfg(test)]
 mod tests {
-    use super::lu::{lu, lu_solve};
+    use super::rodas::stage_lu;
     use super::*;
 
     fn osc(_t: f64, y: &[f64; 2]) -> [f64; 2] {
@@ -303,15 +312,58 @@ mod tests {
     }
 
     #[test]
-    fn lu_solves_with_pivoting_and_refuses_singular() {
+    fn stage_lu_solves_a_known_system_with_pivoting_and_refuses_singular_ones() {
+        // I/(γh) − J with 1/(γh) = 1 is A = I − J; A needs a row swap (A[0][0] = 0).
         let a = [[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 1.0]];
-        let f = lu(a).unwrap();
-        let x = lu_solve(&f, &[5.0, 3.0, 6.0]);
-        for i in 0..3 {
-            let r: f64 = (0..3).map(|j| a[i][j] * x[j]).sum();
-            assert!((r - [5.0, 3.0, 6.0][i]).abs() < 1e-14, "{x:?}");
+        let j = SMatrix::<f64, 3, 3>::identity() - SMatrix::<f64, 3, 3>::from_fn(|r, c| a[r][c]);
+        let lu = stage_lu(&j, 1.0).expect("invertible");
+        // A·[1, 2, 3] = [7, 3, 6].
+        let x = lu.solve(&SVector::<f64, 3>::new(7.0, 3.0, 6.0)).unwrap();
+        for (xi, want) in x.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((xi - want).abs() < 1e-14, "{x:?}");
         }
-        assert!(lu([[1.0, 2.0], [2.0, 4.0]]).is_none());
+        // Singular: I − J = [[1, 2], [2, 4]].
+        let j = SMatrix::<f64, 2, 2>::new(0.0, -2.0, -2.0, -3.0);
+        assert!(stage_lu(&j, 1.0).is_none());
+        // Not finite.
+        let j = SMatrix::<f64, 2, 2>::new(f64::NAN, 0.0, 0.0, 0.0);
+        assert!(stage_lu(&j, 1.0).is_none());
+    }
+
+    /// y' = A y with A = [[−1, 1], [0, −10⁶]]: y₂ = e^(−10⁶ t), y₁ = e^(−t) + (e^(−t) −
+    /// e^(−10⁶ t))/(10⁶ − 1) from y(0) = [1, 1]; stiff (ratio 10⁶), with the exact Jacobian.
+    #[test]
+    fn rodas_with_an_exact_jacobian_solves_a_stiff_linear_system() {
+        let lam = 1e6;
+        let f = |_t: f64, y: &[f64; 2]| [-y[0] + y[1], -lam * y[1]];
+        let jac = Jacobian {
+            dy: SMatrix::<f64, 2, 2>::new(-1.0, 1.0, 0.0, -lam),
+            dt: SVector::<f64, 2>::zeros(),
+        };
+        let exact = |t: f64| {
+            let (e1, e2) = (libm::exp(-t), libm::exp(-lam * t));
+            [e1 + (e1 - e2) / (lam - 1.0), e2]
+        };
+        for rtol in [1e-6, 1e-9] {
+            let opts = Dp45Options::<2>::uniform(rtol, rtol * 1e-3);
+            let mut s = Rodas::new(opts, 0.0, [1.0, 1.0]);
+            let mut worst: f64 = 0.0;
+            let mut ff = f;
+            while s.t() < 2.0 {
+                s.step_with_jacobian(&mut ff, &mut |_, _, _| Some(jac), 2.0)
+                    .unwrap();
+                let want = exact(s.t());
+                worst = worst.max((s.y()[0] - want[0]).abs());
+                worst = worst.max((s.y()[1] - want[1]).abs());
+            }
+            let st = s.stats();
+            assert!(worst < 10.0 * rtol, "rtol {rtol}: worst {worst}, {st:?}");
+            // No RHS evaluations go to the Jacobian: 1 + 6 per accepted, 5 per rejected.
+            assert_eq!(st.jacobian_evals, st.accepted, "{st:?}");
+            assert_eq!(st.rhs_evals, 1 + 6 * st.accepted + 5 * st.rejected);
+            // Stability does not bound the step (an explicit method needs ~10⁶ steps).
+            assert!(st.accepted < 2000, "rtol {rtol}: {st:?}");
+        }
     }
 
     #[test]

@@ -1,7 +1,9 @@
-//! RODAS4, the adaptive Rosenbrock stepper for stiff systems (finite-difference Jacobian).
+//! RODAS4, the adaptive Rosenbrock stepper for stiff systems (exact or finite-difference
+//! Jacobian), its stage linear algebra in nalgebra's statically sized `SMatrix`/`SVector`.
+
+use nalgebra::{Const, DimMin, SMatrix, SVector, LU};
 
 use super::dp45::{Dp45Options, StepInfo};
-use super::lu::{lu, lu_solve};
 use super::{all_finite, hermite, IntegrateError, Jacobian, Stats, Stepper};
 
 // RODAS4 (Hairer & Wanner, Solving ODEs II, §IV.7, method 1 of the published code `rodas.f`):
@@ -64,13 +66,31 @@ const R_CC: [[f64; 5]; 5] = [
     ],
 ];
 
+/// The LU factors (partial pivoting, nalgebra's `SMatrix::lu`) of RODAS's stage matrix
+/// `I/(γh) − J`; `None` when an entry is not finite or the matrix is singular.
+pub(super) fn stage_lu<const N: usize>(
+    jac: &SMatrix<f64, N, N>,
+    gamma_h: f64,
+) -> Option<LU<f64, Const<N>, Const<N>>>
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
+    let e = SMatrix::<f64, N, N>::from_diagonal_element(1.0 / gamma_h) - jac;
+    if !e.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let lu = e.lu();
+    lu.is_invertible().then_some(lu)
+}
+
 /// Adaptive Rosenbrock stepper RODAS4 (order 4(3), L-stable, stiffly accurate) for stiff
 /// systems, with an exact Jacobian when the caller has one ([`Rodas::step_with_jacobian`]),
 /// else a finite-difference one.
 ///
-/// Each step solves six linear systems with `I/(γh) − J` (γ = 1/4), one LU factorisation per
-/// trial step, and evaluates the right-hand side 6 times. `J = ∂f/∂y` and `∂f/∂t` are
-/// forward differences at the step's start, recomputed once per accepted step and reused by
+/// Each step solves six linear systems with `I/(γh) − J` (γ = 1/4), one LU factorisation
+/// (nalgebra's, on a statically sized `SMatrix<f64, N, N>`) per trial step, and evaluates the
+/// right-hand side 6 times. Without an exact Jacobian, `J = ∂f/∂y` and `∂f/∂t` are forward
+/// differences at the step's start, recomputed once per accepted step and reused by
 /// rejected trials: column j steps `y_j` by `δ_j = √ε·max(|y_j|, atol_j/rtol)` (rounded so
 /// that `y_j + δ_j − y_j` is exact), the time by `√ε·max(|t|, h)`; that is N + 1 RHS
 /// evaluations, counted in [`Stats::rhs_evals`] and once in [`Stats::jacobian_evals`].
@@ -97,7 +117,10 @@ pub struct Rodas<const N: usize> {
     f_old: [f64; N],
 }
 
-impl<const N: usize> Rodas<N> {
+impl<const N: usize> Rodas<N>
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
     /// A stepper at `(t0, y0)` with the given options.
     pub fn new(opts: Dp45Options<N>, t0: f64, y0: [f64; N]) -> Self {
         Self {
@@ -139,9 +162,8 @@ impl<const N: usize> Rodas<N> {
         self.opts.atol[i] + self.opts.rtol * a.abs().max(b.abs())
     }
 
-    /// `∂f/∂y` (rows i, columns j) and `∂f/∂t` at the current point: `jac`'s when it has
-    /// them, else forward differences.
-    #[allow(clippy::needless_range_loop)]
+    /// `∂f/∂y` and `∂f/∂t` at the current point: `jac`'s when it has them, else forward
+    /// differences.
     fn jacobian<F, J>(&mut self, f: &mut F, jac: &mut J, h: f64) -> Jacobian<N>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
@@ -152,8 +174,9 @@ impl<const N: usize> Rodas<N> {
             return exact;
         }
         let sqrt_eps = libm::sqrt(f64::EPSILON);
-        let (t, y, f0) = (self.t, self.y, self.f0);
-        let mut jac = [[0.0; N]; N];
+        let (t, y) = (self.t, self.y);
+        let f0 = SVector::from(self.f0);
+        let mut dy = SMatrix::<f64, N, N>::zeros();
         for j in 0..N {
             let typical = if self.opts.rtol > 0.0 {
                 self.opts.atol[j] / self.opts.rtol
@@ -163,21 +186,58 @@ impl<const N: usize> Rodas<N> {
             let mut yj = y;
             yj[j] = y[j] + sqrt_eps * y[j].abs().max(typical).max(f64::MIN_POSITIVE);
             let d = yj[j] - y[j];
-            let fj = f(t, &yj);
-            for i in 0..N {
-                jac[i][j] = (fj[i] - f0[i]) / d;
-            }
+            dy.set_column(j, &((SVector::from(f(t, &yj)) - f0) / d));
         }
         let tt = t + sqrt_eps * t.abs().max(h.abs()).max(f64::MIN_POSITIVE);
         let dt = tt - t;
-        let ft = f(tt, &y);
-        let mut fx = [0.0; N];
-        for i in 0..N {
-            fx[i] = (ft[i] - f0[i]) / dt;
-        }
+        let ft = (SVector::from(f(tt, &y)) - f0) / dt;
         self.stats.rhs_evals += N as u64 + 1;
         self.stats.jacobian_evals += 1;
-        (jac, fx)
+        Jacobian { dy, dt: ft }
+    }
+
+    /// One trial step of `hs` from the current point with the Jacobian `jac`: the new state
+    /// and the embedded error estimate (5 RHS evaluations), `None` when the stage matrix is
+    /// singular or not finite.
+    fn trial<F>(&self, f: &mut F, jac: &Jacobian<N>, hs: f64) -> Option<([f64; N], [f64; N])>
+    where
+        F: FnMut(f64, &[f64; N]) -> [f64; N],
+    {
+        let lu = stage_lu(&jac.dy, R_GAMMA * hs)?;
+        let t = self.t;
+        let y = SVector::from(self.y);
+        let mut k = [SVector::<f64, N>::zeros(); 6];
+        for s in 0..6 {
+            // Stage argument and right-hand side.
+            let mut rhs = if s == 0 {
+                SVector::from(self.f0)
+            } else {
+                let mut ys = y;
+                for (j, kj) in k.iter().enumerate().take(s) {
+                    let a = R_A[s - 1][j];
+                    if a != 0.0 {
+                        ys.axpy(a, kj, 1.0);
+                    }
+                }
+                SVector::from(f(t + R_C[(s - 1).min(3)] * hs, &ys.into()))
+            };
+            for (j, kj) in k.iter().enumerate().take(s) {
+                rhs.axpy(R_CC[s - 1][j] / hs, kj, 1.0);
+            }
+            if s < 4 {
+                rhs.axpy(hs * R_D[s], &jac.dt, 1.0);
+            }
+            // The factors are invertible (checked by `stage_lu`).
+            lu.solve_mut(&mut rhs);
+            k[s] = rhs;
+        }
+        // y_new = y + Σ a5j k_j + k5 + k6; the error estimate is k6.
+        let mut y_new = y;
+        for (j, kj) in k.iter().enumerate().take(5) {
+            y_new.axpy(R_A[4][j], kj, 1.0);
+        }
+        y_new += k[5];
+        Some((y_new.into(), k[5].into()))
     }
 
     /// Takes one accepted step toward `t_end` (never past it), retrying rejected trials.
@@ -193,7 +253,6 @@ impl<const N: usize> Rodas<N> {
     /// [`Rodas::step`] with `jac(t, &y, h)`, the exact Jacobian at the step's start when it
     /// returns one (counted in [`Stats::jacobian_evals`], no RHS evaluations), else forward
     /// differences.
-    #[allow(clippy::needless_range_loop)]
     pub fn step_with_jacobian<F, J>(
         &mut self,
         f: &mut F,
@@ -220,7 +279,7 @@ impl<const N: usize> Rodas<N> {
                 .min(self.opts.h_max)
                 .max(self.opts.h_min);
         }
-        let mut jac_for: Option<([[f64; N]; N], [f64; N])> = None;
+        let mut jac_for: Option<Jacobian<N>> = None;
         let mut last_non_finite = false;
         loop {
             if self.stats.accepted + self.stats.rejected >= self.opts.max_steps {
@@ -242,7 +301,7 @@ impl<const N: usize> Rodas<N> {
                 });
             }
             let hs = h * dir;
-            let (jac, fx) = match jac_for {
+            let jac = match jac_for {
                 Some(j) => j,
                 None => {
                     let j = self.jacobian(f, exact, hs);
@@ -250,65 +309,9 @@ impl<const N: usize> Rodas<N> {
                     j
                 }
             };
-            let mut e = [[0.0; N]; N];
-            for i in 0..N {
-                for j in 0..N {
-                    e[i][j] = -jac[i][j];
-                }
-                e[i][i] += 1.0 / (R_GAMMA * hs);
-            }
-            let trial = lu(e).map(|fac| {
-                let (t, y) = (self.t, self.y);
-                let mut k = [[0.0; N]; 6];
-                for s in 0..6 {
-                    // Stage argument and right-hand side.
-                    let fs = if s == 0 {
-                        self.f0
-                    } else {
-                        let mut ys = y;
-                        for (j, kj) in k.iter().enumerate().take(s) {
-                            let a = R_A[s - 1][j];
-                            if a != 0.0 {
-                                for i in 0..N {
-                                    ys[i] += a * kj[i];
-                                }
-                            }
-                        }
-                        f(t + R_C[(s - 1).min(3)] * hs, &ys)
-                    };
-                    let mut rhs = fs;
-                    if s > 0 {
-                        for (j, kj) in k.iter().enumerate().take(s) {
-                            let c = R_CC[s - 1][j] / hs;
-                            for i in 0..N {
-                                rhs[i] += c * kj[i];
-                            }
-                        }
-                    }
-                    if s < 4 {
-                        for i in 0..N {
-                            rhs[i] += hs * R_D[s] * fx[i];
-                        }
-                    }
-                    k[s] = lu_solve(&fac, &rhs);
-                }
-                // y_new = y + Σ a5j k_j + k5 + k6; the error estimate is k6.
-                let mut y_new = y;
-                for (j, kj) in k.iter().enumerate().take(5) {
-                    for i in 0..N {
-                        y_new[i] += R_A[4][j] * kj[i];
-                    }
-                }
-                for i in 0..N {
-                    y_new[i] += k[5][i];
-                }
-                (y_new, k[5])
-            });
+            let trial = self.trial(f, &jac, hs);
             self.stats.rhs_evals += 5;
-            let (y_new, err_vec) = match trial {
-                Some(v) => v,
-                None => ([f64::NAN; N], [f64::NAN; N]),
-            };
+            let (y_new, err_vec) = trial.unwrap_or(([f64::NAN; N], [f64::NAN; N]));
             let mut err = 0.0;
             for i in 0..N {
                 let sk = self.scale(i, self.y[i], y_new[i]);
@@ -378,7 +381,10 @@ impl<const N: usize> Rodas<N> {
     }
 }
 
-impl<const N: usize> Stepper<N> for Rodas<N> {
+impl<const N: usize> Stepper<N> for Rodas<N>
+where
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
+{
     fn step<F>(&mut self, f: &mut F, t_end: f64) -> Result<StepInfo, IntegrateError>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
@@ -424,6 +430,7 @@ pub fn rodas_integrate<const N: usize, F, O>(
 where
     F: FnMut(f64, &[f64; N]) -> [f64; N],
     O: FnMut(f64, &[f64; N]),
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
     super::drive(Rodas::new(opts, t0, y0), f, t_end, on_step)
 }

@@ -5,6 +5,7 @@ use super::*;
 use crate::integrate::{hermite, rk4_step_with, Dp45, IntegrateError, Jacobian, Rodas, Stepper};
 use crate::law::{LoopController, LoopGradient, Static};
 use crate::traits::{ControlOutput, Controller, Plant, Reference};
+use nalgebra::{Const, DimMin, SMatrix, SVector};
 
 /// The initial state chosen by `start` and the controller output there, for a run monitored
 /// on `theta_range` (a pre-charge starts at θ = 0 inside it, else at y_d(0)).
@@ -236,7 +237,6 @@ where
 /// from the plant's ∂ẋ/∂(x, V_sp) and the law's partials (`None` when either has none, or
 /// a value is not finite). ∂f/∂t goes through the reference: Σ ∂/∂y_d⁽ᵏ⁾ · y_d⁽ᵏ⁺¹⁾, with
 /// y_d⁗ a forward difference of y_d‴ over √ε·max(|t|, |h|).
-#[allow(clippy::needless_range_loop)]
 fn loop_jacobian<const N: usize, P, L, R>(
     plant: &P,
     ctrl: &L,
@@ -267,26 +267,29 @@ where
         (reference.eval(t + dt)[3] - yd[3]) / dt,
     ];
     let along = |dyd: &[f64; 4]| (0..4).map(|k| dyd[k] * rate[k]).sum::<f64>();
-    let mut jac = [[0.0; N]; N];
-    let mut ft = [0.0; N];
-    for i in 0..3 {
-        let b = pj[i][3];
+    let mut dy = SMatrix::<f64, N, N>::zeros();
+    let mut ft = SVector::<f64, N>::zeros();
+    for (i, pi) in pj.iter().enumerate() {
+        let b = pi[3];
         for j in 0..3 {
-            jac[i][j] = pj[i][j] + b * g.du.dx[j];
+            dy[(i, j)] = pi[j] + b * g.du.dx[j];
         }
         for j in 0..nc {
-            jac[i][3 + j] = b * g.du.dxc[j];
+            dy[(i, 3 + j)] = b * g.du.dxc[j];
         }
         ft[i] = b * along(&g.du.dyd);
     }
-    for r in 0..nc {
-        let row = &g.dxc[r];
-        jac[3 + r][..3].copy_from_slice(&row.dx);
-        jac[3 + r][3..].copy_from_slice(&row.dxc[..nc]);
+    for (r, row) in g.dxc.iter().take(nc).enumerate() {
+        for j in 0..3 {
+            dy[(3 + r, j)] = row.dx[j];
+        }
+        for j in 0..nc {
+            dy[(3 + r, 3 + j)] = row.dxc[j];
+        }
         ft[3 + r] = along(&row.dyd);
     }
-    let finite = jac.iter().flatten().chain(&ft).all(|v| v.is_finite());
-    finite.then_some((jac, ft))
+    let finite = dy.iter().chain(ft.iter()).all(|v| v.is_finite());
+    finite.then_some(Jacobian { dy, dt: ft })
 }
 
 fn stop_of(e: IntegrateError) -> StopReason {
@@ -422,6 +425,7 @@ where
     L: LoopController + ?Sized,
     R: Reference + ?Sized,
     O: Observer,
+    Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
     let nc = N - 3;
     let mut xc0 = [0.0; MAX_CONTROLLER_STATES];
