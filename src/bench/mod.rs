@@ -245,8 +245,17 @@ pub struct SimBench {
 pub struct IntegratorRow {
     /// `dp45` or `rodas`.
     pub integrator: &'static str,
+    /// RODAS's Jacobian: `exact` (the design's derivative programs, interpreted: the
+    /// generated module has none yet), `fd` (forward differences of the compiled
+    /// right-hand side), `-` for DP45.
+    pub jacobian: &'static str,
+    /// Whether this is the closed loop's default (`SimOptions::new`).
+    pub default: bool,
     /// Relative tolerance (atol scaled by the same factor from the defaults).
     pub rtol: f64,
+    /// The step bound `h_max`, s (infinite: unbounded; the output grid is served by dense
+    /// output).
+    pub h_max: f64,
     /// Median wall time, ms.
     pub ms: f64,
     /// Accepted steps.
@@ -259,6 +268,16 @@ pub struct IntegratorRow {
     pub jacobian_evaluations: u64,
     /// max |θ − θ_ref| over the 10 µs output grid, rad (θ_ref: DP45 at rtol 1e-12).
     pub max_abs_deviation: f64,
+    /// max |θ − y_d| of the run (steps and grid), rad.
+    pub max_abs_error: f64,
+    /// The four paper scenarios run with the same integrator settings: the largest change of
+    /// a peak (min and max of θ, ω, V_ap, u) from the default's, relative to that signal's
+    /// largest magnitude.
+    pub paper_peak_change: f64,
+    /// The four paper scenarios' peaks over the 10 µs output grid alone (the same instants
+    /// for every integrator) against those of DP45 at rtol 1e-12: the largest error, relative
+    /// as in [`IntegratorRow::paper_peak_change`].
+    pub paper_grid_peak_error: f64,
 }
 
 /// The whole report.
@@ -291,7 +310,7 @@ pub struct BenchReport {
     pub gamma_family_interpreted_ns: f64,
     /// The 20 ms scan of Fig. 6.
     pub sim_scan20ms: SimBench,
-    /// The integrators on the 20 ms scan, at the default and a 100× looser tolerance.
+    /// The integrators on the 20 ms scan: DP45 and RODAS at several tolerances and `h_max`.
     pub integrators: Vec<IntegratorRow>,
     /// The four paper scenarios, compiled, median ms (simulation only, no files).
     pub paper_compiled_ms: f64,
@@ -377,7 +396,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
     say("20 ms scan");
     let sim_scan20ms = scan20(opts.run_repeats, &design)?;
     say("integrators");
-    let integrators = integrator_rows(opts.run_repeats)?;
+    let integrators = integrator_rows(opts.run_repeats, &design)?;
     say("paper scenarios");
     let paper_compiled_ms = paper_all(&rectangular::Device, opts.run_repeats)?;
     let idev = mirror_codegen::InterpretedDevice::new(&design);

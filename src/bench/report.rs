@@ -77,13 +77,19 @@ impl BenchReport {
             },
             "integrators_scan20ms": self.integrators.iter().map(|r| json!({
                 "integrator": r.integrator,
+                "jacobian": r.jacobian,
+                "default": r.default,
                 "rtol": r.rtol,
+                "h_max_s": if r.h_max.is_finite() { json!(r.h_max) } else { json!(null) },
                 "ms": r.ms,
                 "steps": r.steps,
                 "rejected_steps": r.rejected,
                 "rhs_evaluations": r.rhs_evaluations,
                 "jacobian_evaluations": r.jacobian_evaluations,
                 "max_abs_deviation_rad": r.max_abs_deviation,
+                "max_abs_error_rad": r.max_abs_error,
+                "paper_peak_change_rel": r.paper_peak_change,
+                "paper_grid_peak_error_rel": r.paper_grid_peak_error,
             })).collect::<Vec<_>>(),
             "sim_scan20ms_ms": {
                 "compiled": self.sim_scan20ms.compiled_ms,
@@ -208,25 +214,47 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "integrators on the 20 ms scan (compiled; max |θ − θ_ref| on the 10 µs grid, θ_ref: DP45 at rtol 1e-12):"
+            "integrators on the 20 ms scan (compiled right-hand side; J: RODAS's Jacobian, exact from the interpreted derivative programs or fd; max |dθ| = max |θ − θ_ref| on the 10 µs grid, θ_ref: DP45 at rtol 1e-12; peaks Δ: the four paper scenarios' largest relative change of a reported peak of θ, ω, V_ap or u from the default's (*); peak err: their peaks on the output grid against DP45 at rtol 1e-12):"
         );
         let _ = writeln!(
             s,
-            "  {:<6} {:>7} {:>9} {:>7} {:>6} {:>8} {:>9} {:>11}",
-            "method", "rtol", "ms", "steps", "rej.", "rhs", "Jacobians", "max |dθ|"
+            "  {:<7} {:<5} {:>7} {:>7} {:>8} {:>7} {:>5} {:>8} {:>6} {:>10} {:>10} {:>9} {:>11}",
+            "method",
+            "J",
+            "rtol",
+            "h_max",
+            "ms",
+            "steps",
+            "rej.",
+            "rhs",
+            "Jac.",
+            "max |dθ|",
+            "max |e|",
+            "peaks Δ",
+            "peak err"
         );
         for r in &self.integrators {
+            let h_max = if r.h_max.is_finite() {
+                format!("{:.0e}", r.h_max)
+            } else {
+                "none".to_string()
+            };
             let _ = writeln!(
                 s,
-                "  {:<6} {:>7.0e} {:>9.2} {:>7} {:>6} {:>8} {:>9} {:>11.2e}",
-                r.integrator,
+                "  {:<7} {:<5} {:>7.0e} {:>7} {:>8.2} {:>7} {:>5} {:>8} {:>6} {:>10.2e} {:>10.2e} {:>9.1e} {:>11.1e}",
+                format!("{}{}", r.integrator, if r.default { "*" } else { "" }),
+                r.jacobian,
                 r.rtol,
+                h_max,
                 r.ms,
                 r.steps,
                 r.rejected,
                 r.rhs_evaluations,
                 r.jacobian_evaluations,
-                r.max_abs_deviation
+                r.max_abs_deviation,
+                r.max_abs_error,
+                r.paper_peak_change,
+                r.paper_grid_peak_error
             );
         }
         let _ = writeln!(

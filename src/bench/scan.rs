@@ -1,74 +1,224 @@
 //! Simulation timings: the 20 ms scan, the integrator rows, every paper scenario.
 
-use mirror_codegen::Design;
-use mirror_runtime::{simulate, Integrator, NoObserver, SimOptions, SimResult};
+use mirror_codegen::{Design, InterpretedDevice};
+use mirror_runtime::{
+    simulate, ControlGradient, ControlOutput, Controller, Integrator, NoObserver, Plant,
+    PlantJacobian, SimOptions, SimResult,
+};
 
 use super::measure::time_ms;
 use super::{IntegratorRow, SimBench};
 use crate::builtin::rectangular;
 use crate::paper::{paper_scenarios, RunOptions, Scenario, PAPER_SCAN_AMPLITUDE};
 
-/// θ on the output grid of a run of the compiled device on `scenario` with options `so`.
-fn theta_trace(scenario: &Scenario, so: &SimOptions) -> Result<(SimResult, Vec<f64>), String> {
-    let dev = rectangular::Device;
+/// The compiled device with the interpreted design's exact derivative programs: the
+/// generated modules carry no Jacobian yet, so RODAS's exact-Jacobian rows take the plant's
+/// Jacobian and the law's gradient from the evaluator, everything else compiled.
+struct WithDerivatives<'a>(&'a InterpretedDevice);
+
+impl Plant for WithDerivatives<'_> {
+    fn rhs(&self, x: &[f64; 3], v_sp: f64) -> [f64; 3] {
+        rectangular::Device.rhs(x, v_sp)
+    }
+    fn bias(&self) -> f64 {
+        rectangular::Device.bias()
+    }
+    fn jacobian(&self, x: &[f64; 3], v_sp: f64) -> Option<PlantJacobian> {
+        self.0.jacobian(x, v_sp)
+    }
+}
+
+impl Controller for WithDerivatives<'_> {
+    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        rectangular::Device.control(x, yd)
+    }
+    fn kappa(&self) -> [f64; 3] {
+        rectangular::Device.kappa()
+    }
+    fn gradient(&self, x: &[f64; 3], yd: &[f64; 4]) -> Option<ControlGradient> {
+        Controller::gradient(self.0, x, yd)
+    }
+}
+
+/// θ and y_d on the output grid of a run of `dev` on `scenario` with options `so`.
+fn theta_trace<D: Plant + Controller>(
+    dev: &D,
+    scenario: &Scenario,
+    so: &SimOptions,
+) -> Result<(SimResult, Vec<f64>), String> {
     let mut th = Vec::new();
     let mut obs = |s: &mirror_runtime::Sample| th.push(s.theta);
-    let r = simulate(&dev, &dev, &scenario.reference, so, &mut obs).map_err(|e| e.to_string())?;
+    let r = simulate(dev, dev, &scenario.reference, so, &mut obs).map_err(|e| e.to_string())?;
     Ok((r, th))
 }
 
-/// DP45 and RODAS on the 20 ms scan at the default tolerances and 100× looser, each timed
-/// and compared with DP45 at rtol 1e-12 (atol 10⁻⁴× the defaults) on the 10 µs grid.
-pub(super) fn integrator_rows(reps: usize) -> Result<Vec<IntegratorRow>, String> {
+/// The peaks of a run: θ, ω, V_ap and u, min and max.
+fn peaks(m: &mirror_runtime::Metrics) -> [f64; 8] {
+    [
+        m.theta.min,
+        m.theta.max,
+        m.omega.min,
+        m.omega.max,
+        m.vap.min,
+        m.vap.max,
+        m.u.min,
+        m.u.max,
+    ]
+}
+
+/// One integrator configuration of the rows: method, tolerance factor over the defaults,
+/// `h_max` (s; infinite: unbounded).
+#[derive(Clone, Copy)]
+struct Config {
+    integrator: Integrator,
+    factor: f64,
+    h_max: f64,
+}
+
+/// The configurations measured: DP45 at the default tolerances (the default), 100× looser
+/// and 10× looser; RODAS with the finite-difference Jacobian at the two tolerances that
+/// bracket DP45's default accuracy with the 10 µs `h_max`; RODAS with the exact Jacobian,
+/// bounded by 10 µs and unbounded (the Hermite dense output serving the grid).
+const CONFIGS: [Config; 9] = {
+    const fn c(integrator: Integrator, factor: f64, h_max: f64) -> Config {
+        Config {
+            integrator,
+            factor,
+            h_max,
+        }
+    }
+    const INF: f64 = f64::INFINITY;
+    [
+        c(Integrator::Dp45, 1.0, 1e-5),
+        c(Integrator::Dp45, 100.0, 1e-5),
+        c(Integrator::Dp45, 10.0, 1e-5),
+        c(Integrator::RodasFd, 100.0, 1e-5),
+        c(Integrator::RodasFd, 30.0, 1e-5),
+        c(Integrator::Rodas, 100.0, 1e-5),
+        c(Integrator::Rodas, 100.0, INF),
+        c(Integrator::Rodas, 10.0, INF),
+        c(Integrator::Rodas, 3.0, INF),
+    ]
+};
+
+/// The integrators on the 20 ms scan: each configuration of [`CONFIGS`] timed, its work
+/// counted, θ compared on the 10 µs grid with DP45 at rtol 1e-12 (atol 10⁻⁴× the defaults,
+/// h_max 10 µs), max |θ − y_d| taken, and the four paper scenarios run with it and their
+/// peaks compared with the default's (the largest change relative to each signal's largest
+/// magnitude, as reported: step points and grid), and their peaks over the output grid
+/// compared with the same peaks of DP45 at rtol 1e-12 (accuracy).
+pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<IntegratorRow>, String> {
     let scenario = Scenario::scan("fig6_scan_20ms", PAPER_SCAN_AMPLITUDE, 20e-3, 1.0);
     let base = RunOptions::new([rectangular::THETA_MIN, rectangular::THETA_MAX]);
-    let with = |integrator: Integrator, factor: f64| {
+    let with = |c: Config, s: &Scenario| {
         let mut o = base;
-        o.integrator = integrator;
-        let mut so = o.sim_options(&scenario);
-        so.dp45.rtol *= factor;
+        o.integrator = c.integrator;
+        let mut so = o.sim_options(s);
+        so.dp45.rtol *= c.factor;
         for a in so.dp45.atol.iter_mut() {
-            *a *= factor;
+            *a *= c.factor;
         }
+        so.dp45.h_max = c.h_max;
         so
     };
-    let (_, reference) = theta_trace(&scenario, &with(Integrator::Dp45, 1e-4))?;
-    let dev = rectangular::Device;
-    let mut rows = Vec::new();
-    for integrator in [Integrator::Dp45, Integrator::Rodas] {
-        for factor in [1.0, 100.0] {
-            let so = with(integrator, factor);
-            let (ms, r) = time_ms(reps, || {
-                simulate(&dev, &dev, &scenario.reference, &so, &mut NoObserver)
-            });
-            r.map_err(|e| e.to_string())?;
-            let (r, th) = theta_trace(&scenario, &so)?;
-            // The grid is the same; a run may add one final sample at the stop time.
-            if th.len().abs_diff(reference.len()) > 1 {
-                return Err(format!(
-                    "{}: {} samples, reference {}",
-                    integrator.as_str(),
-                    th.len(),
-                    reference.len()
-                ));
+    let idev = InterpretedDevice::new(design);
+    let dev = WithDerivatives(&idev);
+    let tight = Config {
+        integrator: Integrator::Dp45,
+        factor: 1e-4,
+        h_max: 1e-5,
+    };
+    let (_, reference) = theta_trace(&dev, &scenario, &with(tight, &scenario))?;
+    let paper = paper_scenarios();
+    // Per scenario: the reported peaks (metrics: step points and grid) and the peaks over
+    // the 10 µs output grid alone (the same instants for every integrator).
+    let paper_peaks = |c: Config| -> Result<Vec<([f64; 8], [f64; 8])>, String> {
+        paper
+            .iter()
+            .map(|s| {
+                let mut grid = [f64::INFINITY, f64::NEG_INFINITY].repeat(4);
+                let mut obs = |x: &mirror_runtime::Sample| {
+                    for (i, v) in [x.theta, x.omega, x.vap, x.u].into_iter().enumerate() {
+                        grid[2 * i] = grid[2 * i].min(v);
+                        grid[2 * i + 1] = grid[2 * i + 1].max(v);
+                    }
+                };
+                let r = simulate(&dev, &dev, &s.reference, &with(c, s), &mut obs)
+                    .map_err(|e| format!("{}: {e}", s.name))?;
+                let mut g = [0.0; 8];
+                g.copy_from_slice(&grid);
+                Ok((peaks(&r.metrics), g))
+            })
+            .collect()
+    };
+    // The largest change of a peak from `p` to `q`, relative to each signal's largest
+    // magnitude in `p`.
+    let change = |p: &[f64; 8], q: &[f64; 8]| {
+        let mut worst: f64 = 0.0;
+        for i in 0..4 {
+            let scale = p[2 * i].abs().max(p[2 * i + 1].abs());
+            for j in [2 * i, 2 * i + 1] {
+                worst = worst.max((p[j] - q[j]).abs() / scale);
             }
-            let dev_max = th
-                .iter()
-                .zip(&reference)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            let st = r.metrics.stats;
-            rows.push(IntegratorRow {
-                integrator: integrator.as_str(),
-                rtol: so.dp45.rtol,
-                ms,
-                steps: st.accepted,
-                rejected: st.rejected,
-                rhs_evaluations: st.rhs_evals,
-                jacobian_evaluations: st.jacobian_evals,
-                max_abs_deviation: dev_max,
-            });
         }
+        worst
+    };
+    let default_peaks = paper_peaks(CONFIGS[0])?;
+    let tight_peaks = paper_peaks(tight)?;
+    let mut rows = Vec::new();
+    for c in CONFIGS {
+        let so = with(c, &scenario);
+        let (ms, r) = time_ms(reps, || {
+            simulate(&dev, &dev, &scenario.reference, &so, &mut NoObserver)
+        });
+        r.map_err(|e| e.to_string())?;
+        let (r, th) = theta_trace(&dev, &scenario, &so)?;
+        // The grid is the same; a run may add one final sample at the stop time.
+        if th.len().abs_diff(reference.len()) > 1 {
+            return Err(format!(
+                "{}: {} samples, reference {}",
+                c.integrator.as_str(),
+                th.len(),
+                reference.len()
+            ));
+        }
+        let dev_max = th
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let (mut peak_change, mut grid_peak_error): (f64, f64) = (0.0, 0.0);
+        let runs = paper_peaks(c)?;
+        for (((p, _), (_, tg)), (q, qg)) in default_peaks.iter().zip(&tight_peaks).zip(runs) {
+            peak_change = peak_change.max(change(p, &q));
+            grid_peak_error = grid_peak_error.max(change(tg, &qg));
+        }
+        let st = r.metrics.stats;
+        rows.push(IntegratorRow {
+            integrator: match c.integrator {
+                Integrator::Dp45 => "dp45",
+                Integrator::Rodas | Integrator::RodasFd => "rodas",
+            },
+            jacobian: match c.integrator {
+                Integrator::Dp45 => "-",
+                Integrator::Rodas => "exact",
+                Integrator::RodasFd => "fd",
+            },
+            default: c.integrator == Integrator::default()
+                && c.factor == 1.0
+                && c.h_max == SimOptions::new(1.0).dp45.h_max,
+            rtol: so.dp45.rtol,
+            h_max: c.h_max,
+            ms,
+            steps: st.accepted,
+            rejected: st.rejected,
+            rhs_evaluations: st.rhs_evals,
+            jacobian_evaluations: st.jacobian_evals,
+            max_abs_deviation: dev_max,
+            max_abs_error: r.metrics.max_abs_error,
+            paper_peak_change: peak_change,
+            paper_grid_peak_error: grid_peak_error,
+        });
     }
     Ok(rows)
 }
@@ -82,7 +232,7 @@ pub(super) fn scan20(reps: usize, design: &Design) -> Result<SimBench, String> {
         simulate(&dev, &dev, &scenario.reference, &so, &mut NoObserver)
     });
     let r: SimResult = r.map_err(|e| e.to_string())?;
-    let idev = mirror_codegen::InterpretedDevice::new(design);
+    let idev = InterpretedDevice::new(design);
     let (i_ms, ri) = time_ms(reps, || {
         simulate(&idev, &idev, &scenario.reference, &so, &mut NoObserver)
     });
