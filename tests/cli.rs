@@ -211,6 +211,31 @@ fn rodas_integrator_runs_the_paper_scans_and_agrees_with_dp45() {
             assert!((x - y).abs() < 1e-10, "θ range {a:?} vs {b:?}");
         }
     }
+    // A device file runs interpreted, with the design's exact Jacobian: no RHS evaluations
+    // go to it (1 + 6 per accepted step + 5 per rejected one); the compiled built-in has no
+    // derivative programs and takes finite differences (N + 1 = 4 more per step).
+    let counts = |v: &Value| {
+        let g = |k: &str| v[k].as_u64().unwrap();
+        (g("steps"), g("rejected_steps"), g("rhs_evaluations"))
+    };
+    let (s, r, rhs) = counts(&simulate(&[
+        "--integrator",
+        "rodas",
+        RECT,
+        "--period-ms",
+        "5",
+    ]));
+    assert_eq!(
+        rhs,
+        1 + 6 * s + 5 * r,
+        "exact: {s} steps, {r} rejected, {rhs} rhs"
+    );
+    let (s, r, rhs) = counts(&simulate(&["--integrator", "rodas", "--period-ms", "5"]));
+    assert_eq!(
+        rhs,
+        1 + 10 * s + 5 * r,
+        "fd: {s} steps, {r} rejected, {rhs} rhs"
+    );
     let bad = mirror(&["simulate", "--integrator", "euler"]);
     assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
 }

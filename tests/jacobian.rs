@@ -252,3 +252,50 @@ fn rodas_with_the_exact_jacobian_reproduces_the_paper_peaks() {
         }
     }
 }
+
+/// The 20 ms scan (Fig. 6) with RODAS and the exact Jacobian at rtol 1e-6 (atol 100× the
+/// defaults) and the 10 µs `h_max`: the accuracy, max |θ − y_d| ≤ 1e-11 rad, in at
+/// most 14 100 right-hand-side plus Jacobian evaluations (measured: 12 007 + 2 001), under a
+/// fifth of DP45's at its default tolerances (71 024) on the same device. Counts, not time.
+#[test]
+fn rodas_with_the_exact_jacobian_tracks_the_scan_to_1e_11_in_a_fifth_of_dp45s_evaluations() {
+    let d = rectangular();
+    let dev = InterpretedDevice::new(&d);
+    let s = mirror::paper::Scenario::scan(
+        "fig6_scan_20ms",
+        mirror::paper::PAPER_SCAN_AMPLITUDE,
+        20e-3,
+        1.0,
+    );
+    let mut o = RunOptions::new([d.params.theta_min, d.params.theta_max]);
+    let (dp, _) = run_scenario(&dev, &s, &o).expect("dp45");
+    o.integrator = Integrator::Rodas;
+    let mut so = o.sim_options(&s);
+    so.dp45.rtol *= 100.0;
+    for a in so.dp45.atol.iter_mut() {
+        *a *= 100.0;
+    }
+    assert_eq!(so.dp45.h_max, 1e-5);
+    let ro = mirror_runtime::simulate(
+        &dev,
+        &dev,
+        &s.reference,
+        &so,
+        &mut mirror_runtime::NoObserver,
+    )
+    .expect("rodas");
+    let (sd, sr) = (dp.metrics.stats, ro.metrics.stats);
+    let work = sr.rhs_evals + sr.jacobian_evals;
+    assert!(
+        ro.metrics.max_abs_error <= 1e-11,
+        "{:e}",
+        ro.metrics.max_abs_error
+    );
+    assert!(work <= 14_100, "{sr:?}");
+    assert!(5 * work < sd.rhs_evals, "rodas {sr:?}, dp45 {sd:?}");
+    assert!(
+        dp.metrics.max_abs_error <= 1e-11,
+        "{:e}",
+        dp.metrics.max_abs_error
+    );
+}

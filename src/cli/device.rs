@@ -7,7 +7,10 @@ use mirror::codegen::InterpretedDevice;
 use mirror::codegen::{
     builtin_devices, derive, load_spec, parse_spec, Design, DeviceSpec, SpecLoadError,
 };
-use mirror::runtime::{ControlOutput, Controller, LoopController, Plant};
+use mirror::runtime::{
+    ControlGradient, ControlOutput, Controller, LoopController, LoopGradient, Plant, PlantJacobian,
+    Static,
+};
 
 use super::{CliError, DeviceArgs};
 
@@ -103,6 +106,13 @@ impl Plant for Loaded {
             Backend::Compiled { device, .. } => device.bias(),
         }
     }
+
+    fn jacobian(&self, x: &[f64; 3], v_sp: f64) -> Option<PlantJacobian> {
+        match &self.backend {
+            Backend::Interpreted(d) => d.jacobian(x, v_sp),
+            Backend::Compiled { device, .. } => device.jacobian(x, v_sp),
+        }
+    }
 }
 
 impl Controller for Loaded {
@@ -117,6 +127,13 @@ impl Controller for Loaded {
         match &self.backend {
             Backend::Interpreted(d) => Controller::kappa(&**d),
             Backend::Compiled { device, .. } => Controller::kappa(&**device),
+        }
+    }
+
+    fn gradient(&self, x: &[f64; 3], yd: &[f64; 4]) -> Option<ControlGradient> {
+        match &self.backend {
+            Backend::Interpreted(d) => Controller::gradient(&**d, x, yd),
+            Backend::Compiled { device, .. } => Controller::gradient(&**device, x, yd),
         }
     }
 }
@@ -164,6 +181,18 @@ impl LoopController for Loaded {
 
     fn kappa(&self) -> [f64; 3] {
         Controller::kappa(self)
+    }
+
+    /// The interpreted design's exact partials (with internal states too); a compiled
+    /// device's as its `Controller` gives them (none yet: the generated modules carry no
+    /// derivative programs).
+    fn gradient(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], out: &mut LoopGradient) -> bool {
+        match &self.backend {
+            Backend::Interpreted(d) => LoopController::gradient(&**d, xc, x, yd, out),
+            Backend::Compiled { device, .. } => {
+                LoopController::gradient(&Static(&**device), xc, x, yd, out)
+            }
+        }
     }
 }
 

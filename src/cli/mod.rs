@@ -119,7 +119,9 @@ pub enum IntegratorKind {
     /// Dormand–Prince 5(4), explicit.
     #[default]
     Dp45,
-    /// RODAS4, Rosenbrock (L-stable), finite-difference Jacobian of the closed loop.
+    /// RODAS4, Rosenbrock (L-stable): the exact closed-loop Jacobian from the design's
+    /// derivative programs for a device file (interpreted), finite differences for a compiled
+    /// built-in (its module has no derivative programs yet).
     Rodas,
 }
 
