@@ -52,8 +52,11 @@ fn theta_trace<D: Plant + Controller>(
     Ok((r, th))
 }
 
+/// Min and max of θ, ω, V_ap and u.
+type Peaks = [f64; 8];
+
 /// The peaks of a run: θ, ω, V_ap and u, min and max.
-fn peaks(m: &mirror_runtime::Metrics) -> [f64; 8] {
+fn peaks(m: &mirror_runtime::Metrics) -> Peaks {
     [
         m.theta.min,
         m.theta.max,
@@ -132,7 +135,7 @@ pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<Integr
     let paper = paper_scenarios();
     // Per scenario: the reported peaks (metrics: step points and grid) and the peaks over
     // the 10 µs output grid alone (the same instants for every integrator).
-    let paper_peaks = |c: Config| -> Result<Vec<([f64; 8], [f64; 8])>, String> {
+    let paper_peaks = |c: Config| -> Result<Vec<(Peaks, Peaks)>, String> {
         paper
             .iter()
             .map(|s| {

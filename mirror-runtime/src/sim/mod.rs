@@ -55,7 +55,9 @@ pub enum SampledMethod {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Integrator {
     /// Dormand–Prince 5(4), explicit ([`Dp45`](crate::Dp45)); its steps are bounded by the loop's stiff
-    /// eigenvalues (gains c ≈ 1e5…5e5 1/s).
+    /// eigenvalues (gains c ≈ 1e5…5e5 1/s). The default, by measurement: RODAS is cheaper on
+    /// the 20 ms scan at the same accuracy but less accurate on the paper scenarios' peaks
+    /// (`mirror bench`, integrator rows; ARCHITECTURE.md, design decisions).
     #[default]
     Dp45,
     /// RODAS4, Rosenbrock, L-stable ([`Rodas`](crate::Rodas)), with the exact Jacobian of the closed loop
@@ -100,7 +102,8 @@ pub struct SimOptions {
     /// Step-control options (tolerances, step sizes) of the adaptive integrators, DP45 and
     /// RODAS alike; its `max_steps` is overridden by [`SimOptions::max_steps`].
     pub dp45: Dp45Options<3>,
-    /// The integrator of the continuous closed loop (sampled runs use [`SampledMethod`]).
+    /// The integrator of the continuous closed loop (sampled runs use [`SampledMethod`]
+    /// whatever it says: u is held and the loop restarts at every sample).
     pub integrator: Integrator,
     /// Step budget for the whole run (accepted + rejected steps).
     pub max_steps: u64,
