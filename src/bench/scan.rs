@@ -104,6 +104,14 @@ const CONFIGS: [Config; 9] = {
     ]
 };
 
+/// Whether `c` is what a run gets by default: the default integrator, tolerances and `h_max`
+/// of [`RunOptions::sim_options`].
+fn is_default(c: &Config) -> bool {
+    let d = RunOptions::new([0.0, 1.0]);
+    let so = d.sim_options(&Scenario::scan("default", 0.01, 1.0, 1.0));
+    c.integrator == d.integrator && c.factor == 1.0 && c.h_max == so.dp45.h_max
+}
+
 /// The integrators on the 20 ms scan: each configuration of [`CONFIGS`] timed, its work
 /// counted, θ compared on the 10 µs grid with DP45 at rtol 1e-12 (atol 10⁻⁴× the defaults,
 /// h_max 10 µs), max |θ − y_d| taken, and the four paper scenarios run with it and their
@@ -207,9 +215,7 @@ pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<Integr
                 Integrator::Rodas => "exact",
                 Integrator::RodasFd => "fd",
             },
-            default: c.integrator == Integrator::default()
-                && c.factor == 1.0
-                && c.h_max == SimOptions::new(1.0).dp45.h_max,
+            default: is_default(&c),
             rtol: so.dp45.rtol,
             h_max: c.h_max,
             ms,
@@ -285,4 +291,21 @@ pub(super) fn paper_all<D: mirror_runtime::Plant + mirror_runtime::Controller>(
     });
     r?;
     Ok(ms)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rows that justify the default contain it, once, first (the reference of the
+    /// peak-change column).
+    #[test]
+    fn the_integrator_rows_measure_the_default_once_first() {
+        assert!(is_default(&CONFIGS[0]));
+        assert_eq!(CONFIGS.iter().filter(|c| is_default(c)).count(), 1);
+        // And both methods, RODAS with both Jacobians.
+        for i in [Integrator::Dp45, Integrator::Rodas, Integrator::RodasFd] {
+            assert!(CONFIGS.iter().any(|c| c.integrator == i), "{i:?}");
+        }
+    }
 }
