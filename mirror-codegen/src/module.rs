@@ -221,79 +221,141 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
             .collect::<Vec<_>>()
             .join(", ")
     ));
+    let no = un(5);
+    // The stateful impl names nalgebra's types through the runtime's re-export, imported once
+    // (every name imported is used: `SMatrix` only by the observer's consts).
+    let sv = quote!(SVector);
+    let sig = quote!(#rt::StatefulController<#ty, #nc_lit, #ny, #no>);
+    let xc_ty = quote!(#sv<#ty, #nc_lit>);
+    let y_ty = quote!(#sv<#ty, #ny>);
     let advance = (nc > 0).then(|| {
         quote! {
-            fn advance(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty) {
+            fn advance(&self, xc: &mut #xc_ty, y: &#y_ty, yd: &[#ty; 4], dt: #ty) {
                 let r = controller_sample(#args, dt);
-                xc[..#nc_lit].copy_from_slice(&r[5..]);
+                xc.copy_from_slice(&r[5..]);
             }
 
-            fn sample(&self, xc: &mut [#ty], y: &[#ty], yd: &[#ty; 4], dt: #ty, out: &mut [#ty]) {
+            fn sample(&self, xc: &mut #xc_ty, y: &#y_ty, yd: &[#ty; 4], dt: #ty) -> [#ty; 5] {
                 let r = controller_sample(#args, dt);
-                out[..5].copy_from_slice(&r[..5]);
-                xc[..#nc_lit].copy_from_slice(&r[5..]);
+                xc.copy_from_slice(&r[5..]);
+                [r[0], r[1], r[2], r[3], r[4]]
             }
         }
     });
-    let derivative = if nc > 0 {
-        quote! {
-            let d = controller_state(#args);
-            dxc[..#nc_lit].copy_from_slice(&d);
-        }
-    } else {
-        quote!(let _ = (xc, y, yd, dxc);)
-    };
-    let observer = design.observer.map(|(kind, wo)| {
-        let n = un(design.observer_gains.len());
-        let ls: Vec<TokenStream> = design
-            .observer_gains
-            .iter()
-            .map(|&l| literal(l, f))
-            .collect();
-        let wo = literal(wo, f);
-        let doc = doc_attrs(&format!(
-            "Observer gains [l1, l2{}] of the `{}` observer: (s + ω_o)ⁿ, n = {}.",
-            if design.observer_gains.len() > 2 {
-                ", l3"
-            } else {
-                ""
+    // Without internal states neither x_c nor (for ẋ_c) y and yd are read.
+    let (xc_arg, derivative) = if nc > 0 {
+        (
+            quote!(xc),
+            quote! {
+                fn state_derivative(&self, xc: &#xc_ty, y: &#y_ty, yd: &[#ty; 4]) -> #xc_ty {
+                    #sv::from(controller_state(#args))
+                }
             },
-            kind.as_str(),
-            design.observer_gains.len()
-        ));
-        quote! {
-            /// Observer bandwidth ω_o = 2π·`[observer] bandwidth_hz`, in rad/s.
-            pub const OMEGA_O: #ty = #wo;
-            #doc
-            pub const OBSERVER_GAINS: [#ty; #n] = [#(#ls),*];
-        }
-    });
+        )
+    } else {
+        (
+            quote!(_xc),
+            quote! {
+                fn state_derivative(&self, _xc: &#xc_ty, _y: &#y_ty, _yd: &[#ty; 4]) -> #xc_ty {
+                    #sv::zeros()
+                }
+            },
+        )
+    };
+    let observer = design
+        .observer
+        .map(|(kind, wo)| observer_consts(design, kind, wo, ty, f));
+    let imports = if design.observer.is_some() {
+        quote!(use #rt::nalgebra::{ArrayStorage, SMatrix, SVector};)
+    } else {
+        quote!(use #rt::nalgebra::{ArrayStorage, SVector};)
+    };
     quote! {
+        #imports
         #observer
         /// Number of the controller's internal states.
         pub const STATES: usize = #nc_lit;
         #names_doc
         pub const STATE_NAMES: [&str; #nc_lit] = [#(#names),*];
-        /// The controller's initial internal state x_c(0).
-        pub const INITIAL_STATE: [#ty; #nc_lit] = [#(#init),*];
+        /// The controller's initial internal state x_c(0), to pass to `Sampled::new`.
+        pub const INITIAL_STATE: #xc_ty = #sv::from_array_storage(ArrayStorage([[#(#init),*]]));
         #measured_doc
         pub const MEASURED: [usize; #ny] = [#(#measured),*];
 
-        impl #rt::StatefulController<#ty> for Device {
-            const STATES: usize = STATES;
-            const MEASURED: &'static [usize] = &MEASURED;
-            const OUTPUTS: &'static [&'static str] = &["u", "z1", "z2", "z3", "alpha2"];
+        impl #sig for Device {
+            const MEASURED: [usize; #ny] = MEASURED;
+            const OUTPUTS: [&'static str; 5] = ["u", "z1", "z2", "z3", "alpha2"];
 
-            fn outputs(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], out: &mut [#ty]) {
-                let o = controller(#args);
-                out[..5].copy_from_slice(&o);
+            fn outputs(&self, #xc_arg: &#xc_ty, y: &#y_ty, yd: &[#ty; 4]) -> [#ty; 5] {
+                controller(#args)
             }
 
-            fn state_derivative(&self, xc: &[#ty], y: &[#ty], yd: &[#ty; 4], dxc: &mut [#ty]) {
-                #derivative
-            }
+            #derivative
 
             #advance
+        }
+    }
+}
+
+/// The observer's consts: ω_o, the gains l_i as the kernels name them (`OBSERVER_GAINS`),
+/// and the matrices of the correction L·(y − C·x̂): the gain matrix `OBSERVER_L` (built from
+/// `OBSERVER_GAINS`) and the output matrix `OBSERVER_C` (θ̂ is the observer's output), with
+/// `observer_correction`, the correction in that matrix form.
+fn observer_consts(
+    design: &Design,
+    kind: crate::spec::ObserverKind,
+    wo: f64,
+    ty: &TokenStream,
+    f: FloatTy,
+) -> TokenStream {
+    let un = proc_macro2::Literal::usize_unsuffixed;
+    let n_obs = design.observer_gains.len();
+    let n = un(n_obs);
+    let ls: Vec<TokenStream> = design
+        .observer_gains
+        .iter()
+        .map(|&l| literal(l, f))
+        .collect();
+    let wo = literal(wo, f);
+    let gains_doc = doc_attrs(&format!(
+        "Observer gains [l1, l2{}] of the `{}` observer: (s + ω_o)ⁿ, n = {}; the entries of `OBSERVER_L`.",
+        if n_obs > 2 { ", l3" } else { "" },
+        kind.as_str(),
+        n_obs
+    ));
+    // The observer's states are the last `n_obs` of x_c (θ̂, ω̂ (, d̂)).
+    let nc = design.controller_states.len();
+    let first = nc.saturating_sub(n_obs);
+    let (one, zero) = (literal(1.0, f), literal(0.0, f));
+    let c_row: Vec<&TokenStream> = (0..n_obs)
+        .map(|i| if i == 0 { &one } else { &zero })
+        .collect();
+    let (first_lit, nc_lit) = (un(first), un(nc));
+    let ny = un(design.measured.iter().filter(|&&m| m).count());
+    let correction_doc = doc_attrs(&format!(
+        "The observer's correction L·(y − C·x̂) = `OBSERVER_L * (θ − OBSERVER_C * x̂)` for x̂ = x_c[{first}..{nc}] (θ̂, ω̂{}) and the measured θ = y[0]: the innovation terms of `controller_state`'s last {n_obs} rows, which compute the same products in scalar form.",
+        if n_obs > 2 { ", d̂" } else { "" },
+    ));
+    quote! {
+        /// Observer bandwidth ω_o = 2π·`[observer] bandwidth_hz`, in rad/s.
+        pub const OMEGA_O: #ty = #wo;
+        #gains_doc
+        pub const OBSERVER_GAINS: [#ty; #n] = [#(#ls),*];
+        /// The observer's gain matrix L (column [l1, l2, …], from `OBSERVER_GAINS`): x̂̇ = f(x̂, y) + L·(y − C·x̂).
+        pub const OBSERVER_L: SMatrix<#ty, #n, 1> =
+            SMatrix::from_array_storage(ArrayStorage([OBSERVER_GAINS]));
+        /// The observer's output matrix C: it compares θ̂ with the measured θ.
+        pub const OBSERVER_C: SMatrix<#ty, 1, #n> =
+            SMatrix::from_array_storage(ArrayStorage([#([#c_row]),*]));
+        #correction_doc
+        pub fn observer_correction(
+            xc: &SVector<#ty, #nc_lit>,
+            y: &SVector<#ty, #ny>,
+        ) -> SVector<#ty, #n> {
+            let x_hat = xc.fixed_rows::<#n>(#first_lit);
+            // θ is measured (the observer reads it), so it is y[0].
+            let innovation = SVector::<#ty, 1>::new(y[0]) - OBSERVER_C * x_hat;
+            OBSERVER_L * innovation
         }
     }
 }

@@ -234,7 +234,12 @@ fn observer_module_is_stateful() {
         );
     }
     let code = emit_module(&d, &ModuleOptions::default()).expect("emits");
-    assert!(code.contains("impl ::mirror_runtime::StatefulController<f64> for Device"));
+    assert!(code.contains("impl ::mirror_runtime::StatefulController<f64, 3, 2, 5> for Device"));
+    // The design's gains are those of (s + ω_o)³, and the module's L is built from them.
+    assert_eq!(d.observer_gains, want);
+    assert!(code.contains("pub const OBSERVER_L: SMatrix<f64, 3, 1>"));
+    assert!(code.contains("ArrayStorage([OBSERVER_GAINS])"));
+    assert!(code.contains("pub const INITIAL_STATE: SVector<f64, 3>"));
     assert!(!code.contains("impl ::mirror_runtime::Controller<f64> for Device"));
     insta::assert_snapshot!("module_rectangular_observer", code);
 }

@@ -4,17 +4,47 @@
 //! observer state; none for the paper's law), reads only the plant states it declares, and
 //! names its outputs (`"u"` first, then the monitored signals), so that callers address
 //! signals by name rather than by position. Its continuous form is
-//! `outputs(x_c, y, y_d)` and `ẋ_c = state_derivative(x_c, y, y_d)`.
+//! `outputs(x_c, y, y_d)` and `ẋ_c = state_derivative(x_c, y, y_d)`, with x_c and the
+//! measurement y nalgebra's statically sized [`SVector`]s (`no_std`, on the stack).
 //!
 //! [`Sampled`] is the form a firmware loop calls once per sample: `step(y, y_d, dt)` returns
 //! u (held over the sample, zero-order hold) and advances x_c by one RK4 step of `dt` with
 //! y and y_d held. It is `no_std`, allocation-free and works in f32 and f64; its dimensions
-//! are const generics, checked against the law's associated consts at compile time.
+//! are the const generics of the law's `StatefulController` impl.
 //!
 //! Every stateless [`Controller`] (the generated `Device` of every law so far) is a
-//! `StatefulController` with no internal state that measures θ, ω and V_ap.
+//! `StatefulController<T, 0, 3, 5>`: no internal state, measuring θ, ω and V_ap.
+//!
+//! ```
+//! use mirror_runtime::nalgebra::SVector;
+//! use mirror_runtime::{Sampled, StatefulController};
+//!
+//! /// u = kp·(y_d − θ) + ki·∫(y_d − θ): one internal state, measuring θ only.
+//! struct Pi;
+//!
+//! impl StatefulController<f32, 1, 1, 1> for Pi {
+//!     const MEASURED: [usize; 1] = [0];
+//!     const OUTPUTS: [&'static str; 1] = ["u"];
+//!     fn outputs(&self, xc: &SVector<f32, 1>, y: &SVector<f32, 1>, yd: &[f32; 4]) -> [f32; 1] {
+//!         [2.0 * (yd[0] - y[0]) + 10.0 * xc[0]]
+//!     }
+//!     fn state_derivative(
+//!         &self,
+//!         _xc: &SVector<f32, 1>,
+//!         y: &SVector<f32, 1>,
+//!         yd: &[f32; 4],
+//!     ) -> SVector<f32, 1> {
+//!         SVector::from([yd[0] - y[0]])
+//!     }
+//! }
+//!
+//! let mut law = Sampled::new(Pi, SVector::zeros());
+//! let u = law.step(&SVector::from([0.25]), &[1.0, 0.0, 0.0, 0.0], 1e-3);
+//! assert_eq!(u, 1.5);
+//! assert!((law.state()[0] - 0.75e-3).abs() < 1e-9);
+//! ```
 
-use core::ops::{Add, Div, Mul, Sub};
+use nalgebra::{RealField, SVector};
 
 use crate::traits::{ControlOutput, Controller};
 
@@ -41,15 +71,9 @@ pub struct LoopGradient {
     pub dxc: [LoopRow; MAX_CONTROLLER_STATES],
 }
 
-/// The arithmetic a sampled controller's state update needs: f32 and f64.
-pub trait Real:
-    Copy
-    + PartialOrd
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-{
+/// The arithmetic a sampled controller's state update needs: f32 and f64, as nalgebra's
+/// [`RealField`] (so that states are [`SVector`]s and gains [`SMatrix`](nalgebra::SMatrix)es).
+pub trait Real: RealField + Copy {
     /// 0.
     const ZERO: Self;
     /// 2.
@@ -70,39 +94,50 @@ impl Real for f32 {
     const SIX: Self = 6.0;
 }
 
-/// A control law with internal states, a declared measurement and named outputs.
-pub trait StatefulController<T: Real = f64> {
-    /// Dimension of the internal state x_c.
-    const STATES: usize;
-    /// The plant states it measures, as indices into `[θ, ω, V_ap]`.
-    const MEASURED: &'static [usize];
+/// A control law with `NC` internal states, `NY` measured plant states and `NO` named
+/// outputs, in the scalar type `T`.
+///
+/// The internal state x_c and the measurement y are nalgebra's statically sized
+/// [`SVector`]s; the reference is `yd = [y_d, ẏ_d, ÿ_d, y_d‴]` and the outputs an array in
+/// `OUTPUTS` order. The dimensions are the trait's const generics, so a law implements it
+/// once (`StatefulController<f64, 3, 2, 5>`) and [`Sampled`] takes them from the impl.
+pub trait StatefulController<T: Real, const NC: usize, const NY: usize, const NO: usize> {
+    /// The plant states it measures, as indices into `[θ, ω, V_ap]` (y's order).
+    const MEASURED: [usize; NY];
     /// Names of its outputs: `"u"` (V) first, then the monitored signals.
-    const OUTPUTS: &'static [&'static str];
+    const OUTPUTS: [&'static str; NO];
 
-    /// The outputs for internal state `xc`, measurement `y` (in `MEASURED` order) and
-    /// reference `yd = [y_d, ẏ_d, ÿ_d, y_d‴]`, written into `out` (`OUTPUTS` order).
-    fn outputs(&self, xc: &[T], y: &[T], yd: &[T; 4], out: &mut [T]);
+    /// The outputs (`OUTPUTS` order) for internal state `xc`, measurement `y` and reference
+    /// `yd`.
+    fn outputs(&self, xc: &SVector<T, NC>, y: &SVector<T, NY>, yd: &[T; 4]) -> [T; NO];
 
-    /// ẋ_c for the same arguments, written into `dxc` (nothing when `STATES` is 0).
-    fn state_derivative(&self, xc: &[T], y: &[T], yd: &[T; 4], dxc: &mut [T]);
+    /// ẋ_c for the same arguments (empty when `NC` is 0).
+    fn state_derivative(
+        &self,
+        xc: &SVector<T, NC>,
+        y: &SVector<T, NY>,
+        yd: &[T; 4],
+    ) -> SVector<T, NC>;
 
     /// Advances `xc` by one classical RK4 step of `dt` with `y` and `yd` held, the update
     /// [`Sampled::step`] makes once per sample. The default evaluates
-    /// [`StatefulController::state_derivative`] four times; generated laws override it with
-    /// one fused program in which everything that depends only on the held measurement
-    /// (γ(θ) and its derivatives, the torque model) is computed once.
-    fn advance(&self, xc: &mut [T], y: &[T], yd: &[T; 4], dt: T) {
-        rk4_advance(xc, dt, |x, d| self.state_derivative(x, y, yd, d));
+    /// [`StatefulController::state_derivative`] four times ([`rk4_advance_vector`]);
+    /// generated laws override it with one fused program in which everything that depends
+    /// only on the held measurement (γ(θ) and its derivatives, the torque model) is
+    /// computed once.
+    fn advance(&self, xc: &mut SVector<T, NC>, y: &SVector<T, NY>, yd: &[T; 4], dt: T) {
+        rk4_advance_vector(xc, dt, |x| self.state_derivative(x, y, yd));
     }
 
-    /// One sample: the outputs at `xc` into `out`, then `xc` advanced by
+    /// One sample: the outputs at `xc`, then `xc` advanced by
     /// [`StatefulController::advance`]. Generated laws override it with one program for
     /// both, so that γ(θ) of the measurement is evaluated once per sample.
-    fn sample(&self, xc: &mut [T], y: &[T], yd: &[T; 4], dt: T, out: &mut [T]) {
-        self.outputs(xc, y, yd, out);
-        if Self::STATES > 0 {
+    fn sample(&self, xc: &mut SVector<T, NC>, y: &SVector<T, NY>, yd: &[T; 4], dt: T) -> [T; NO] {
+        let out = self.outputs(xc, y, yd);
+        if NC > 0 {
             self.advance(xc, y, yd, dt);
         }
+        out
     }
 
     /// The index of output `name` in `OUTPUTS`.
@@ -117,23 +152,29 @@ pub trait StatefulController<T: Real = f64> {
 /// The outputs of every stateless law: u, the errors z1, z2, z3 and the v_ap target.
 pub const STATELESS_OUTPUTS: [&str; 5] = ["u", "z1", "z2", "z3", "alpha2"];
 
-impl<T: Real, C: Controller<T>> StatefulController<T> for C {
-    const STATES: usize = 0;
-    const MEASURED: &'static [usize] = &[0, 1, 2];
-    const OUTPUTS: &'static [&'static str] = &STATELESS_OUTPUTS;
+impl<T: Real, C: Controller<T>> StatefulController<T, 0, 3, 5> for C {
+    const MEASURED: [usize; 3] = [0, 1, 2];
+    const OUTPUTS: [&'static str; 5] = STATELESS_OUTPUTS;
 
-    fn outputs(&self, _xc: &[T], y: &[T], yd: &[T; 4], out: &mut [T]) {
+    fn outputs(&self, _xc: &SVector<T, 0>, y: &SVector<T, 3>, yd: &[T; 4]) -> [T; 5] {
         let o = self.control(&[y[0], y[1], y[2]], yd);
-        out[0] = o.u;
-        out[1..4].copy_from_slice(&o.z);
-        out[4] = o.alpha2;
+        [o.u, o.z[0], o.z[1], o.z[2], o.alpha2]
     }
 
-    fn state_derivative(&self, _xc: &[T], _y: &[T], _yd: &[T; 4], _dxc: &mut [T]) {}
+    fn state_derivative(
+        &self,
+        _xc: &SVector<T, 0>,
+        _y: &SVector<T, 3>,
+        _yd: &[T; 4],
+    ) -> SVector<T, 0> {
+        SVector::zeros()
+    }
 }
 
 /// One classical RK4 step of `dt` of `x` under `f(x, dx)` (x at most
-/// [`MAX_CONTROLLER_STATES`] long), in place.
+/// [`MAX_CONTROLLER_STATES`] long, its length known at run time), in place: the
+/// simulator's form for a [`LoopController`]. [`rk4_advance_vector`] is the same step, with
+/// the same arithmetic, on an [`SVector`].
 pub fn rk4_advance<T: Real>(x: &mut [T], dt: T, mut f: impl FnMut(&[T], &mut [T])) {
     let n = x.len();
     assert!(
@@ -158,6 +199,22 @@ pub fn rk4_advance<T: Real>(x: &mut [T], dt: T, mut f: impl FnMut(&[T], &mut [T]
     for i in 0..n {
         x[i] = x[i] + dt / T::SIX * (k[0][i] + T::TWO * k[1][i] + T::TWO * k[2][i] + k[3][i]);
     }
+}
+
+/// One classical RK4 step of `dt` of `x` under `ẋ = f(x)`, in place: k1 = f(x),
+/// k2 = f(x + k1·dt/2), k3 = f(x + k2·dt/2), k4 = f(x + k3·dt),
+/// x ← x + (k1 + 2k2 + 2k3 + k4)·dt/6 (rounded as [`rk4_advance`] rounds it).
+pub fn rk4_advance_vector<T: Real, const N: usize>(
+    x: &mut SVector<T, N>,
+    dt: T,
+    mut f: impl FnMut(&SVector<T, N>) -> SVector<T, N>,
+) {
+    let half = dt / T::TWO;
+    let k1 = f(x);
+    let k2 = f(&(*x + k1 * half));
+    let k3 = f(&(*x + k2 * half));
+    let k4 = f(&(*x + k3 * dt));
+    *x += (k1 + k2 * T::TWO + k3 * T::TWO + k4) * (dt / T::SIX);
 }
 
 /// The most internal states a controller may have in [`simulate_loop`](crate::sim::simulate_loop)
@@ -233,14 +290,15 @@ impl<C: Controller + ?Sized> LoopController for Static<'_, C> {
     }
 }
 
-/// A compiled [`StatefulController`] whose outputs are `u, z1, z2, z3, alpha2` (every
-/// generated law), as a [`LoopController`], with its initial state and barrier bounds.
+/// A compiled [`StatefulController`] whose outputs start `u, z1, z2, z3, alpha2` (every
+/// generated law), as a [`LoopController`], with its initial state and barrier bounds; `NC`,
+/// `NY`, `NO` are the law's dimensions (inferred from its impl).
 #[derive(Clone, Debug)]
-pub struct Stateful<'a, C, const NC: usize> {
+pub struct Stateful<'a, C, const NC: usize, const NY: usize, const NO: usize> {
     /// The law.
     pub law: &'a C,
     /// x_c(0).
-    pub initial: [f64; NC],
+    pub initial: SVector<f64, NC>,
     /// Typical magnitudes of x_c.
     pub scale: [f64; NC],
     /// Names of x_c.
@@ -249,7 +307,21 @@ pub struct Stateful<'a, C, const NC: usize> {
     pub kappa: [f64; 3],
 }
 
-impl<C: StatefulController<f64>, const NC: usize> LoopController for Stateful<'_, C, NC> {
+impl<C, const NC: usize, const NY: usize, const NO: usize> Stateful<'_, C, NC, NY, NO>
+where
+    C: StatefulController<f64, NC, NY, NO>,
+{
+    /// The measurement `C::MEASURED` picks from the plant state `x`.
+    fn measure(x: &[f64; 3]) -> SVector<f64, NY> {
+        SVector::from_fn(|k, _| x[C::MEASURED[k]])
+    }
+}
+
+impl<C, const NC: usize, const NY: usize, const NO: usize> LoopController
+    for Stateful<'_, C, NC, NY, NO>
+where
+    C: StatefulController<f64, NC, NY, NO>,
+{
     fn states(&self) -> usize {
         NC
     }
@@ -257,23 +329,15 @@ impl<C: StatefulController<f64>, const NC: usize> LoopController for Stateful<'_
         self.names[i]
     }
     fn initial_state(&self, xc: &mut [f64]) {
-        xc.copy_from_slice(&self.initial);
+        xc.copy_from_slice(self.initial.as_slice());
     }
     fn state_scale(&self, i: usize) -> f64 {
         self.scale[i]
     }
     fn control(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
-        let mut y = [0.0; 3];
-        for (k, &i) in C::MEASURED.iter().enumerate() {
-            y[k] = x[i];
-        }
-        let mut out = [0.0; 8];
-        self.law.outputs(
-            xc,
-            &y[..C::MEASURED.len()],
-            yd,
-            &mut out[..C::OUTPUTS.len()],
-        );
+        const { assert!(NO >= 5, "the outputs start u, z1, z2, z3, alpha2") };
+        let xc = SVector::<f64, NC>::from_column_slice(xc);
+        let out = self.law.outputs(&xc, &Self::measure(x), yd);
         ControlOutput {
             u: out[0],
             z: [out[1], out[2], out[3]],
@@ -281,23 +345,21 @@ impl<C: StatefulController<f64>, const NC: usize> LoopController for Stateful<'_
         }
     }
     fn state_derivative(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], dxc: &mut [f64]) {
-        let mut y = [0.0; 3];
-        for (k, &i) in C::MEASURED.iter().enumerate() {
-            y[k] = x[i];
-        }
-        self.law
-            .state_derivative(xc, &y[..C::MEASURED.len()], yd, dxc);
+        let xc = SVector::<f64, NC>::from_column_slice(xc);
+        let d = self.law.state_derivative(&xc, &Self::measure(x), yd);
+        dxc.copy_from_slice(d.as_slice());
     }
     fn kappa(&self) -> [f64; 3] {
         self.kappa
     }
 }
 
-/// A law in sampled-data form: `NC` internal states, `NY` measured states, `NO` outputs.
+/// A law in sampled-data form: `NC` internal states, `NY` measured states, `NO` outputs
+/// (the dimensions of the law's [`StatefulController`] impl).
 #[derive(Clone, Debug)]
 pub struct Sampled<C, T, const NC: usize, const NY: usize, const NO: usize> {
     law: C,
-    xc: [T; NC],
+    xc: SVector<T, NC>,
     out: [T; NO],
 }
 
@@ -307,19 +369,11 @@ pub type SampledStateless<C, T = f64> = Sampled<C, T, 0, 3, 5>;
 impl<C, T, const NC: usize, const NY: usize, const NO: usize> Sampled<C, T, NC, NY, NO>
 where
     T: Real,
-    C: StatefulController<T>,
+    C: StatefulController<T, NC, NY, NO>,
 {
-    /// The law with internal state `xc0`; the dimensions must be the law's (checked at
-    /// compile time).
-    pub fn new(law: C, xc0: [T; NC]) -> Self {
-        const {
-            assert!(NC == C::STATES, "NC must be the law's STATES");
-            assert!(
-                NY == C::MEASURED.len(),
-                "NY must be the number of measured states"
-            );
-            assert!(NO == C::OUTPUTS.len(), "NO must be the number of outputs");
-        }
+    /// The law with internal state `xc0` (e.g. the generated module's `INITIAL_STATE`;
+    /// `SVector::zeros()` for a law without internal states).
+    pub fn new(law: C, xc0: SVector<T, NC>) -> Self {
         Sampled {
             law,
             xc: xc0,
@@ -328,9 +382,11 @@ where
     }
 
     /// One sample: the outputs at the current state (u is returned and held for `dt`), then
-    /// x_c advanced by one RK4 step of `dt` with `y` and `yd` held.
-    pub fn step(&mut self, y: &[T; NY], yd: &[T; 4], dt: T) -> T {
-        self.law.sample(&mut self.xc, y, yd, dt, &mut self.out);
+    /// x_c advanced by one RK4 step of `dt` with the measurement `y` (in the law's
+    /// `MEASURED` order) and the reference `yd` held.
+    pub fn step(&mut self, y: &SVector<T, NY>, yd: &[T; 4], dt: T) -> T {
+        const { assert!(NO >= 1, "the first output is u") };
+        self.out = self.law.sample(&mut self.xc, y, yd, dt);
         self.out[0]
     }
 
@@ -344,8 +400,8 @@ where
         &self.out
     }
 
-    /// The internal state.
-    pub fn state(&self) -> &[T; NC] {
+    /// The internal state x_c.
+    pub fn state(&self) -> &SVector<T, NC> {
         &self.xc
     }
 
@@ -365,29 +421,32 @@ mod tests {
         ki: f64,
     }
 
-    impl StatefulController<f64> for Pi {
-        const STATES: usize = 1;
-        const MEASURED: &'static [usize] = &[0];
-        const OUTPUTS: &'static [&'static str] = &["u", "error"];
+    impl StatefulController<f64, 1, 1, 2> for Pi {
+        const MEASURED: [usize; 1] = [0];
+        const OUTPUTS: [&'static str; 2] = ["u", "error"];
 
-        fn outputs(&self, xc: &[f64], y: &[f64], yd: &[f64; 4], out: &mut [f64]) {
+        fn outputs(&self, xc: &SVector<f64, 1>, y: &SVector<f64, 1>, yd: &[f64; 4]) -> [f64; 2] {
             let e = yd[0] - y[0];
-            out[0] = self.kp * e + self.ki * xc[0];
-            out[1] = e;
+            [self.kp * e + self.ki * xc[0], e]
         }
 
-        fn state_derivative(&self, _xc: &[f64], y: &[f64], yd: &[f64; 4], dxc: &mut [f64]) {
-            dxc[0] = yd[0] - y[0];
+        fn state_derivative(
+            &self,
+            _xc: &SVector<f64, 1>,
+            y: &SVector<f64, 1>,
+            yd: &[f64; 4],
+        ) -> SVector<f64, 1> {
+            SVector::from([yd[0] - y[0]])
         }
     }
 
     #[test]
     fn the_internal_state_integrates_and_signals_are_found_by_name() {
-        let mut c = Sampled::<Pi, f64, 1, 1, 2>::new(Pi { kp: 2.0, ki: 10.0 }, [0.0]);
+        let mut c = Sampled::new(Pi { kp: 2.0, ki: 10.0 }, SVector::zeros());
         let yd = [1.0, 0.0, 0.0, 0.0];
         let dt = 1e-3;
         for k in 0..100 {
-            let u = c.step(&[0.25], &yd, dt);
+            let u = c.step(&SVector::from([0.25]), &yd, dt);
             // Before the step the integral holds k samples of the constant error 0.75.
             let want = 2.0 * 0.75 + 10.0 * 0.75 * dt * k as f64;
             assert!((u - want).abs() < 1e-12, "step {k}: u = {u}, want {want}");
@@ -396,6 +455,162 @@ mod tests {
         assert_eq!(c.signal("error"), Some(0.75));
         assert_eq!(c.signal("nope"), None);
         assert_eq!(Pi::output_index("u"), Some(0));
+    }
+
+    /// A damped oscillator driven by the measurement, with a state-dependent (nonlinear)
+    /// derivative, so that every RK4 stage differs: x_c = (p, q), ṗ = q,
+    /// q̇ = −a·p − b·q·|q| + c·y.
+    struct Osc<T> {
+        a: T,
+        b: T,
+        c: T,
+    }
+
+    impl<T: Real> Osc<T> {
+        /// ẋ_c as the array-based law computed it.
+        fn f(&self, x: [T; 2], y: T) -> [T; 2] {
+            [
+                x[1],
+                -(self.a * x[0]) - self.b * x[1] * x[1].abs() + self.c * y,
+            ]
+        }
+    }
+
+    impl<T: Real> StatefulController<T, 2, 1, 2> for Osc<T> {
+        const MEASURED: [usize; 1] = [0];
+        const OUTPUTS: [&'static str; 2] = ["u", "p"];
+
+        fn outputs(&self, xc: &SVector<T, 2>, y: &SVector<T, 1>, _yd: &[T; 4]) -> [T; 2] {
+            [xc[1] - y[0], xc[0]]
+        }
+
+        fn state_derivative(
+            &self,
+            xc: &SVector<T, 2>,
+            y: &SVector<T, 1>,
+            _yd: &[T; 4],
+        ) -> SVector<T, 2> {
+            SVector::from(self.f([xc[0], xc[1]], y[0]))
+        }
+    }
+
+    /// The array-based sampled step this module had before its states were `SVector`s:
+    /// the outputs, then one classical RK4 step written out on `[T; 2]`.
+    fn reference_step<T: Real>(law: &Osc<T>, x: &mut [T; 2], y: T, dt: T) -> [T; 2] {
+        let out = [x[1] - y, x[0]];
+        let half = dt / T::TWO;
+        let add = |x: [T; 2], h: T, k: [T; 2]| [x[0] + h * k[0], x[1] + h * k[1]];
+        let k1 = law.f(*x, y);
+        let k2 = law.f(add(*x, half, k1), y);
+        let k3 = law.f(add(*x, half, k2), y);
+        let k4 = law.f(add(*x, dt, k3), y);
+        for i in 0..2 {
+            x[i] = x[i] + dt / T::SIX * (k1[i] + T::TWO * k2[i] + T::TWO * k3[i] + k4[i]);
+        }
+        out
+    }
+
+    /// Runs `n` samples through `Sampled` and through [`reference_step`] from the same
+    /// state; the outputs and states must be the same numbers, bit for bit.
+    fn sampled_matches_the_array_step<T: Real + core::fmt::Debug>(law: Osc<T>, n: usize, dt: T) {
+        let x0 = [T::TWO, T::ZERO];
+        let mut r = x0;
+        let mut ys = T::ZERO;
+        let mut c = Sampled::new(law, SVector::from(x0));
+        for k in 0..n {
+            // A measurement that changes from sample to sample.
+            ys += dt;
+            let want = reference_step(c.law(), &mut r, ys, dt);
+            let u = c.step(&SVector::from([ys]), &[T::ZERO; 4], dt);
+            assert_eq!(u, want[0], "sample {k}: u");
+            assert_eq!(c.outputs(), &want, "sample {k}: outputs");
+            assert_eq!(c.state().as_slice(), &r[..], "sample {k}: x_c");
+        }
+        // It moved: p left its start.
+        assert!(c.state()[0] != x0[0]);
+    }
+
+    #[test]
+    fn the_sampled_step_on_svectors_is_the_array_step_in_f64_and_f32() {
+        sampled_matches_the_array_step(
+            Osc {
+                a: 4.0e4f64,
+                b: 0.3,
+                c: 1.0e3,
+            },
+            200,
+            1e-4,
+        );
+        sampled_matches_the_array_step(
+            Osc {
+                a: 4.0e4f32,
+                b: 0.3,
+                c: 1.0e3,
+            },
+            200,
+            1e-4,
+        );
+    }
+
+    /// The slice step the simulator uses and the `SVector` step give the same numbers.
+    #[test]
+    fn rk4_on_slices_and_on_svectors_agree_bit_for_bit() {
+        let law = Osc {
+            a: 3.0f64,
+            b: 0.7,
+            c: 2.0,
+        };
+        let (mut xs, mut xv) = ([0.3, -1.1], SVector::from([0.3, -1.1]));
+        for _ in 0..50 {
+            rk4_advance(&mut xs, 0.05, |x, d| {
+                d.copy_from_slice(&law.f([x[0], x[1]], 0.4));
+            });
+            rk4_advance_vector(&mut xv, 0.05, |x| SVector::from(law.f([x[0], x[1]], 0.4)));
+            assert_eq!(xv.as_slice(), &xs[..]);
+        }
+    }
+
+    /// The adapter the simulator runs reads the measured states and returns the law's
+    /// outputs and ẋ_c.
+    #[test]
+    fn the_loop_adapter_measures_what_the_law_declares() {
+        struct Two;
+        impl StatefulController<f64, 1, 2, 5> for Two {
+            const MEASURED: [usize; 2] = [2, 0];
+            const OUTPUTS: [&'static str; 5] = STATELESS_OUTPUTS;
+            fn outputs(
+                &self,
+                xc: &SVector<f64, 1>,
+                y: &SVector<f64, 2>,
+                yd: &[f64; 4],
+            ) -> [f64; 5] {
+                [y[0], y[1], xc[0], yd[0], 7.0]
+            }
+            fn state_derivative(
+                &self,
+                xc: &SVector<f64, 1>,
+                y: &SVector<f64, 2>,
+                _yd: &[f64; 4],
+            ) -> SVector<f64, 1> {
+                SVector::from([y[0] - xc[0]])
+            }
+        }
+        let a = Stateful {
+            law: &Two,
+            initial: SVector::from([0.5]),
+            scale: [1.0],
+            names: ["s"],
+            kappa: [1.0; 3],
+        };
+        let mut x0 = [0.0];
+        a.initial_state(&mut x0);
+        assert_eq!(x0, [0.5]);
+        let o = a.control(&[3.0], &[1.0, 2.0, 9.0], &[4.0, 0.0, 0.0, 0.0]);
+        assert_eq!((o.u, o.z, o.alpha2), (9.0, [1.0, 3.0, 4.0], 7.0));
+        let mut d = [0.0];
+        LoopController::state_derivative(&a, &[3.0], &[1.0, 2.0, 9.0], &[0.0; 4], &mut d);
+        assert_eq!(d, [6.0]);
+        assert_eq!(a.states(), 1);
     }
 
     struct Fixed;
@@ -416,11 +631,14 @@ mod tests {
 
     #[test]
     fn a_stateless_controller_is_a_stateful_one_in_f32() {
-        let mut c = SampledStateless::<Fixed, f32>::new(Fixed, []);
-        let u = c.step(&[0.5, 2.0, 3.0], &[1.5, 0.0, 0.0, 0.0], 1e-5);
+        let mut c = SampledStateless::<Fixed, f32>::new(Fixed, SVector::zeros());
+        let u = c.step(&SVector::from([0.5, 2.0, 3.0]), &[1.5, 0.0, 0.0, 0.0], 1e-5);
         assert_eq!(u, 1.0);
         assert_eq!(c.signal("z2"), Some(2.0));
         assert_eq!(c.signal("alpha2"), Some(4.0));
-        assert_eq!(<Fixed as StatefulController<f32>>::MEASURED, &[0, 1, 2]);
+        assert_eq!(
+            <Fixed as StatefulController<f32, 0, 3, 5>>::MEASURED,
+            [0, 1, 2]
+        );
     }
 }

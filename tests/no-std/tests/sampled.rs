@@ -4,6 +4,7 @@
 
 use mirror_no_std::{f32dev, f64dev};
 use mirror_runtime::integrate::rk4_step;
+use mirror_runtime::nalgebra::SVector;
 use mirror_runtime::{Plant, Reference, SampledStateless, Setpoint, StatefulController};
 
 /// The paper's set-point time line 0 → 0.5° → 0 (quintic moves, holds), sampled at 1 MHz, the
@@ -11,7 +12,7 @@ use mirror_runtime::{Plant, Reference, SampledStateless, Setpoint, StatefulContr
 #[test]
 fn the_paper_law_tracks_a_set_point_as_firmware_would_run_it() {
     let dev = f64dev::rectangular::Device;
-    let mut law = SampledStateless::new(dev, []);
+    let mut law = SampledStateless::new(dev, SVector::zeros());
     let reference = Setpoint::<16>::paper(0.0, 0.5f64.to_radians()).expect("set-point");
     // At rest at the flat position with V_ap = V_B: every z_i is 0.
     let mut x = [0.0, 0.0, dev.bias()];
@@ -22,7 +23,7 @@ fn the_paper_law_tracks_a_set_point_as_firmware_would_run_it() {
     for k in 0..steps {
         let t = k as f64 * dt;
         let yd = reference.eval(t);
-        let u = law.step(&x, &yd, dt);
+        let u = law.step(&SVector::from(x), &yd, dt);
         assert!(u.is_finite(), "sample {k}: u = {u}");
         let v_sp = u + dev.bias();
         let mut f = |_t: f64, s: &[f64; 3]| dev.rhs(s, v_sp);
@@ -36,8 +37,8 @@ fn the_paper_law_tracks_a_set_point_as_firmware_would_run_it() {
     assert!((peak - 0.5f64.to_radians()).abs() < 1e-4, "peak θ = {peak}");
     assert!(x[0].abs() < 1e-4, "final θ = {}", x[0]);
     assert_eq!(
-        <f64dev::rectangular::Device as StatefulController<f64>>::OUTPUTS,
-        &["u", "z1", "z2", "z3", "alpha2"]
+        <f64dev::rectangular::Device as StatefulController<f64, 0, 3, 5>>::OUTPUTS,
+        ["u", "z1", "z2", "z3", "alpha2"]
     );
 }
 
@@ -45,8 +46,8 @@ fn the_paper_law_tracks_a_set_point_as_firmware_would_run_it() {
 #[test]
 fn the_f32_module_steps_too() {
     let dev = f32dev::rectangular::Device;
-    let mut law = SampledStateless::<_, f32>::new(dev, []);
-    let u = law.step(&[0.0, 0.0, dev.bias()], &[0.0; 4], 1e-5);
+    let mut law = SampledStateless::<_, f32>::new(dev, SVector::zeros());
+    let u = law.step(&SVector::from([0.0, 0.0, dev.bias()]), &[0.0; 4], 1e-5);
     assert!(u.abs() < 1e-2, "u = {u}");
     assert_eq!(law.signal("z3").map(f32::is_finite), Some(true));
 }
@@ -54,15 +55,15 @@ fn the_f32_module_steps_too() {
 /// Runs the observer-based law of `rectangular_observer.toml` as firmware: one `step()` per
 /// sample at `rate_hz`, reading θ and V_ap only; the plant is integrated by RK4 between
 /// samples with u held. Returns (max |θ − y_d|, max |ω̂ − ω|, peak |ω|, final θ).
-fn observer_firmware_run<T, D>(dev: D, init: [T; 3], rate_hz: f64) -> (f64, f64, f64, f64)
+fn observer_firmware_run<T, D>(dev: D, init: SVector<T, 3>, rate_hz: f64) -> (f64, f64, f64, f64)
 where
     T: mirror_runtime::Real + Into<f64> + From<f32>,
-    D: StatefulController<T> + Copy,
+    D: StatefulController<T, 3, 2, 5> + Copy,
     f64dev::rectangular_observer::Device: Plant<f64>,
 {
     use mirror_runtime::Sampled;
     let plant = f64dev::rectangular_observer::Device;
-    let mut law = Sampled::<D, T, 3, 2, 5>::new(dev, init);
+    let mut law = Sampled::new(dev, init);
     let reference = Setpoint::<16>::paper(0.0, 0.5f64.to_radians()).expect("set-point");
     let mut x = [0.0, 0.0, plant.bias()];
     let dt = 1.0 / rate_hz;
@@ -73,7 +74,8 @@ where
         let t = k as f64 * dt;
         let yd = reference.eval(t);
         let ydt = [cast(yd[0]), cast(yd[1]), cast(yd[2]), cast(yd[3])];
-        let u: f64 = law.step(&[cast(x[0]), cast(x[2])], &ydt, cast(dt)).into();
+        let y = SVector::from([cast(x[0]), cast(x[2])]);
+        let u: f64 = law.step(&y, &ydt, cast(dt)).into();
         assert!(u.is_finite(), "sample {k}: u = {u}");
         let v_sp = u + plant.bias();
         let mut f = |_t: f64, s: &[f64; 3]| plant.rhs(s, v_sp);

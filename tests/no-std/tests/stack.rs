@@ -79,30 +79,27 @@ fn one_control_evaluation_fits_in_a_small_stack() {
             // ω̂, d̂), the firmware's whole per-sample computation.
             {
                 use mirror_no_std::{f32dev, f64dev};
+                use mirror_runtime::nalgebra::SVector;
                 use mirror_runtime::StatefulController;
-                let (y, yd) = ([0.02, 260.0], [0.02, 0.1, 0.0, 0.0]);
+                let (y, yd) = (SVector::from([0.02, 260.0]), [0.02, 0.1, 0.0, 0.0]);
                 let s64 = measure(&|| {
                     let mut xc = black_box(f64dev::rectangular_observer::INITIAL_STATE);
-                    let mut out = [0.0; 5];
-                    f64dev::rectangular_observer::Device.sample(
+                    let out = f64dev::rectangular_observer::Device.sample(
                         &mut xc,
                         black_box(&y),
                         black_box(&yd),
                         5e-6,
-                        &mut out,
                     );
                     black_box((xc, out));
                 });
                 let (y32, yd32) = (y.map(|v| v as f32), yd.map(|v| v as f32));
                 let s32 = measure(&|| {
                     let mut xc = black_box(f32dev::rectangular_observer::INITIAL_STATE);
-                    let mut out = [0.0f32; 5];
-                    f32dev::rectangular_observer::Device.sample(
+                    let out = f32dev::rectangular_observer::Device.sample(
                         &mut xc,
                         black_box(&y32),
                         black_box(&yd32),
                         5e-6,
-                        &mut out,
                     );
                     black_box((xc, out));
                 });

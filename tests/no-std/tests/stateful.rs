@@ -4,6 +4,7 @@
 
 use mirror_codegen::{derive, parse_spec, InterpretedDevice};
 use mirror_no_std::f64dev::rectangular_observer as m;
+use mirror_runtime::nalgebra::SVector;
 use mirror_runtime::{LoopController, StatefulController};
 
 #[test]
@@ -23,11 +24,9 @@ fn compiled_outputs_and_state_derivatives_match_the_interpreted_design() {
             x[1] - 0.5,
             1e4 * (3.0 * s).cos(),
         ];
-        let y = [x[0], x[2]];
-        let mut out = [0.0; 5];
-        m::Device.outputs(&xc, &y, &yd, &mut out);
-        let mut dxc = [0.0; 3];
-        m::Device.state_derivative(&xc, &y, &yd, &mut dxc);
+        let y = SVector::from([x[0], x[2]]);
+        let out = m::Device.outputs(&SVector::from(xc), &y, &yd);
+        let dxc = m::Device.state_derivative(&SVector::from(xc), &y, &yd);
         let want_u = LoopController::control(&dev, &xc, &x, &yd).u;
         let mut want_d = [0.0; 3];
         LoopController::state_derivative(&dev, &xc, &x, &yd, &mut want_d);
@@ -54,7 +53,7 @@ fn compiled_outputs_and_state_derivatives_match_the_interpreted_design() {
 #[test]
 fn fused_advance_is_the_rk4_step_of_the_state_derivative() {
     use mirror_no_std::f32dev::rectangular_observer as m32;
-    use mirror_runtime::law::rk4_advance;
+    use mirror_runtime::law::rk4_advance_vector;
     let dt = 5e-6;
     let mut worst = [0.0f64; 2];
     for i in 0..100 {
@@ -67,11 +66,12 @@ fn fused_advance_is_the_rk4_step_of_the_state_derivative() {
             3.0 * s - 1.5,
             1e4 * (3.0 * s).cos(),
         ];
+        let xc0 = SVector::from(xc0);
         let (mut fused, mut plain, mut sampled) = (xc0, xc0, xc0);
+        let y = SVector::from(y);
         m::Device.advance(&mut fused, &y, &yd, dt);
-        let (mut out_s, mut out_o) = ([0.0; 5], [0.0; 5]);
-        m::Device.sample(&mut sampled, &y, &yd, dt, &mut out_s);
-        m::Device.outputs(&xc0, &y, &yd, &mut out_o);
+        let out_s = m::Device.sample(&mut sampled, &y, &yd, dt);
+        let out_o = m::Device.outputs(&xc0, &y, &yd);
         assert_eq!(sampled, fused);
         for k in 0..5 {
             assert!(
@@ -81,9 +81,7 @@ fn fused_advance_is_the_rk4_step_of_the_state_derivative() {
                 out_o[k]
             );
         }
-        rk4_advance(&mut plain, dt, |x, d| {
-            m::Device.state_derivative(x, &y, &yd, d)
-        });
+        rk4_advance_vector(&mut plain, dt, |x| m::Device.state_derivative(x, &y, &yd));
         for k in 0..3 {
             let scale = xc0[k].abs() + (plain[k] - xc0[k]).abs() + 1e-30;
             worst[0] = worst[0].max((fused[k] - plain[k]).abs() / scale);
@@ -92,8 +90,8 @@ fn fused_advance_is_the_rk4_step_of_the_state_derivative() {
         let (y32, yd32) = (y.map(c), yd.map(c));
         let (mut f32s, mut p32) = (xc0.map(c), xc0.map(c));
         m32::Device.advance(&mut f32s, &y32, &yd32, dt as f32);
-        rk4_advance(&mut p32, dt as f32, |x, d| {
-            m32::Device.state_derivative(x, &y32, &yd32, d)
+        rk4_advance_vector(&mut p32, dt as f32, |x| {
+            m32::Device.state_derivative(x, &y32, &yd32)
         });
         for k in 0..3 {
             let scale = xc0[k].abs() + (p32[k] as f64 - xc0[k]).abs() + 1e-30;
@@ -107,6 +105,77 @@ fn fused_advance_is_the_rk4_step_of_the_state_derivative() {
     );
     assert!(
         worst[1] < 1e-5,
+        "f32: worst relative difference {:e}",
+        worst[1]
+    );
+}
+
+/// The module's gain matrix L is the design's gains (those of (s + ω_o)³), and C picks θ̂:
+/// in f64 exactly, in f32 as the gains rounded to f32.
+#[test]
+fn the_gain_matrix_is_the_designs_gains() {
+    use mirror_no_std::f32dev::rectangular_observer as m32;
+    let src = include_str!("../rectangular_observer.toml");
+    let design = derive(&parse_spec(src).expect("spec")).expect("design");
+    let (_, wo) = design.observer.expect("an observer");
+    assert_eq!(design.observer_gains, [3.0 * wo, 3.0 * wo * wo, wo.powi(3)]);
+    assert_eq!(m::OMEGA_O, wo);
+    assert_eq!(m::OBSERVER_L.shape(), (3, 1));
+    assert_eq!(m::OBSERVER_L.as_slice(), &design.observer_gains[..]);
+    assert_eq!(m::OBSERVER_L.as_slice(), &m::OBSERVER_GAINS[..]);
+    let g32: Vec<f32> = design.observer_gains.iter().map(|&l| l as f32).collect();
+    assert_eq!(m32::OBSERVER_L.as_slice(), &g32[..]);
+    assert_eq!(m::OBSERVER_C.as_slice(), &[1.0, 0.0, 0.0]);
+    assert_eq!(m32::OBSERVER_C.as_slice(), &[1.0f32, 0.0, 0.0]);
+    // L·(y − C·x̂) with the consts is the column of gains times the innovation θ − θ̂.
+    let xc = SVector::from([0.01, -2.0, 3e3]);
+    let y = SVector::from([0.0125, 250.0]);
+    let c = m::observer_correction(&xc, &y);
+    for k in 0..3 {
+        assert_eq!(c[k], design.observer_gains[k] * (0.0125 - 0.01));
+    }
+}
+
+/// The generated ẋ_c is the observer's model plus L·(y − C·x̂): moving θ̂ away from the
+/// measured θ (ω̂, d̂, y held) changes ẋ_c by `observer_correction`, in f64 and f32.
+#[test]
+fn the_state_derivative_carries_the_correction_l_times_the_innovation() {
+    use mirror_no_std::f32dev::rectangular_observer as m32;
+    let mut worst = [0.0f64; 2];
+    for i in 0..50 {
+        let s = i as f64 / 49.0;
+        let theta = -0.003 + 0.05 * s;
+        let y = SVector::from([theta, 200.0 + 120.0 * s]);
+        let yd = [theta * 0.9, 2.0 * (5.0 * s).cos(), 1e3 * s, -1e6 * s];
+        let e = 1e-6 * (1.0 + 3.0 * s);
+        let at = SVector::from([theta, 3.0 * s - 1.5, 1e4 * (3.0 * s).cos()]);
+        let mut off = at;
+        off[0] = theta - e;
+        let d0 = m::Device.state_derivative(&at, &y, &yd);
+        let d1 = m::Device.state_derivative(&off, &y, &yd);
+        let corr = m::observer_correction(&off, &y);
+        assert_eq!(m::observer_correction(&at, &y), SVector::<f64, 3>::zeros());
+        for k in 0..3 {
+            let scale = d1[k].abs().max(d0[k].abs()).max(corr[k].abs());
+            worst[0] = worst[0].max(((d1[k] - d0[k]) - corr[k]).abs() / scale);
+        }
+        let c = |v: f64| v as f32;
+        let (y32, yd32, at32, off32) = (y.map(c), yd.map(c), at.map(c), off.map(c));
+        let d0 = m32::Device.state_derivative(&at32, &y32, &yd32);
+        let d1 = m32::Device.state_derivative(&off32, &y32, &yd32);
+        let corr = m32::observer_correction(&off32, &y32);
+        for k in 0..3 {
+            let scale = d1[k].abs().max(d0[k].abs()).max(corr[k].abs());
+            worst[1] = worst[1].max((((d1[k] - d0[k]) - corr[k]).abs() / scale) as f64);
+        }
+    }
+    assert!(
+        worst[0] < 1e-12,
+        "f64: worst relative difference {:e}",
+        worst[0]
+    );
+    assert!(
+        worst[1] < 1e-4,
         "f32: worst relative difference {:e}",
         worst[1]
     );
