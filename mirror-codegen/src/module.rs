@@ -1,6 +1,8 @@
 //! Emission of one Rust module per device: parameters as consts, the γ family with its
 //! series branch, the plant, the controller, the Lyapunov function, and a `Device` type
-//! implementing the runtime's `Plant` and `Controller` traits.
+//! implementing the runtime's `Plant` and `Controller` traits (`StatefulController`, on
+//! nalgebra's statically sized vectors, for a law with internal states or a partial
+//! measurement).
 
 use std::collections::BTreeMap;
 
@@ -164,8 +166,9 @@ fn lyapunov_doc(design: &Design, law_doc: &str) -> String {
 }
 
 /// The `Device`'s law: `Controller` for a static law that measures θ, ω and V_ap (the
-/// paper's form), else `StatefulController` with its dimensions, measurement and outputs,
-/// plus the consts `STATES`, `STATE_NAMES`, `INITIAL_STATE` and `MEASURED`.
+/// paper's form), else `StatefulController<T, NC, NY, 5>` on nalgebra `SVector`s (x_c, y),
+/// plus the consts `STATES`, `STATE_NAMES`, `INITIAL_STATE` (an `SVector`) and `MEASURED`,
+/// and with an observer its consts ([`observer_consts`]).
 fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy) -> TokenStream {
     let nc = design.controller_states.len();
     if nc == 0 && design.measured == [true; 3] {

@@ -11,6 +11,11 @@
 //!                            (s + ω_o)³: l1 = 3ω_o, l2 = 3ω_o², l3 = ω_o³
 //! ```
 //!
+//! In matrix form x̂̇ = f(x̂, y) + L·(y − C·x̂) with L = [l1, l2 (, l3)]ᵀ and C = [1, 0 (, 0)]:
+//! the generated module has L and C as nalgebra `SMatrix` consts (`OBSERVER_L`,
+//! `OBSERVER_C`) and the correction as `observer_correction`, while its kernels compute the
+//! same terms l_i·e in scalar, CSE'd form.
+//!
 //! ω_o = 2π·`[observer] bandwidth_hz`, by default five times the law's fastest rate. For the
 //! extended-state kind the law is derived on ω̇ = F + d (d constant), so that it cancels
 //! the estimated disturbance; the law's outputs then take ω → ω̂ and d → d̂. The monitored
@@ -81,7 +86,7 @@ pub(crate) struct Attached {
     pub condition: Condition,
     /// ω_o, rad/s.
     pub omega_o: f64,
-    /// The observer gains l1, l2 (, l3).
+    /// The observer gains l1, l2 (, l3): the column of the gain matrix L.
     pub gains: Vec<f64>,
 }
 

@@ -4,6 +4,22 @@
 
 include!(concat!(env!("OUT_DIR"), "/mirror_devices.rs"));
 
+use mirror_runtime::nalgebra::SVector;
+use mirror_runtime::SampledStateless;
+
+/// The paper's law in the sampled-data form a firmware loop steps (no internal state).
+pub type Law = SampledStateless<rectangular::Device>;
+
+/// The law before the first sample.
+pub fn new_law() -> Law {
+    Law::new(rectangular::Device, SVector::zeros())
+}
+
+/// One sample: u for the measured state `[θ, ω, V_ap]` and the reference, held for `dt`.
+pub fn sample(law: &mut Law, x: [f64; 3], yd: [f64; 4], dt: f64) -> f64 {
+    law.step(&SVector::from(x), &yd, dt)
+}
+
 /// One control step: the actuation voltage u for the measured state and the reference.
 pub fn control_step(theta: f64, omega: f64, vap: f64, yd: [f64; 4]) -> f64 {
     rectangular::controller(theta, omega, vap, yd[0], yd[1], yd[2], yd[3])[0]
@@ -15,5 +31,14 @@ mod tests {
     fn holds_the_flat_position_at_the_bias() {
         let u = super::control_step(0.0, 0.0, super::rectangular::V_B, [0.0; 4]);
         assert!(u.abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_sampled_law_commands_what_the_controller_does() {
+        let mut law = super::new_law();
+        let (x, yd) = ([1e-3, 0.5, 201.0], [2e-3, 0.0, 0.0, 0.0]);
+        let u = super::sample(&mut law, x, yd, 1e-6);
+        assert_eq!(u, super::control_step(x[0], x[1], x[2], yd));
+        assert!(law.signal("z1").is_some_and(|z1| (z1 + 1e-3).abs() < 1e-12));
     }
 }
