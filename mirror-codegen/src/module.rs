@@ -336,7 +336,7 @@ fn observer_consts(
     let (first_lit, nc_lit) = (un(first), un(nc));
     let ny = un(design.measured.iter().filter(|&&m| m).count());
     let correction_doc = doc_attrs(&format!(
-        "The observer's correction L·(y − C·x̂) = `OBSERVER_L * (θ − OBSERVER_C * x̂)` for x̂ = x_c[{first}..{nc}] (θ̂, ω̂{}) and the measured θ = y[0]: the innovation terms of `controller_state`'s last {n_obs} rows, which compute the same products in scalar form.",
+        "The observer's correction L·(y − C·x̂) = `OBSERVER_L * (θ − OBSERVER_C * x̂)` for x̂ = `xc[{first}..{nc}]` (θ̂, ω̂{}) and the measured θ = `y[0]`: the innovation terms of `controller_state`'s last {n_obs} rows, which compute the same products in scalar form.",
         if n_obs > 2 { ", d̂" } else { "" },
     ));
     quote! {

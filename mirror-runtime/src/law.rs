@@ -197,7 +197,7 @@ pub fn rk4_advance<T: Real>(x: &mut [T], dt: T, mut f: impl FnMut(&[T], &mut [T]
         f(tmp, ks);
     }
     for i in 0..n {
-        x[i] = x[i] + dt / T::SIX * (k[0][i] + T::TWO * k[1][i] + T::TWO * k[2][i] + k[3][i]);
+        x[i] += dt / T::SIX * (k[0][i] + T::TWO * k[1][i] + T::TWO * k[2][i] + k[3][i]);
     }
 }
 
@@ -505,7 +505,7 @@ mod tests {
         let k3 = law.f(add(*x, half, k2), y);
         let k4 = law.f(add(*x, dt, k3), y);
         for i in 0..2 {
-            x[i] = x[i] + dt / T::SIX * (k1[i] + T::TWO * k2[i] + T::TWO * k3[i] + k4[i]);
+            x[i] += dt / T::SIX * (k1[i] + T::TWO * k2[i] + T::TWO * k3[i] + k4[i]);
         }
         out
     }
