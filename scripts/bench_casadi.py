@@ -7,11 +7,17 @@ paper-corrections §7) symbolically in CasADi, generates C with casadi.CodeGener
 gcc -O3 and times it with a C harness over a table of varied states. In the same session
 it compiles mirror's generated controller (from `mirror generate`) and the CSE-free law
 (`mirror bench --emit-naive`) into a Rust harness with rustc -C opt-level=3 over the same
-table, runs `mirror bench --json` for u_compiled_ns, and counts instructions per call with
-valgrind --tool=callgrind (deterministic). Prints a summary and writes it as JSON.
+table: both sides in one run, on the same states, their timings interleaved round by round.
+Counts instructions per call with valgrind --tool=callgrind (deterministic) and the
+transcendental calls per evaluation (CasADi: the libm calls in its straight-line C; mirror:
+`mirror check --json`'s op counts). Prints the results as JSON on stderr, and the README's
+`casadi` block (scripts/templates/casadi.md filled) with --markdown, or rewrites that block
+in place with --update-readme README.md.
 
-Not part of CI. Needs: pip install casadi; gcc; rustc; valgrind (optional).
+Not part of CI. Needs: pip install casadi; gcc; rustc; valgrind (for the instruction
+columns); a release build of mirror.
 Usage: python3 scripts/bench_casadi.py [--mirror target/release/mirror] [--out FILE.json]
+       [--markdown] [--update-readme README.md]
 """
 
 import argparse
@@ -23,8 +29,12 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 
 import casadi as ca
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import bench_markdown  # noqa: E402
 
 # Table 1 and section 4.
 D, L, LSEP, W, EPS = 12e-6, 230e-6, 40e-6, 500e-6, 8.85e-12
@@ -34,6 +44,10 @@ B = 2 * ZETA * WN * J
 C0 = EPS * W * L / D
 N_STATES = 1024
 PASSES = 201
+ROUNDS = 3
+TEMPLATE = "scripts/templates/casadi.md"
+LIBM = re.compile(r"\b(sin|cos|tan|asin|acos|atan|atan2|sinh|cosh|tanh|exp|expm1|log|log1p|log10|"
+                  r"sqrt|cbrt|pow|erf|fabs)\s*\(")
 
 C_HARNESS = r"""
 #include <stdio.h>
@@ -213,6 +227,23 @@ def states(n, lo, hi, seed):
     return out
 
 
+def cpu():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
+def version(text):
+    """The first dotted version number in `text` (`gcc (Debian 12.2.0-14) 12.2.0` → 12.2.0)."""
+    m = re.findall(r"\b\d+\.\d+(?:\.\d+)?\b", text)
+    return m[-1] if m else text
+
+
 def callgrind(cmd, fn, cwd):
     if not shutil.which("valgrind"):
         return None
@@ -231,11 +262,17 @@ def main():
     ap.add_argument("--mirror", default="target/release/mirror")
     ap.add_argument("--out", default=None)
     ap.add_argument("--passes", type=int, default=PASSES)
+    ap.add_argument("--rounds", type=int, default=ROUNDS)
+    ap.add_argument("--markdown", action="store_true", help="print the README block")
+    ap.add_argument("--update-readme", metavar="README.md", help="rewrite the README's `casadi` block")
     args = ap.parse_args()
     mirror = os.path.abspath(args.mirror)
+    if args.update_readme:
+        bench_markdown.check_block(args.update_readme, "casadi")
 
     chk = json.loads(run([mirror, "check", "--json"]))
     c1, c2, c3 = chk["gains"]["c1"], chk["gains"]["c2"], chk["gains"]["c3"]
+    mirror_calls = chk["op_counts"]["controller"]["transcendental"]
     module = run([mirror, "generate"])
     rad = float(re.search(r"SERIES_RADIUS: f64 = ([0-9.e-]+)_f64", module).group(1))
     tmin = float(re.search(r"THETA_MIN: f64 = ([0-9.e-]+)_f64", module).group(1))
@@ -261,16 +298,22 @@ def main():
         cg.generate(d + os.sep)
         with open(os.path.join(d, "harness.c"), "w") as f:
             f.write(C_HARNESS)
+        with open(os.path.join(d, "law.c")) as f:
+            body = f.read()
+        # Calls in the function bodies (not in the prototypes of the header part).
+        body = body[body.find("static void casadi_f0") if "static void casadi_f0" in body else 0:]
+        calls = len(LIBM.findall(body))
         run(["gcc", "-O3", "-c", "law.c", "-o", "law.o"], cwd=d)
         run(["gcc", "-O3", "harness.c", "law.o", "-o", "harness", "-lm"], cwd=d)
-        variants[name] = {"dir": d, "n_instructions": fn.n_instructions(), "n_nodes": fn.n_nodes()}
+        variants[name] = {"dir": d, "n_instructions": fn.n_instructions(), "n_nodes": fn.n_nodes(),
+                          "calls": calls}
 
     rd = os.path.join(work, "rust")
     os.makedirs(rd)
     with open(os.path.join(rd, "module.rs"), "w") as f:
         f.write(module)
     run([mirror, "bench", "--repeats", "3", "--run-repeats", "1", "--max-terms", "1",
-         "--emit-naive", os.path.join(rd, "naive.rs")])
+         "--no-paper-process", "--no-monte-carlo", "--emit-naive", os.path.join(rd, "naive.rs")])
     with open(os.path.join(rd, "h.rs"), "w") as f:
         f.write(RUST_HARNESS)
     run(["rustc", "--edition", "2021", "-C", "opt-level=3", "-C", "codegen-units=1", "h.rs",
@@ -292,7 +335,8 @@ def main():
                                                      for a, b in zip(mu, cu))
         # Interleave the timings so machine noise hits all of them alike.
         times = {}
-        for _ in range(3):
+        for k in range(args.rounds):
+            print(f"{tname}: round {k + 1}/{args.rounds}", file=sys.stderr)
             for name, v in variants.items():
                 t = float(run([os.path.join(v["dir"], "harness"), "time", path, str(N_STATES),
                                str(args.passes)]))
@@ -302,7 +346,7 @@ def main():
                                str(args.passes)]))
                 times.setdefault(f"rust_{which}_ns", []).append(t)
         for k, ts in times.items():
-            r[k] = sorted(ts)[1]
+            r[k] = sorted(ts)[len(ts) // 2]
         # Instructions per call (callgrind, deterministic; includes libm and the call).
         for name, v in variants.items():
             ir = callgrind([os.path.join(v["dir"], "harness"), "count", path, str(N_STATES)],
@@ -313,32 +357,70 @@ def main():
             r[f"rust_{which}_instructions_per_call"] = ir / N_STATES if ir else None
         res[tname] = r
 
-    bench = json.loads(run([mirror, "bench", "--json", "--max-terms", "1", "--run-repeats", "1"]))
-    res["mirror_bench"] = {k: bench[k] for k in ("u_compiled_ns", "u_compiled_closed_ns",
-                                                 "u_compiled_series_ns", "machine")}
-    res["casadi"] = {k: {"n_instructions": v["n_instructions"], "n_nodes": v["n_nodes"]}
+    res["casadi"] = {k: {"n_instructions": v["n_instructions"], "n_nodes": v["n_nodes"],
+                         "transcendental_calls": v["calls"]}
                      for k, v in variants.items()}
+    res["mirror_transcendental_calls"] = mirror_calls
     res["casadi_version"] = ca.__version__
     res["gcc"] = run(["gcc", "--version"]).splitlines()[0]
     res["rustc"] = run(["rustc", "--version"]).strip()
+    res["date_utc"] = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
+    res["cpu"] = f"{cpu()}, {os.cpu_count()} logical CPUs"
     best = min((k for k in variants), key=lambda k: res["closed_form"][f"casadi_{k}_ns"])
-    cf = res["closed_form"]
+    cf, mx = res["closed_form"], res["mixed"]
     res["summary"] = {
         "best_casadi_variant": best,
         "closed_form_mirror_over_casadi_time": cf["rust_mirror_ns"] / cf[f"casadi_{best}_ns"],
-        "closed_form_bench_u_compiled_closed_over_casadi":
-            bench["u_compiled_closed_ns"] / cf[f"casadi_{best}_ns"],
-        "mixed_mirror_over_casadi_time":
-            res["mixed"]["rust_mirror_ns"] / res["mixed"][f"casadi_{best}_ns"],
+        "mixed_mirror_over_casadi_time": mx["rust_mirror_ns"] / mx[f"casadi_{best}_ns"],
     }
     if cf.get("rust_mirror_instructions_per_call") and cf.get(f"casadi_{best}_instructions_per_call"):
         res["summary"]["closed_form_mirror_over_casadi_instructions"] = (
             cf["rust_mirror_instructions_per_call"] / cf[f"casadi_{best}_instructions_per_call"])
     text = json.dumps(res, indent=2)
-    print(text)
+    print(text, file=sys.stderr)
     if args.out:
         with open(args.out, "w") as f:
             f.write(text + "\n")
+
+    def ns(t, k):
+        return f"{res[t][k]:.1f}" if res[t].get(k) is not None else "–"
+
+    def ir(t, k):
+        v = res[t].get(k)
+        return f"{v:.0f}" if v is not None else "–"
+
+    fill = {
+        "command": " ".join(["python3", "scripts/bench_casadi.py"] + sys.argv[1:]),
+        "date": res["date_utc"],
+        "cpu": res["cpu"],
+        "casadi": ca.__version__,
+        "gcc": version(res["gcc"]),
+        "rustc": version(res["rustc"]),
+        "n": N_STATES,
+        "rounds": args.rounds,
+        "passes": args.passes,
+        "best": {"cse": "+ cse", "plain": "plain"}[best],
+        "t_ratio": f"{res['summary']['closed_form_mirror_over_casadi_time']:.2f}",
+        "i_ratio": f"{res['summary'].get('closed_form_mirror_over_casadi_instructions', float('nan')):.2f}",
+        "mx_ratio": f"{res['summary']['mixed_mirror_over_casadi_time']:.2f}",
+        "v06": bench_markdown.verdict(res["summary"]["closed_form_mirror_over_casadi_time"] <= 0.6),
+        "v05": bench_markdown.verdict(res["summary"]["closed_form_mirror_over_casadi_time"] <= 0.5),
+        "m_calls": mirror_calls,
+        "v_calls": bench_markdown.verdict(mirror_calls == 3),
+        "c_calls": variants[best]["calls"],
+        "cf_diff": f"{cf[f'casadi_{best}_max_rel_diff_u']:.1e}",
+        "mx_diff": f"{mx[f'casadi_{best}_max_rel_diff_u']:.1e}",
+    }
+    for key, who in (("m", "rust_mirror"), ("n", "rust_naive"), ("cc", "casadi_cse"),
+                     ("cp", "casadi_plain")):
+        for t, short in (("closed_form", "cf"), ("mixed", "mx")):
+            fill[f"{key}_{short}"] = ns(t, f"{who}_ns")
+            fill[f"{key}_{short}_ir"] = ir(t, f"{who}_instructions_per_call")
+    block = bench_markdown.render(TEMPLATE, fill)
+    if args.markdown:
+        print(bench_markdown.with_markers("casadi", block))
+    if args.update_readme:
+        bench_markdown.update(args.update_readme, "casadi", block)
     shutil.rmtree(work, ignore_errors=True)
     return 0
 

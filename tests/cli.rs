@@ -599,6 +599,63 @@ fn exit_code_2_for_bad_input_and_failed_checks() {
 }
 
 #[test]
+fn bench_readme_flags_are_checked_before_measuring() {
+    let dir = scratch("bench-readme");
+    let plain = dir.join("plain.md");
+    std::fs::write(&plain, "# no generated blocks\n").unwrap();
+    let unended = dir.join("unended.md");
+    std::fs::write(&unended, "<!-- bench:begin bench-calls -->\n| a | 1 |\n").unwrap();
+    let missing = dir.join("missing.md");
+    let (plain, unended, missing) = (
+        plain.to_str().unwrap(),
+        unended.to_str().unwrap(),
+        missing.to_str().unwrap(),
+    );
+    for (args, needle) in [
+        (vec!["bench", "--update-readme", missing], "cannot read"),
+        (
+            vec!["bench", "--update-readme", plain],
+            "no block `bench-method`",
+        ),
+        (vec!["bench", "--update-readme", unended], "never ended"),
+        (
+            vec!["bench", "--update-readme", plain, "--no-paper-process"],
+            "needs every measurement",
+        ),
+        (
+            vec!["bench", "--update-readme", plain, "--max-terms", "4"],
+            "needs every measurement",
+        ),
+        (vec!["bench", "--markdown", "--json"], "cannot be used with"),
+        (
+            vec!["bench", "--scan-only", "--markdown"],
+            "cannot be used with",
+        ),
+        (
+            vec!["bench", "--scan-only", "--run-repeats", "0"],
+            "at least 1",
+        ),
+    ] {
+        let o = mirror(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "mirror {args:?}: {err}");
+        assert!(err.contains(needle), "mirror {args:?}: {err}");
+        assert!(!err.contains("panicked"), "mirror {args:?}: {err}");
+        assert!(
+            o.stdout.is_empty(),
+            "mirror {args:?}: printed {}",
+            stdout(&o)
+        );
+    }
+    // The file was not touched.
+    assert_eq!(
+        std::fs::read_to_string(plain).unwrap(),
+        "# no generated blocks\n"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn exit_code_141_when_stdout_is_closed() {
     // A pipe whose reader has already exited: the write end of `true`'s stdin, after `true`
     // is gone. Printing then fails with a broken pipe and the process ends quietly.

@@ -23,14 +23,19 @@ mod literal {
 }
 
 mod generation;
+pub mod markdown;
 mod measure;
 mod naive;
+mod readme;
 mod report;
+mod runs;
 mod scan;
 
 pub use generation::{codegen, synthetic_gamma};
-pub use measure::{machine, state_table, ThetaRegion};
+pub use measure::{date_utc, machine, state_table, utc_from_unix, ThetaRegion};
 pub use naive::{naive_program, unfolded_ops};
+pub use readme::SCRIPT_BLOCKS;
+pub use runs::{MC_SETPOINTS_DEG, MC_TOL};
 
 use generation::{order_table, with_gamma};
 use measure::{per_call_ns, sum4, sum5};
@@ -39,6 +44,12 @@ use scan::{integrator_rows, paper_all, scan20};
 
 /// The unfolded (tree-expanded) op count above which the naive baseline is not lowered.
 pub const NAIVE_OP_CAP: f64 = 2.0e6;
+
+/// Monte Carlo samples of the throughput rows (each rate is one timed run of this many).
+pub const MC_SAMPLES: usize = 16;
+
+/// Timed `mirror paper` processes (after one warm-up run).
+pub const PAPER_PROCESS_RUNS: usize = 10;
 
 /// What to run and how often.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,6 +66,12 @@ pub struct BenchOptions {
     pub max_order: u8,
     /// Print progress lines on stderr.
     pub progress: bool,
+    /// Monte Carlo samples per throughput measurement; 0 skips the Monte Carlo rows.
+    pub mc_samples: usize,
+    /// The `mirror` executable whose `paper` process is timed; `None` skips that row.
+    pub paper_process: Option<std::path::PathBuf>,
+    /// Timed `paper` processes (after a warm-up run).
+    pub paper_process_runs: usize,
 }
 
 impl Default for BenchOptions {
@@ -66,6 +83,9 @@ impl Default for BenchOptions {
             scaling_terms: vec![1, 2, 4, 8, 16, 32, 64],
             max_order: 5,
             progress: false,
+            mc_samples: MC_SAMPLES,
+            paper_process: None,
+            paper_process_runs: PAPER_PROCESS_RUNS,
         }
     }
 }
@@ -80,6 +100,9 @@ impl BenchOptions {
             scaling_terms: vec![1, 2],
             max_order: 1,
             progress: false,
+            mc_samples: 0,
+            paper_process: None,
+            paper_process_runs: 1,
         }
     }
 }
@@ -93,6 +116,8 @@ pub struct Ops {
     pub transcendental: usize,
     /// Calls by function name.
     pub calls: Vec<(String, usize)>,
+    /// Transcendental calls removed by call fusion.
+    pub fused: usize,
 }
 
 impl Ops {
@@ -102,6 +127,7 @@ impl Ops {
             arithmetic: c.arithmetic(),
             transcendental: c.transcendental(),
             calls: c.calls.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            fused: c.fused,
         }
     }
 
@@ -120,6 +146,7 @@ impl Ops {
             "total": self.total(),
             "arithmetic": self.arithmetic,
             "transcendental": self.transcendental,
+            "fused_calls": self.fused,
             "calls": calls,
         })
     }
@@ -261,11 +288,40 @@ pub struct IntegratorRow {
     pub max_abs_deviation: f64,
 }
 
+/// Throughput of the `robust` Monte Carlo ([`crate::robust::run`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MonteCarlo {
+    /// Samples per timed run.
+    pub samples: usize,
+    /// The available threads (`std::thread::available_parallelism`).
+    pub threads: usize,
+    /// Samples per second on one thread.
+    pub one_thread_per_s: f64,
+    /// Samples per second on every available thread.
+    pub all_threads_per_s: f64,
+}
+
+/// Wall time of a whole process, hyperfine-style: median, min and max over timed runs after
+/// a warm-up run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProcessTiming {
+    /// Timed runs.
+    pub runs: usize,
+    /// Median wall time, ms.
+    pub median_ms: f64,
+    /// Fastest run, ms.
+    pub min_ms: f64,
+    /// Slowest run, ms.
+    pub max_ms: f64,
+}
+
 /// The whole report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BenchReport {
     /// The CPU model (from /proc/cpuinfo) and logical CPU count.
     pub machine: String,
+    /// When the run started, UTC (`YYYY-MM-DD HH:MM`).
+    pub date_utc: String,
     /// Options used.
     pub options: BenchOptions,
     /// Compiled control law, ns per call (mixed table: closed form and series branch).
@@ -303,6 +359,10 @@ pub struct BenchReport {
     pub scaling: Vec<(usize, Codegen)>,
     /// Growth of the γ family with the derivative order.
     pub orders: Vec<OrderRow>,
+    /// Monte Carlo throughput, unless skipped.
+    pub monte_carlo: Option<MonteCarlo>,
+    /// The whole `mirror paper` process, unless skipped.
+    pub paper_process: Option<ProcessTiming>,
 }
 
 /// Runs every measurement of `mirror bench`.
@@ -312,9 +372,8 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
             eprintln!("bench: {m}");
         }
     };
-    let src = crate::builtin::source("rectangular").ok_or("no rectangular built-in")?;
-    let spec = parse_spec(src).map_err(|e| format!("{} spec errors", e.len()))?;
-    let design = derive(&spec).map_err(|e| format!("{} design errors", e.len()))?;
+    let date_utc = date_utc();
+    let design = rectangular_design()?;
     let n = opts.table_len.max(1);
     let mixed = state_table(n, ThetaRegion::Mixed, 0x5eed);
     let closed = state_table(n, ThetaRegion::ClosedForm, 0x5eed + 1);
@@ -401,8 +460,26 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
     say("derivative orders");
     let orders = order_table(&design, opts.max_order, opts.run_repeats.min(3))?;
 
+    let monte_carlo = if opts.mc_samples > 0 {
+        say(&format!(
+            "robust Monte Carlo, {} samples, 1 thread and all threads",
+            opts.mc_samples
+        ));
+        Some(runs::monte_carlo(&design, opts.mc_samples)?)
+    } else {
+        None
+    };
+    let paper_process = match &opts.paper_process {
+        Some(exe) => {
+            say("mirror paper process, warm-up run");
+            Some(runs::paper_process(exe, opts.paper_process_runs, &say)?)
+        }
+        None => None,
+    };
+
     Ok(BenchReport {
         machine: machine(),
+        date_utc,
         options: opts.clone(),
         u_compiled_ns,
         u_named_over_literal,
@@ -421,7 +498,23 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
         codegen: codegens,
         scaling,
         orders,
+        monte_carlo,
+        paper_process,
     })
+}
+
+/// The built-in rectangular device's design.
+fn rectangular_design() -> Result<mirror_codegen::Design, String> {
+    let src = crate::builtin::source("rectangular").ok_or("no rectangular built-in")?;
+    let spec = parse_spec(src).map_err(|e| format!("{} spec errors", e.len()))?;
+    derive(&spec).map_err(|e| format!("{} design errors", e.len()))
+}
+
+/// The 20 ms scan of Fig. 6 alone (compiled, interpreted, and at 100× looser tolerances),
+/// medians of `run_repeats`: what `mirror bench --scan-only` prints, for scripts that time
+/// another tool on the same loop in the same run (`scripts/bench_scipy.py`).
+pub fn scan_only(run_repeats: usize) -> Result<SimBench, String> {
+    scan20(run_repeats, &rectangular_design()?)
 }
 
 #[cfg(test)]
@@ -451,6 +544,24 @@ mod tests {
         assert!(j["codegen_ms"]["rectangular"]["ops"]["arithmetic"].is_u64());
         assert_eq!(j["scaling"].as_array().map(Vec::len), Some(2));
         assert!(!r.to_table().is_empty());
+        // The tiny run has other options (fewer terms and orders, no Monte Carlo or
+        // process): its blocks have the placeholder's format where the options change
+        // nothing.
+        let want = BenchReport::placeholder().markdown_blocks("x");
+        let have = r.markdown_blocks("x");
+        for name in [
+            "bench-calls",
+            "bench-fusion",
+            "bench-integrators",
+            "bench-codegen",
+        ] {
+            let get = |v: &[(&str, String)]| {
+                v.iter()
+                    .find(|(n, _)| *n == name)
+                    .map(|(_, c)| markdown::shape(c))
+            };
+            assert_eq!(get(&have), get(&want), "{name}");
+        }
     }
 
     #[test]

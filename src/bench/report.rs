@@ -49,6 +49,7 @@ impl BenchReport {
         json!({
             "device": "rectangular",
             "machine": self.machine,
+            "date_utc": self.date_utc,
             "method": "median over repetitions of (one pass over a table of varied states) / (table length); inputs through black_box, all outputs summed into a sink",
             "table_states": self.options.table_len,
             "repeats": self.options.repeats,
@@ -107,6 +108,18 @@ impl BenchReport {
             "codegen_ms": codegen,
             "scaling": scaling,
             "derivative_order": orders,
+            "monte_carlo": self.monte_carlo.as_ref().map(|m| json!({
+                "samples": m.samples,
+                "threads": m.threads,
+                "samples_per_s_1_thread": m.one_thread_per_s,
+                "samples_per_s_all_threads": m.all_threads_per_s,
+            })),
+            "paper_process_ms": self.paper_process.as_ref().map(|p| json!({
+                "runs": p.runs,
+                "median": p.median_ms,
+                "min": p.min_ms,
+                "max": p.max_ms,
+            })),
         })
     }
 
@@ -116,8 +129,8 @@ impl BenchReport {
         let nv = &self.naive;
         let _ = writeln!(
             s,
-            "mirror bench: rectangular device on {} ({} states, medians of up to {} passes)",
-            self.machine, self.options.table_len, self.options.repeats
+            "mirror bench: rectangular device on {}, {} UTC ({} states, medians of up to {} passes)",
+            self.machine, self.date_utc, self.options.table_len, self.options.repeats
         );
         let _ = writeln!(s);
         let _ = writeln!(s, "{:<44} {:>12}", "per call", "ns");
@@ -234,6 +247,20 @@ impl BenchReport {
             "four paper scenarios (simulation only): compiled {:.2} ms, interpreted {:.2} ms",
             self.paper_compiled_ms, self.paper_interpreted_ms
         );
+        if let Some(p) = &self.paper_process {
+            let _ = writeln!(
+                s,
+                "mirror paper, whole process: median {:.1} ms (min {:.1}, max {:.1}) over {} runs after a warm-up",
+                p.median_ms, p.min_ms, p.max_ms, p.runs
+            );
+        }
+        if let Some(m) = &self.monte_carlo {
+            let _ = writeln!(
+                s,
+                "robust Monte Carlo ({} samples): {:.2} samples/s on 1 thread, {:.2} on {} threads",
+                m.samples, m.one_thread_per_s, m.all_threads_per_s, m.threads
+            );
+        }
         let _ = writeln!(s);
         let head = |s: &mut String, first: &str| {
             let _ = writeln!(
