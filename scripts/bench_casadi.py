@@ -399,7 +399,6 @@ def main():
         "n": N_STATES,
         "rounds": args.rounds,
         "passes": args.passes,
-        "best": {"cse": "+ cse", "plain": "plain"}[best],
         "t_ratio": f"{res['summary']['closed_form_mirror_over_casadi_time']:.2f}",
         "i_ratio": f"{res['summary'].get('closed_form_mirror_over_casadi_instructions', float('nan')):.2f}",
         "mx_ratio": f"{res['summary']['mixed_mirror_over_casadi_time']:.2f}",

@@ -175,9 +175,9 @@ impl Term {
     fn coeff(self, n: usize) -> f64 {
         let fact = |k: usize| (1..=k).map(|j| j as f64).product::<f64>();
         match self {
-            Term::Sinc if n % 2 == 0 => (-1f64).powi((n / 2) as i32) / fact(n + 1),
-            Term::Sinhc if n % 2 == 0 => 1.0 / fact(n + 1),
-            Term::Versine if n % 2 == 0 => -(-1f64).powi((n / 2 + 1) as i32) / fact(n + 2),
+            Term::Sinc if n.is_multiple_of(2) => (-1f64).powi((n / 2) as i32) / fact(n + 1),
+            Term::Sinhc if n.is_multiple_of(2) => 1.0 / fact(n + 1),
+            Term::Versine if n.is_multiple_of(2) => -(-1f64).powi((n / 2 + 1) as i32) / fact(n + 2),
             Term::Expm1 => 1.0 / fact(n + 1),
             Term::Log1p => (-1f64).powi(n as i32) / (n + 1) as f64,
             _ => 0.0,
