@@ -656,6 +656,23 @@ fn bench_readme_flags_are_checked_before_measuring() {
 }
 
 #[test]
+fn bench_times_whole_paper_processes() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_mirror"));
+    let said = std::sync::Mutex::new(Vec::new());
+    let say = |m: &str| said.lock().unwrap().push(m.to_string());
+    let p = mirror::bench::paper_process(exe, 1, &say).expect("mirror paper runs");
+    assert_eq!(p.runs, 1);
+    assert!(p.min_ms <= p.median_ms && p.median_ms <= p.max_ms, "{p:?}");
+    assert_eq!(said.lock().unwrap().len(), 1);
+    let dir = std::env::temp_dir().join(format!("mirror-bench-paper-{}", std::process::id()));
+    assert!(!dir.exists(), "{} left behind", dir.display());
+    // A missing executable is an error, not a panic.
+    let e = mirror::bench::paper_process(Path::new("/nonexistent/mirror"), 1, &|_: &str| {})
+        .expect_err("no such executable");
+    assert!(e.contains("cannot run"), "{e}");
+}
+
+#[test]
 fn exit_code_141_when_stdout_is_closed() {
     // A pipe whose reader has already exited: the write end of `true`'s stdin, after `true`
     // is gone. Printing then fails with a broken pipe and the process ends quietly.

@@ -35,7 +35,7 @@ pub use generation::{codegen, synthetic_gamma};
 pub use measure::{date_utc, machine, state_table, utc_from_unix, ThetaRegion};
 pub use naive::{naive_program, unfolded_ops};
 pub use readme::SCRIPT_BLOCKS;
-pub use runs::{MC_SETPOINTS_DEG, MC_TOL};
+pub use runs::{paper_process, MC_SETPOINTS_DEG, MC_TOL};
 
 use generation::{order_table, with_gamma};
 use measure::{per_call_ns, sum4, sum5};
@@ -537,6 +537,9 @@ mod tests {
             "codegen_ms",
             "scaling",
             "derivative_order",
+            "date_utc",
+            "monte_carlo",
+            "paper_process_ms",
         ] {
             assert!(j.get(k).is_some(), "missing key {k}");
         }
@@ -576,6 +579,16 @@ mod tests {
         for x in &s {
             let (ua, ub) = (a.eval_vec(x)[0], b.eval_vec(x)[0]);
             assert!((ua - ub).abs() <= 1e-6 * ua.abs().max(1.0), "{ua} vs {ub}");
+        }
+    }
+
+    #[test]
+    fn monte_carlo_rows_count_the_samples_of_robust() {
+        let m = runs::monte_carlo(&rectangular_design().expect("design"), 1).expect("runs");
+        assert_eq!(m.samples, 1);
+        assert!(m.threads >= 1);
+        for r in [m.one_thread_per_s, m.all_threads_per_s] {
+            assert!(r.is_finite() && r > 0.0, "{r}");
         }
     }
 

@@ -63,12 +63,8 @@ pub(super) fn monte_carlo(design: &Design, samples: usize) -> Result<MonteCarlo,
 
 /// Wall time of whole `exe paper --out DIR` processes: one untimed warm-up run, then `runs`
 /// timed ones (each must exit 0); DIR is a fresh folder under the temporary directory,
-/// removed afterwards.
-pub(super) fn paper_process(
-    exe: &Path,
-    runs: usize,
-    say: &dyn Fn(&str),
-) -> Result<ProcessTiming, String> {
+/// removed afterwards. `say` receives a progress line before each timed run.
+pub fn paper_process(exe: &Path, runs: usize, say: &dyn Fn(&str)) -> Result<ProcessTiming, String> {
     let dir = std::env::temp_dir().join(format!("mirror-bench-paper-{}", std::process::id()));
     let result = (|| {
         let mut times = Vec::new();
