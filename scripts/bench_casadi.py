@@ -267,6 +267,7 @@ def main():
     ap.add_argument("--update-readme", metavar="README.md", help="rewrite the README's `casadi` block")
     args = ap.parse_args()
     mirror = os.path.abspath(args.mirror)
+    load = bench_markdown.load_text()
     if args.update_readme:
         bench_markdown.check_block(args.update_readme, "casadi")
 
@@ -365,7 +366,7 @@ def main():
     res["gcc"] = run(["gcc", "--version"]).splitlines()[0]
     res["rustc"] = run(["rustc", "--version"]).strip()
     res["date_utc"] = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
-    res["cpu"] = f"{cpu()}, {os.cpu_count()} logical CPUs"
+    res["cpu"] = f"{cpu()}, {os.cpu_count()} logical CPUs{load}"
     best = min((k for k in variants), key=lambda k: res["closed_form"][f"casadi_{k}_ns"])
     cf, mx = res["closed_form"], res["mixed"]
     res["summary"] = {

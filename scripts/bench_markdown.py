@@ -73,3 +73,12 @@ def update(path, name, content):
         os.fsync(f.fileno())
     os.replace(tmp, path)
     print(f"rewrote block `{name}` of {path}", file=sys.stderr)
+
+
+def load_text():
+    """`, load average X at the start` (the 1-minute load average), or nothing where the
+    system has none; for the provenance line."""
+    try:
+        return f", load average {os.getloadavg()[0]:.2f} at the start"
+    except (AttributeError, OSError):
+        return ""

@@ -132,6 +132,7 @@ def main():
     ap.add_argument("--out", help="also write the results as JSON")
     args = ap.parse_args()
     mirror = os.path.abspath(args.mirror)
+    load = bench_markdown.load_text()
     if args.update_readme:
         bench_markdown.check_block(args.update_readme, "scipy")
 
@@ -179,7 +180,7 @@ def main():
     ratio = med_scipy_ms / med_mirror_ms
     res = {
         "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
-        "cpu": f"{cpu()}, {os.cpu_count()} logical CPUs",
+        "cpu": f"{cpu()}, {os.cpu_count()} logical CPUs{load}",
         "rtol": args.rtol,
         "atol": atol,
         "rounds": args.rounds,

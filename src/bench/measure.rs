@@ -162,3 +162,13 @@ pub fn utc_from_unix(secs: u64) -> String {
         (rem % 3600) / 60
     )
 }
+
+/// The 1-minute load average (`/proc/loadavg`), where the system has one.
+pub fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}

@@ -322,6 +322,8 @@ pub struct BenchReport {
     pub machine: String,
     /// When the run started, UTC (`YYYY-MM-DD HH:MM`).
     pub date_utc: String,
+    /// The 1-minute load average when the run started (`/proc/loadavg`), where known.
+    pub load_average: Option<f64>,
     /// Options used.
     pub options: BenchOptions,
     /// Compiled control law, ns per call (mixed table: closed form and series branch).
@@ -373,6 +375,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
         }
     };
     let date_utc = date_utc();
+    let load_average = measure::load_average();
     let design = rectangular_design()?;
     let n = opts.table_len.max(1);
     let mixed = state_table(n, ThetaRegion::Mixed, 0x5eed);
@@ -480,6 +483,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
     Ok(BenchReport {
         machine: machine(),
         date_utc,
+        load_average,
         options: opts.clone(),
         u_compiled_ns,
         u_named_over_literal,

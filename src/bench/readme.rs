@@ -94,8 +94,11 @@ impl BenchReport {
 
     fn md_method(&self, command: &str) -> String {
         let o = &self.options;
+        let load = self.load_average.map_or(String::new(), |l| {
+            format!(", load average {l:.2} at the start")
+        });
         format!(
-            "{PROVENANCE}{command}` on {} UTC; CPU: {}.\n\n\
+            "{PROVENANCE}{command}` on {} UTC; CPU: {}{load}.\n\n\
              Per-call numbers are medians over up to {} passes over a table of {} varied \
              admissible states (θ ∈ [θ_min, θ_max], ω ∈ ±20 rad/s, V_ap ∈ 110…340 V, references \
              near θ), inputs through `black_box`, all outputs consumed: throughput of \
@@ -431,6 +434,7 @@ impl BenchReport {
         BenchReport {
             machine: "CPU, 1 logical CPUs".into(),
             date_utc: super::utc_from_unix(0),
+            load_average: Some(1.0),
             u_compiled_ns: 1.0,
             u_named_over_literal: 1.0,
             u_compiled_closed_ns: 1.0,

@@ -50,6 +50,7 @@ impl BenchReport {
             "device": "rectangular",
             "machine": self.machine,
             "date_utc": self.date_utc,
+            "load_average": self.load_average,
             "method": "median over repetitions of (one pass over a table of varied states) / (table length); inputs through black_box, all outputs summed into a sink",
             "table_states": self.options.table_len,
             "repeats": self.options.repeats,
