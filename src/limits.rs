@@ -27,6 +27,9 @@ pub const MAX_THREADS: usize = 256;
 /// Most set-points of a set-point reference (`--setpoints-deg`).
 pub const MAX_SETPOINTS: usize = 1000;
 
+/// Largest markdown file `mirror bench --update-readme` reads (a regular file), in bytes.
+pub const MAX_README_BYTES: u64 = 16 << 20;
+
 /// Most timed passes per per-call measurement of `mirror bench` (`--repeats`).
 pub const MAX_BENCH_REPEATS: usize = 10_000;
 

@@ -619,6 +619,14 @@ fn bench_readme_flags_are_checked_before_measuring() {
         ),
         (vec!["bench", "--update-readme", unended], "never ended"),
         (
+            vec!["bench", "--update-readme", "/dev/zero"],
+            "not a regular file",
+        ),
+        (
+            vec!["bench", "--update-readme", dir.to_str().unwrap()],
+            "not a regular file",
+        ),
+        (
             vec!["bench", "--update-readme", plain, "--no-paper-process"],
             "needs every measurement",
         ),

@@ -67,9 +67,7 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
                     "error: --update-readme needs every measurement of the README's tables: drop --no-paper-process, --no-monte-carlo and --max-terms",
                 ));
             }
-            let text = std::fs::read_to_string(path).map_err(|e| {
-                CliError::input(format!("error: cannot read {}: {e}", path.display()))
-            })?;
+            let text = read_markdown(path)?;
             let names = bench::BenchReport::placeholder().markdown_blocks("");
             let empty: Vec<(&str, String)> =
                 names.iter().map(|(n, _)| (*n, String::new())).collect();
@@ -136,6 +134,26 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
         out!("{}", report.to_table());
     }
     Ok(0)
+}
+
+/// The file `--update-readme` rewrites: a regular UTF-8 file of at most
+/// [`MAX_README_BYTES`](mirror::limits::MAX_README_BYTES).
+fn read_markdown(path: &std::path::Path) -> Result<String, CliError> {
+    use std::io::Read as _;
+    let bad = |m: String| CliError::input(format!("error: cannot read {}: {m}", path.display()));
+    let meta = std::fs::metadata(path).map_err(|e| bad(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(bad("not a regular file".into()));
+    }
+    let limit = mirror::limits::MAX_README_BYTES;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(limit + 1).read_to_end(&mut bytes))
+        .map_err(|e| bad(e.to_string()))?;
+    if bytes.len() as u64 > limit {
+        return Err(bad(format!("larger than {} MiB", limit >> 20)));
+    }
+    String::from_utf8(bytes).map_err(|e| bad(format!("not UTF-8 ({e})")))
 }
 
 /// The command line as run, for the provenance line of the markdown blocks.
