@@ -390,7 +390,10 @@ impl BenchReport {
     }
 
     /// A report of the default options' shape with made-up numbers: its blocks are the
-    /// format of the README's (`tests/readme_bench.rs`). Nothing is measured.
+    /// format of the README's (`tests/readme_bench.rs`). Nothing is measured. Its rows follow
+    /// the measuring code: the integrator rows are `scan::integrator_rows`' loops (DP45 and
+    /// RODAS, each at the default rtol and 100× looser), so a change there changes the
+    /// README's format here too (and `mod.rs`'s test compares the two renderings).
     pub fn placeholder() -> BenchReport {
         let opts = BenchOptions {
             paper_process: Some("mirror".into()),
