@@ -49,7 +49,8 @@ def check_block(path, name):
         with open(path) as f:
             lines = f.read().split("\n")
     except OSError as e:
-        sys.exit(f"error: cannot read {path}: {e}")
+        print(f"error: cannot read {path}: {e}", file=sys.stderr)
+        sys.exit(2)
     if _span(lines, name) is None:
         print(f"error: {path}: no single block `{name}` ({begin(name)} … {end(name)})",
               file=sys.stderr)
