@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use mirror_runtime::{Dp45Options, Integrator};
+use mirror_runtime::Integrator;
 
 use super::markdown::{with_markers, PROVENANCE};
 use super::{
@@ -58,12 +58,6 @@ fn method(name: &str) -> String {
         "rodas_fd" => "RODAS4 (FD Jacobian)".into(),
         other => other.to_uppercase(),
     }
-}
-
-/// Whether the row is the default integrator at the default tolerance.
-fn is_default(r: &IntegratorRow) -> bool {
-    r.integrator == Integrator::default().as_str()
-        && (r.rtol / Dp45Options::default().rtol - 1.0).abs() < 1e-9
 }
 
 impl BenchReport {
@@ -242,32 +236,46 @@ impl BenchReport {
 
     fn md_integrators(&self) -> String {
         let mut s = String::from(
-            "| method | rtol | ms | steps | rejected | rhs evaluations | Jacobians | max \\|θ − θ_ref\\| |\n\
-             |---|---:|---:|---:|---:|---:|---:|---:|\n",
+            "| method | J | rtol | h_max | ms | steps | rejected | rhs evaluations | Jacobians | max \\|θ − θ_ref\\| | max \\|θ − y_d\\| | paper peaks: change from default | paper peaks: error |\n\
+             |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         );
         for r in &self.integrators {
-            let label = if is_default(r) {
+            let label = if r.default {
                 format!("{} (default)", method(r.integrator))
             } else {
                 method(r.integrator)
             };
+            let h_max = if r.h_max.is_finite() {
+                format!("{} µs", sig(r.h_max * 1e6, 2))
+            } else {
+                "none".to_string()
+            };
             let _ = writeln!(
                 s,
-                "| {label} | {:.0e} | {} | {} | {} | {} | {} | {:.1e} |",
+                "| {label} | {} | {:.0e} | {h_max} | {} | {} | {} | {} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+                r.jacobian,
                 r.rtol,
                 sig(r.ms, 2),
                 r.steps,
                 r.rejected,
                 r.rhs_evaluations,
                 r.jacobian_evaluations,
-                r.max_abs_deviation
+                r.max_abs_deviation,
+                r.max_abs_error,
+                r.paper_peak_change,
+                r.paper_grid_peak_error
             );
         }
-        let default = self.integrators.iter().find(|r| is_default(r));
+        let default = self.integrators.iter().find(|r| r.default);
+        // At least as accurate as the default on the scan (θ on the grid) and on the paper
+        // scenarios' peaks.
         let best = default.and_then(|d| {
             self.integrators
                 .iter()
-                .filter(|r| r.max_abs_deviation <= d.max_abs_deviation)
+                .filter(|r| {
+                    r.max_abs_deviation <= d.max_abs_deviation
+                        && r.paper_grid_peak_error <= d.paper_grid_peak_error
+                })
                 .min_by(|a, b| a.ms.total_cmp(&b.ms))
                 .map(|b| (d, b))
         });
@@ -275,7 +283,7 @@ impl BenchReport {
             Some((d, b)) => {
                 let _ = write!(
                     s,
-                    "\nThe fastest row at least as accurate as the default: {} at rtol {:.0e}, {} ms, {}× the default's time.",
+                    "\nThe fastest row at least as accurate as the default on the scan and on the paper peaks: {} at rtol {:.0e}, {} ms, {}× the default's time.",
                     method(b.integrator),
                     b.rtol,
                     sig(b.ms, 2),
@@ -391,9 +399,9 @@ impl BenchReport {
 
     /// A report of the default options' shape with made-up numbers: its blocks are the
     /// format of the README's (`tests/readme_bench.rs`). Nothing is measured. Its rows follow
-    /// the measuring code: the integrator rows are `scan::integrator_rows`' loops (DP45 and
-    /// RODAS, each at the default rtol and 100× looser), so a change there changes the
-    /// README's format here too (and `mod.rs`'s test compares the two renderings).
+    /// the measuring code: the integrator rows are `scan::unmeasured_rows`, the configurations
+    /// `scan::integrator_rows` measures, so a change there changes the README's format here
+    /// too (and `mod.rs`'s test compares the two renderings).
     pub fn placeholder() -> BenchReport {
         let opts = BenchOptions {
             paper_process: Some("mirror".into()),
@@ -419,19 +427,19 @@ impl BenchReport {
             controller_series_ops: Some(ops(1, 1)),
             family_ops: ops(1, 1),
         };
-        let integrators = ["dp45", "rodas"]
-            .iter()
-            .flat_map(|m| {
-                [1.0, 100.0].map(|f| IntegratorRow {
-                    integrator: m,
-                    rtol: Dp45Options::default().rtol * f,
-                    ms: 1.0,
-                    steps: 1,
-                    rejected: 1,
-                    rhs_evaluations: 1,
-                    jacobian_evaluations: 1,
-                    max_abs_deviation: 1.0,
-                })
+        let integrators = super::scan::unmeasured_rows()
+            .into_iter()
+            .map(|r| IntegratorRow {
+                ms: 1.0,
+                steps: 1,
+                rejected: 1,
+                rhs_evaluations: 1,
+                jacobian_evaluations: 1,
+                max_abs_deviation: 1.0,
+                max_abs_error: 1.0,
+                paper_peak_change: 1.0,
+                paper_grid_peak_error: 1.0,
+                ..r
             })
             .collect();
         BenchReport {

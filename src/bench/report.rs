@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use serde_json::{json, Value};
 
-use super::{BenchReport, Codegen, Ops};
+use super::{BenchReport, Codegen, IntegratorRow, Ops};
 
 impl BenchReport {
     /// The report as JSON (every key of `mirror bench --json`).
@@ -77,22 +77,7 @@ impl BenchReport {
                 "series": self.gamma_family_series_ns,
                 "interpreted": self.gamma_family_interpreted_ns,
             },
-            "integrators_scan20ms": self.integrators.iter().map(|r| json!({
-                "integrator": r.integrator,
-                "jacobian": r.jacobian,
-                "default": r.default,
-                "rtol": r.rtol,
-                "h_max_s": if r.h_max.is_finite() { json!(r.h_max) } else { json!(null) },
-                "ms": r.ms,
-                "steps": r.steps,
-                "rejected_steps": r.rejected,
-                "rhs_evaluations": r.rhs_evaluations,
-                "jacobian_evaluations": r.jacobian_evaluations,
-                "max_abs_deviation_rad": r.max_abs_deviation,
-                "max_abs_error_rad": r.max_abs_error,
-                "paper_peak_change_rel": r.paper_peak_change,
-                "paper_grid_peak_error_rel": r.paper_grid_peak_error,
-            })).collect::<Vec<_>>(),
+            "integrators_scan20ms": self.integrators.iter().map(IntegratorRow::json).collect::<Vec<_>>(),
             "sim_scan20ms_ms": {
                 "compiled": self.sim_scan20ms.compiled_ms,
                 "interpreted": self.sim_scan20ms.interpreted_ms,
@@ -348,5 +333,28 @@ impl BenchReport {
             );
         }
         s
+    }
+}
+
+impl IntegratorRow {
+    /// The row as JSON (`mirror bench --json`'s `integrators_scan20ms`).
+    fn json(&self) -> Value {
+        let r = self;
+        json!({
+            "integrator": r.integrator,
+            "jacobian": r.jacobian,
+            "default": r.default,
+            "rtol": r.rtol,
+            "h_max_s": if r.h_max.is_finite() { json!(r.h_max) } else { json!(null) },
+            "ms": r.ms,
+            "steps": r.steps,
+            "rejected_steps": r.rejected,
+            "rhs_evaluations": r.rhs_evaluations,
+            "jacobian_evaluations": r.jacobian_evaluations,
+            "max_abs_deviation_rad": r.max_abs_deviation,
+            "max_abs_error_rad": r.max_abs_error,
+            "paper_peak_change_rel": r.paper_peak_change,
+            "paper_grid_peak_error_rel": r.paper_grid_peak_error,
+        })
     }
 }

@@ -206,18 +206,6 @@ pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<Integr
         }
         let st = r.metrics.stats;
         rows.push(IntegratorRow {
-            integrator: match c.integrator {
-                Integrator::Dp45 => "dp45",
-                Integrator::Rodas | Integrator::RodasFd => "rodas",
-            },
-            jacobian: match c.integrator {
-                Integrator::Dp45 => "-",
-                Integrator::Rodas => "exact",
-                Integrator::RodasFd => "fd",
-            },
-            default: is_default(&c),
-            rtol: so.dp45.rtol,
-            h_max: c.h_max,
             ms,
             steps: st.accepted,
             rejected: st.rejected,
@@ -227,9 +215,43 @@ pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<Integr
             max_abs_error: r.metrics.max_abs_error,
             paper_peak_change: peak_change,
             paper_grid_peak_error: grid_peak_error,
+            ..unmeasured_row(&c)
         });
     }
     Ok(rows)
+}
+
+/// The row of configuration `c` with its labels (method, Jacobian, default, rtol, h_max)
+/// and every measurement 0.
+fn unmeasured_row(c: &Config) -> IntegratorRow {
+    IntegratorRow {
+        integrator: match c.integrator {
+            Integrator::Dp45 => "dp45",
+            Integrator::Rodas | Integrator::RodasFd => "rodas",
+        },
+        jacobian: match c.integrator {
+            Integrator::Dp45 => "-",
+            Integrator::Rodas => "exact",
+            Integrator::RodasFd => "fd",
+        },
+        default: is_default(c),
+        rtol: mirror_runtime::Dp45Options::default().rtol * c.factor,
+        h_max: c.h_max,
+        ms: 0.0,
+        steps: 0,
+        rejected: 0,
+        rhs_evaluations: 0,
+        jacobian_evaluations: 0,
+        max_abs_deviation: 0.0,
+        max_abs_error: 0.0,
+        paper_peak_change: 0.0,
+        paper_grid_peak_error: 0.0,
+    }
+}
+
+/// The rows [`integrator_rows`] measures, labelled and unmeasured: the README's format.
+pub(super) fn unmeasured_rows() -> Vec<IntegratorRow> {
+    CONFIGS.iter().map(unmeasured_row).collect()
 }
 
 pub(super) fn scan20(reps: usize, design: &Design) -> Result<SimBench, String> {
