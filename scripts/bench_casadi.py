@@ -227,17 +227,6 @@ def states(n, lo, hi, seed):
     return out
 
 
-def cpu():
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
-
-
 def version(text):
     """The first dotted version number in `text` (`gcc (Debian 12.2.0-14) 12.2.0` → 12.2.0)."""
     m = re.findall(r"\b\d+\.\d+(?:\.\d+)?\b", text)
@@ -366,7 +355,7 @@ def main():
     res["gcc"] = run(["gcc", "--version"]).splitlines()[0]
     res["rustc"] = run(["rustc", "--version"]).strip()
     res["date_utc"] = time.strftime("%Y-%m-%d %H:%M", time.gmtime())
-    res["cpu"] = f"{cpu()}, {os.cpu_count()} logical CPUs{load}"
+    res["cpu"] = f"{bench_markdown.cpu()}, {os.cpu_count()} logical CPUs{load}"
     best = min((k for k in variants), key=lambda k: res["closed_form"][f"casadi_{k}_ns"])
     cf, mx = res["closed_form"], res["mixed"]
     res["summary"] = {

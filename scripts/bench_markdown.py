@@ -83,3 +83,16 @@ def load_text():
         return f", load average {os.getloadavg()[0]:.2f} at the start"
     except (AttributeError, OSError):
         return ""
+
+
+def cpu():
+    """The CPU model from /proc/cpuinfo, else platform's name for it."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+    return platform.processor() or "unknown CPU"

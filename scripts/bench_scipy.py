@@ -110,17 +110,6 @@ def reference(t):
     return h * (1 + s), h * w * c, -h * w * w * s, -h * w * w * w * c
 
 
-def cpu():
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--mirror", default="target/release/mirror")
@@ -180,7 +169,7 @@ def main():
     ratio = med_scipy_ms / med_mirror_ms
     res = {
         "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
-        "cpu": f"{cpu()}, {os.cpu_count()} logical CPUs{load}",
+        "cpu": f"{bench_markdown.cpu()}, {os.cpu_count()} logical CPUs{load}",
         "rtol": args.rtol,
         "atol": atol,
         "rounds": args.rounds,
