@@ -3,7 +3,10 @@
 //! [`DEVICES`] is generated from `mirror_codegen::builtin_devices()`, the one list of
 //! built-ins that the CLI, the tests and `build.rs` all use.
 
-use mirror_runtime::{ControlOutput, Controller, LoopController, Plant};
+use mirror_runtime::{
+    ControlGradient, ControlOutput, Controller, LoopController, LoopGradient, Plant, PlantJacobian,
+    Static,
+};
 
 include!(concat!(env!("OUT_DIR"), "/builtin_devices.rs"));
 
@@ -31,6 +34,10 @@ impl Plant for Builtin {
     fn bias(&self) -> f64 {
         self.device.bias()
     }
+
+    fn jacobian(&self, x: &[f64; 3], v_sp: f64) -> Option<PlantJacobian> {
+        self.device.jacobian(x, v_sp)
+    }
 }
 
 impl Controller for Builtin {
@@ -41,6 +48,10 @@ impl Controller for Builtin {
     fn kappa(&self) -> [f64; 3] {
         self.device.kappa()
     }
+
+    fn gradient(&self, x: &[f64; 3], yd: &[f64; 4]) -> Option<ControlGradient> {
+        self.device.gradient(x, yd)
+    }
 }
 
 impl LoopController for Builtin {
@@ -50,6 +61,10 @@ impl LoopController for Builtin {
 
     fn kappa(&self) -> [f64; 3] {
         self.device.kappa()
+    }
+
+    fn gradient(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], out: &mut LoopGradient) -> bool {
+        LoopController::gradient(&Static(self.device), xc, x, yd, out)
     }
 }
 

@@ -123,6 +123,13 @@ impl Builder {
         self
     }
 
+    /// Emits the closed loop's exact derivatives (default on; [`ModuleOptions::derivatives`]):
+    /// off leaves `Plant::jacobian` and `Controller::gradient` at `None` and the module smaller.
+    pub fn derivatives(mut self, yes: bool) -> Self {
+        self.options.derivatives = yes;
+        self
+    }
+
     /// Emits single precision, with series branches re-derived for f32.
     pub fn f32(mut self, yes: bool) -> Self {
         self.options.float = if yes { FloatTy::F32 } else { FloatTy::F64 };

@@ -28,6 +28,11 @@ pub struct ModuleOptions {
     /// Write the spec's parameters and gains into the bodies as literals instead of naming
     /// the module's consts (the same values; for measuring that naming them costs nothing).
     pub literal_consts: bool,
+    /// Emit the closed loop's exact derivatives, `plant_jacobian` and (for a law without
+    /// internal states that measures θ, ω and V_ap) `control_gradient`, and return them from
+    /// `Plant::jacobian` and `Controller::gradient`, so that RODAS needs no finite
+    /// differences (default `true`).
+    pub derivatives: bool,
 }
 
 impl Default for ModuleOptions {
@@ -37,6 +42,7 @@ impl Default for ModuleOptions {
             no_std: false,
             runtime_path: "::mirror_runtime".into(),
             literal_consts: false,
+            derivatives: true,
         }
     }
 }
@@ -112,7 +118,12 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             &eo,
         )
     });
-    let device_law = device_law_impl(design, &rt, &ty, opts.float);
+    let derivs = if opts.derivatives {
+        derivative_items(design, &rt, &ty, &eo)
+    } else {
+        DerivativeItems::default()
+    };
+    let device_law = device_law_impl(design, &rt, &ty, opts.float, &derivs.gradient);
     let sampling = design.spec.controller.sample_rate_hz.map(|r| {
         let (rl, tl) = (literal(r, f), literal(1.0 / r, f));
         quote! {
@@ -123,6 +134,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
         }
     });
     let doc = module_doc(design);
+    let (derivs_fns, derivs_jacobian) = (&derivs.fns, &derivs.jacobian);
     quote! {
         #doc
         #[allow(dead_code, clippy::excessive_precision, clippy::unreadable_literal, clippy::approx_constant)]
@@ -135,6 +147,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
             #state_fn
             #step_fn
             #lyap
+            #(#derivs_fns)*
 
             /// The device: plant (7) and controller (21) behind the runtime traits.
             #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -147,6 +160,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
                 fn bias(&self) -> #ty {
                     V_B
                 }
+                #derivs_jacobian
             }
 
             #device_law
@@ -169,9 +183,15 @@ fn lyapunov_doc(design: &Design, law_doc: &str) -> String {
 /// paper's form), else `StatefulController<T, NC, NY, 5>` on nalgebra `SVector`s (x_c, y),
 /// plus the consts `STATES`, `STATE_NAMES`, `INITIAL_STATE` (an `SVector`) and `MEASURED`,
 /// and with an observer its consts ([`observer_consts`]).
-fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy) -> TokenStream {
+fn device_law_impl(
+    design: &Design,
+    rt: &syn::Path,
+    ty: &TokenStream,
+    f: FloatTy,
+    gradient: &TokenStream,
+) -> TokenStream {
     let nc = design.controller_states.len();
-    if nc == 0 && design.measured == [true; 3] {
+    if full_state_static(design) {
         return quote! {
             impl #rt::Controller<#ty> for Device {
                 fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
@@ -181,6 +201,7 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
                 fn kappa(&self) -> [#ty; 3] {
                     KAPPA
                 }
+                #gradient
             }
         };
     }
@@ -298,6 +319,73 @@ fn device_law_impl(design: &Design, rt: &syn::Path, ty: &TokenStream, f: FloatTy
             #advance
         }
     }
+}
+
+/// Whether the law has no internal states and measures θ, ω and V_ap: the `Controller` form.
+fn full_state_static(design: &Design) -> bool {
+    design.controller_states.is_empty() && design.measured == [true; 3]
+}
+
+/// The derivative functions of a module and the trait methods that return them.
+#[derive(Default)]
+struct DerivativeItems {
+    /// `plant_jacobian` and `control_gradient`, each when the design has its program.
+    fns: Vec<TokenStream>,
+    /// `Plant::jacobian` of `Device` (empty: the trait's default, none).
+    jacobian: TokenStream,
+    /// `Controller::gradient` of `Device` (empty: the trait's default, none).
+    gradient: TokenStream,
+}
+
+/// `plant_jacobian` from the design's plant Jacobian program and, for a law in the
+/// `Controller` form, `control_gradient` from its gradient program, with the trait methods
+/// that return them. A law with internal states or a partial measurement keeps the
+/// default (`StatefulController` has no gradient), and so does a design without the
+/// program ([`crate::jacobian::Derivatives::note`]).
+fn derivative_items(
+    design: &Design,
+    rt: &syn::Path,
+    ty: &TokenStream,
+    eo: &EmitOptions,
+) -> DerivativeItems {
+    let mut items = DerivativeItems::default();
+    if let Some(p) = &design.derivatives.plant {
+        items.fns.push(emit_fn(
+            p,
+            "plant_jacobian",
+            "The plant's exact Jacobian ∂[θ̇, ω̇, V̇_ap]/∂(θ, ω, V_ap, V_sp), row-major (row i: ẋ_i; columns θ, ω, V_ap, V_sp), from the same symbolic derivation as `plant_rhs`, for a stiff integrator (`Plant::jacobian`).",
+            eo,
+        ));
+        items.jacobian = quote! {
+            fn jacobian(&self, x: &[#ty; 3], v_sp: #ty) -> Option<#rt::PlantJacobian<#ty>> {
+                let j = plant_jacobian(x[0], x[1], x[2], v_sp);
+                Some([
+                    [j[0], j[1], j[2], j[3]],
+                    [j[4], j[5], j[6], j[7]],
+                    [j[8], j[9], j[10], j[11]],
+                ])
+            }
+        };
+    }
+    if let Some(p) = design.derivatives.law.as_ref().filter(|_| full_state_static(design)) {
+        items.fns.push(emit_fn(
+            p,
+            "control_gradient",
+            "u of `controller` and its exact partial derivatives ∂u/∂(θ, ω, V_ap, y_d, ẏ_d, ÿ_d, y_d‴), from the same inputs, for the closed loop's Jacobian (`Controller::gradient`).",
+            eo,
+        ));
+        items.gradient = quote! {
+            fn gradient(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> Option<#rt::ControlGradient<#ty>> {
+                let g = control_gradient(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
+                Some(#rt::ControlGradient {
+                    u: g[0],
+                    du_dx: [g[1], g[2], g[3]],
+                    du_dyd: [g[4], g[5], g[6], g[7]],
+                })
+            }
+        };
+    }
+    items
 }
 
 /// The observer's consts: ω_o, the gains l_i as the kernels name them (`OBSERVER_GAINS`),

@@ -184,8 +184,7 @@ impl LoopController for Loaded {
     }
 
     /// The interpreted design's exact partials (with internal states too); a compiled
-    /// device's as its `Controller` gives them (none yet: the generated modules carry no
-    /// derivative programs).
+    /// device's from its module's `control_gradient`, as its `Controller` gives them.
     fn gradient(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], out: &mut LoopGradient) -> bool {
         match &self.backend {
             Backend::Interpreted(d) => LoopController::gradient(&**d, xc, x, yd, out),

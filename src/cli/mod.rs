@@ -120,8 +120,7 @@ pub enum IntegratorKind {
     #[default]
     Dp45,
     /// RODAS4, Rosenbrock (L-stable): the exact closed-loop Jacobian from the design's
-    /// derivative programs for a device file (interpreted), finite differences for a compiled
-    /// built-in (its module has no derivative programs yet).
+    /// derivative programs, interpreted for a device file, compiled into a built-in's module.
     Rodas,
 }
 
