@@ -212,8 +212,9 @@ fn rodas_integrator_runs_the_paper_scans_and_agrees_with_dp45() {
         }
     }
     // A device file runs interpreted, with the design's exact Jacobian: no RHS evaluations
-    // go to it (1 + 6 per accepted step + 5 per rejected one); the compiled built-in has no
-    // derivative programs and takes finite differences (N + 1 = 4 more per step).
+    // go to it (1 + 6 per accepted step + 5 per rejected one); the compiled built-in runs
+    // its module's emitted `plant_jacobian` and `control_gradient`, and no RHS evaluations
+    // go to its Jacobians either (finite differences would cost N + 1 = 4 more per step).
     let counts = |v: &Value| {
         let g = |k: &str| v[k].as_u64().unwrap();
         (g("steps"), g("rejected_steps"), g("rhs_evaluations"))
@@ -228,13 +229,13 @@ fn rodas_integrator_runs_the_paper_scans_and_agrees_with_dp45() {
     assert_eq!(
         rhs,
         1 + 6 * s + 5 * r,
-        "exact: {s} steps, {r} rejected, {rhs} rhs"
+        "interpreted exact: {s} steps, {r} rejected, {rhs} rhs"
     );
     let (s, r, rhs) = counts(&simulate(&["--integrator", "rodas", "--period-ms", "5"]));
     assert_eq!(
         rhs,
-        1 + 10 * s + 5 * r,
-        "fd: {s} steps, {r} rejected, {rhs} rhs"
+        1 + 6 * s + 5 * r,
+        "compiled exact: {s} steps, {r} rejected, {rhs} rhs"
     );
     let bad = mirror(&["simulate", "--integrator", "euler"]);
     assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));

@@ -1,8 +1,11 @@
 //! The closed loop's exact Jacobian (the plant's Jacobian program and the law's gradient
 //! program, chained) against central differences, for a static law and one with an
-//! extended-state observer; and RODAS with it against DP45 on the paper scenarios.
+//! extended-state observer; the compiled built-ins' emitted derivatives against the
+//! interpreted programs, and RODAS on them without finite differences; and RODAS with the
+//! exact Jacobian against DP45 on the paper scenarios.
 
-use mirror::paper::{paper_scenarios, run_scenario, RunOptions};
+use mirror::builtin;
+use mirror::paper::{paper_scenarios, run_scenario, RunOptions, Scenario};
 use mirror_codegen::{builtin_devices, derive, parse_spec, Design, InterpretedDevice};
 use mirror_runtime::{
     Controller, Integrator, LoopController, LoopGradient, Plant, MAX_CONTROLLER_STATES,
@@ -298,4 +301,127 @@ fn rodas_with_the_exact_jacobian_tracks_the_scan_to_1e_11_in_a_fifth_of_dp45s_ev
         "{:e}",
         dp.metrics.max_abs_error
     );
+}
+
+/// The states of [`states`] plus both sides of every series guard of γ: the centre, half
+/// the radius, just inside and just outside it, and 1.5 radii, on either side (within the
+/// operating range).
+fn guard_states(d: &Design) -> Vec<([f64; 3], [f64; 4])> {
+    let mut v = states(d);
+    let [lo, hi] = [d.params.theta_min, d.params.theta_max];
+    for b in &d.kernel.branches {
+        for f in [0.0, 0.5, 0.999, 1.001, 1.5] {
+            for side in [-1.0, 1.0] {
+                let th = b.center + side * f * b.radius;
+                if (lo..=hi).contains(&th) {
+                    v.push(([th, 2.5, 180.0], [th + 1e-4, -1.5, 2e3, -1e5]));
+                }
+            }
+        }
+    }
+    v
+}
+
+/// |a − b| ≤ 1e-12·max(|a|, |b|).
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
+}
+
+/// Every built-in's compiled `plant_jacobian` and `control_gradient` (through the module's
+/// `Plant::jacobian` and `Controller::gradient`) equal the interpreted derivative programs
+/// to 1e-12 relative, on both sides of the series guards and across the range.
+#[test]
+fn the_compiled_derivatives_of_every_builtin_equal_the_interpreted_programs() {
+    for b in builtin::DEVICES {
+        let d = derive(&parse_spec(builtin::source(b.name).expect("source")).expect("spec"))
+            .expect("design");
+        assert!(d.derivatives.note.is_none(), "{}: {:?}", b.name, d.derivatives.note);
+        let dev = InterpretedDevice::new(&d);
+        let at = guard_states(&d);
+        // Both branches are exercised: some θ inside a guard, some outside every one.
+        let inside = |th: f64| {
+            d.kernel
+                .branches
+                .iter()
+                .any(|br| (th - br.center).abs() < br.radius)
+        };
+        assert!(at.iter().any(|(x, _)| inside(x[0])), "{}", b.name);
+        assert!(at.iter().any(|(x, _)| !inside(x[0])), "{}", b.name);
+        for (x, yd) in at {
+            let vsp = 140.0 + 0.1 * x[2];
+            let (jc, ji) = (
+                b.jacobian(&x, vsp).expect("a compiled Jacobian"),
+                dev.jacobian(&x, vsp).expect("an interpreted Jacobian"),
+            );
+            for i in 0..3 {
+                for j in 0..4 {
+                    assert!(
+                        same(jc[i][j], ji[i][j]) && jc[i][j].is_finite(),
+                        "{}: ∂ẋ{i}/∂{j} at {x:?}: compiled {} vs interpreted {}",
+                        b.name,
+                        jc[i][j],
+                        ji[i][j]
+                    );
+                }
+            }
+            let gc = Controller::gradient(b, &x, &yd).expect("a compiled gradient");
+            let gi = Controller::gradient(&dev, &x, &yd).expect("an interpreted gradient");
+            assert_eq!(gc.u, Controller::control(b, &x, &yd).u, "{}", b.name);
+            let (c, i): (Vec<f64>, Vec<f64>) = std::iter::once((gc.u, gi.u))
+                .chain(gc.du_dx.into_iter().zip(gi.du_dx))
+                .chain(gc.du_dyd.into_iter().zip(gi.du_dyd))
+                .unzip();
+            for (k, (a, e)) in c.iter().zip(&i).enumerate() {
+                assert!(
+                    same(*a, *e) && a.is_finite(),
+                    "{}: gradient entry {k} at {x:?}, {yd:?}: compiled {a} vs interpreted {e}",
+                    b.name
+                );
+            }
+        }
+    }
+}
+
+/// The scenario [`rodas_on_every_compiled_builtin_takes_no_finite_differences`] runs: the
+/// 5 ms scan, or set-points 1.5° → 2.25° for a range that excludes θ = 0 (one-sided).
+fn short_scenario(d: &Design) -> Scenario {
+    if d.params.theta_min > 0.0 {
+        let deg = std::f64::consts::PI / 180.0;
+        return Scenario::setpoints_from("setpoint", 1.5 * deg, &[2.25 * deg], 1e-3, 1e-3)
+            .expect("fits");
+    }
+    paper_scenarios()
+        .into_iter()
+        .find(|s| s.name == "fig6_scan_5ms")
+        .expect("the 5 ms scan")
+}
+
+/// RODAS on each compiled built-in (as the CLI's `--integrator rodas` runs it) takes its
+/// Jacobians from the module: no right-hand-side evaluations for them (1 + 6 per accepted
+/// step + 5 per rejected one), against 1 + 10 + 5 with finite differences (the rectangular
+/// device, as the contrast that makes the count mean something).
+#[test]
+fn rodas_on_every_compiled_builtin_takes_no_finite_differences() {
+    for b in builtin::DEVICES {
+        let d = derive(&parse_spec(builtin::source(b.name).expect("source")).expect("spec"))
+            .expect("design");
+        let s = short_scenario(&d);
+        let mut o = RunOptions::new([d.params.theta_min, d.params.theta_max]);
+        o.integrator = Integrator::Rodas;
+        let (r, _) = run_scenario(b, &s, &o).expect("rodas");
+        let st = r.metrics.stats;
+        assert!(st.accepted > 0 && st.jacobian_evals > 0, "{}: {st:?}", b.name);
+        assert_eq!(
+            st.rhs_evals,
+            1 + 6 * st.accepted + 5 * st.rejected,
+            "{}: {st:?}",
+            b.name
+        );
+        if b.name == "rectangular" {
+            o.integrator = Integrator::RodasFd;
+            let (r, _) = run_scenario(b, &s, &o).expect("rodas fd");
+            let st = r.metrics.stats;
+            assert_eq!(st.rhs_evals, 1 + 10 * st.accepted + 5 * st.rejected, "{st:?}");
+        }
+    }
 }

@@ -272,9 +272,9 @@ pub struct SimBench {
 pub struct IntegratorRow {
     /// `dp45` or `rodas`.
     pub integrator: &'static str,
-    /// RODAS's Jacobian: `exact` (the design's derivative programs, interpreted: the
-    /// generated module has none yet), `fd` (forward differences of the compiled
-    /// right-hand side), `-` for DP45.
+    /// RODAS's Jacobian: `exact` (the compiled module's `plant_jacobian` and
+    /// `control_gradient`), `fd` (forward differences of the compiled right-hand side), `-`
+    /// for DP45.
     pub jacobian: &'static str,
     /// Whether this is the closed loop's default (`SimOptions::new`).
     pub default: bool,
@@ -458,7 +458,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, String> {
     say("20 ms scan");
     let sim_scan20ms = scan20(opts.run_repeats, &design)?;
     say("integrators");
-    let integrators = integrator_rows(opts.run_repeats, &design)?;
+    let integrators = integrator_rows(opts.run_repeats)?;
     say("paper scenarios");
     let paper_compiled_ms = paper_all(&rectangular::Device, opts.run_repeats)?;
     let idev = mirror_codegen::InterpretedDevice::new(&design);

@@ -213,7 +213,7 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "integrators on the 20 ms scan (compiled right-hand side; J: RODAS's Jacobian, exact from the interpreted derivative programs or fd; max |dθ| = max |θ − θ_ref| on the 10 µs grid, θ_ref: DP45 at rtol 1e-12; peaks Δ: the four paper scenarios' largest relative change of a reported peak of θ, ω, V_ap or u from the default's (*); peak err: their peaks on the output grid against DP45 at rtol 1e-12):"
+            "integrators on the 20 ms scan (compiled right-hand side; J: RODAS's Jacobian, exact from the compiled module's derivative functions or fd; max |dθ| = max |θ − θ_ref| on the 10 µs grid, θ_ref: DP45 at rtol 1e-12; peaks Δ: the four paper scenarios' largest relative change of a reported peak of θ, ω, V_ap or u from the default's (*); peak err: their peaks on the output grid against DP45 at rtol 1e-12):"
         );
         let _ = writeln!(
             s,

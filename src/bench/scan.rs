@@ -1,44 +1,12 @@
 //! Simulation timings: the 20 ms scan, the integrator rows, every paper scenario.
 
 use mirror_codegen::{Design, InterpretedDevice};
-use mirror_runtime::{
-    simulate, ControlGradient, ControlOutput, Controller, Integrator, NoObserver, Plant,
-    PlantJacobian, SimOptions, SimResult,
-};
+use mirror_runtime::{simulate, Controller, Integrator, NoObserver, Plant, SimOptions, SimResult};
 
 use super::measure::time_ms;
 use super::{IntegratorRow, SimBench};
 use crate::builtin::rectangular;
 use crate::paper::{paper_scenarios, RunOptions, Scenario, PAPER_SCAN_AMPLITUDE};
-
-/// The compiled device with the interpreted design's exact derivative programs: the
-/// generated modules carry no Jacobian yet, so RODAS's exact-Jacobian rows take the plant's
-/// Jacobian and the law's gradient from the evaluator, everything else compiled.
-struct WithDerivatives<'a>(&'a InterpretedDevice);
-
-impl Plant for WithDerivatives<'_> {
-    fn rhs(&self, x: &[f64; 3], v_sp: f64) -> [f64; 3] {
-        rectangular::Device.rhs(x, v_sp)
-    }
-    fn bias(&self) -> f64 {
-        rectangular::Device.bias()
-    }
-    fn jacobian(&self, x: &[f64; 3], v_sp: f64) -> Option<PlantJacobian> {
-        self.0.jacobian(x, v_sp)
-    }
-}
-
-impl Controller for WithDerivatives<'_> {
-    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
-        rectangular::Device.control(x, yd)
-    }
-    fn kappa(&self) -> [f64; 3] {
-        rectangular::Device.kappa()
-    }
-    fn gradient(&self, x: &[f64; 3], yd: &[f64; 4]) -> Option<ControlGradient> {
-        Controller::gradient(self.0, x, yd)
-    }
-}
 
 /// θ and y_d on the output grid of a run of `dev` on `scenario` with options `so`.
 fn theta_trace<D: Plant + Controller>(
@@ -112,13 +80,15 @@ fn is_default(c: &Config) -> bool {
     c.integrator == d.integrator && c.factor == 1.0 && c.h_max == so.dp45.h_max
 }
 
-/// The integrators on the 20 ms scan: each configuration of [`CONFIGS`] timed, its work
+/// The integrators on the 20 ms scan, on the compiled device (its right-hand side and, for
+/// RODAS's exact rows, its module's own `plant_jacobian` and `control_gradient`): each
+/// configuration of [`CONFIGS`] timed, its work
 /// counted, θ compared on the 10 µs grid with DP45 at rtol 1e-12 (atol 10⁻⁴× the defaults,
 /// h_max 10 µs), max |θ − y_d| taken, and the four paper scenarios run with it and their
 /// peaks compared with the default's (the largest change relative to each signal's largest
 /// magnitude, as reported: step points and grid), and their peaks over the output grid
 /// compared with the same peaks of DP45 at rtol 1e-12 (accuracy).
-pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<IntegratorRow>, String> {
+pub(super) fn integrator_rows(reps: usize) -> Result<Vec<IntegratorRow>, String> {
     let scenario = Scenario::scan("fig6_scan_20ms", PAPER_SCAN_AMPLITUDE, 20e-3, 1.0);
     let base = RunOptions::new([rectangular::THETA_MIN, rectangular::THETA_MAX]);
     let with = |c: Config, s: &Scenario| {
@@ -132,8 +102,7 @@ pub(super) fn integrator_rows(reps: usize, design: &Design) -> Result<Vec<Integr
         so.dp45.h_max = c.h_max;
         so
     };
-    let idev = InterpretedDevice::new(design);
-    let dev = WithDerivatives(&idev);
+    let dev = rectangular::Device;
     let tight = Config {
         integrator: Integrator::Dp45,
         factor: 1e-4,
