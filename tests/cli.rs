@@ -454,7 +454,16 @@ fn generate_and_analyze() {
     assert!(code.contains("pub mod rectangular") && code.contains("f32"));
     let o = mirror(&["generate"]);
     assert_eq!(o.status.code(), Some(0));
-    assert!(stdout(&o).contains("pub struct Device"));
+    let full = stdout(&o);
+    assert!(full.contains("pub struct Device"));
+    // The exact derivatives by default; `--no-derivatives` leaves them (and only them) out.
+    assert!(full.contains("pub fn plant_jacobian") && full.contains("pub fn control_gradient"));
+    let o = mirror(&["generate", "--no-derivatives"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let lean = stdout(&o);
+    assert!(lean.contains("pub fn controller(") && lean.contains("pub struct Device"));
+    assert!(!lean.contains("plant_jacobian") && !lean.contains("control_gradient"));
+    assert!(!lean.contains("fn jacobian") && !lean.contains("fn gradient"));
 
     let v = json(
         &[

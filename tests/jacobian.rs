@@ -335,7 +335,12 @@ fn the_compiled_derivatives_of_every_builtin_equal_the_interpreted_programs() {
     for b in builtin::DEVICES {
         let d = derive(&parse_spec(builtin::source(b.name).expect("source")).expect("spec"))
             .expect("design");
-        assert!(d.derivatives.note.is_none(), "{}: {:?}", b.name, d.derivatives.note);
+        assert!(
+            d.derivatives.note.is_none(),
+            "{}: {:?}",
+            b.name,
+            d.derivatives.note
+        );
         let dev = InterpretedDevice::new(&d);
         let at = guard_states(&d);
         // Both branches are exercised: some θ inside a guard, some outside every one.
@@ -410,7 +415,11 @@ fn rodas_on_every_compiled_builtin_takes_no_finite_differences() {
         o.integrator = Integrator::Rodas;
         let (r, _) = run_scenario(b, &s, &o).expect("rodas");
         let st = r.metrics.stats;
-        assert!(st.accepted > 0 && st.jacobian_evals > 0, "{}: {st:?}", b.name);
+        assert!(
+            st.accepted > 0 && st.jacobian_evals > 0,
+            "{}: {st:?}",
+            b.name
+        );
         assert_eq!(
             st.rhs_evals,
             1 + 6 * st.accepted + 5 * st.rejected,
@@ -421,7 +430,11 @@ fn rodas_on_every_compiled_builtin_takes_no_finite_differences() {
             o.integrator = Integrator::RodasFd;
             let (r, _) = run_scenario(b, &s, &o).expect("rodas fd");
             let st = r.metrics.stats;
-            assert_eq!(st.rhs_evals, 1 + 10 * st.accepted + 5 * st.rejected, "{st:?}");
+            assert_eq!(
+                st.rhs_evals,
+                1 + 10 * st.accepted + 5 * st.rejected,
+                "{st:?}"
+            );
         }
     }
 }

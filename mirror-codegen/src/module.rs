@@ -367,7 +367,12 @@ fn derivative_items(
             }
         };
     }
-    if let Some(p) = design.derivatives.law.as_ref().filter(|_| full_state_static(design)) {
+    if let Some(p) = design
+        .derivatives
+        .law
+        .as_ref()
+        .filter(|_| full_state_static(design))
+    {
         items.fns.push(emit_fn(
             p,
             "control_gradient",

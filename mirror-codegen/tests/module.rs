@@ -272,3 +272,37 @@ fn written_out_layout_emits_the_shorthands_module() {
     );
     assert_eq!(a.statics, b.statics);
 }
+
+/// The exact derivatives are additions only: without them (`derivatives: false`) the module
+/// is the default one with `plant_jacobian`, `control_gradient` and the trait methods that
+/// return them left out, every other line the same and in the same order.
+#[test]
+fn derivatives_are_additions_that_the_option_leaves_out() {
+    for (name, d) in designs() {
+        let full = emit_module(&d, &ModuleOptions::default()).expect("emits");
+        let lean = emit_module(
+            &d,
+            &ModuleOptions {
+                derivatives: false,
+                ..ModuleOptions::default()
+            },
+        )
+        .expect("emits");
+        for f in [
+            "pub fn plant_jacobian(",
+            "fn jacobian(",
+            "pub fn control_gradient(",
+        ] {
+            assert!(full.contains(f), "{name}: {f}");
+            assert!(!lean.contains(f), "{name}: {f}");
+        }
+        // The lean module's lines are a subsequence of the full module's.
+        let mut rest = full.lines();
+        for line in lean.lines() {
+            assert!(
+                rest.any(|l| l == line),
+                "{name}: `{line}` is not in the full module (in order)"
+            );
+        }
+    }
+}

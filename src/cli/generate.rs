@@ -23,6 +23,10 @@ pub struct GenerateArgs {
     /// Emit f32 code (series branches re-derived for f32 roundoff).
     #[arg(long)]
     f32: bool,
+    /// Leave out the exact derivatives (`plant_jacobian`, `control_gradient`): a smaller
+    /// module whose `Plant::jacobian` and `Controller::gradient` return `None`.
+    #[arg(long)]
+    no_derivatives: bool,
 }
 
 /// Runs `mirror generate`.
@@ -31,6 +35,7 @@ pub fn run(args: &GenerateArgs) -> Result<i32, CliError> {
     let opts = ModuleOptions {
         float: if args.f32 { FloatTy::F32 } else { FloatTy::F64 },
         no_std: args.no_std,
+        derivatives: !args.no_derivatives,
         ..ModuleOptions::default()
     };
     let design = derive_for(&src.spec, &opts)
