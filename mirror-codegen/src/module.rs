@@ -28,10 +28,10 @@ pub struct ModuleOptions {
     /// Write the spec's parameters and gains into the bodies as literals instead of naming
     /// the module's consts (the same values; for measuring that naming them costs nothing).
     pub literal_consts: bool,
-    /// Emit the closed loop's exact derivatives, `plant_jacobian` and (for a law without
-    /// internal states that measures θ, ω and V_ap) `control_gradient`, and return them from
-    /// `Plant::jacobian` and `Controller::gradient`, so that RODAS needs no finite
-    /// differences (default `true`).
+    /// Emit the closed loop's exact derivatives, `plant_jacobian` and `control_gradient`,
+    /// and return them from `Plant::jacobian` and `Controller::gradient`
+    /// (`StatefulController::gradient` for a law with internal states), so that RODAS needs
+    /// no finite differences (default `true`).
     pub derivatives: bool,
 }
 
@@ -123,7 +123,7 @@ pub fn module_tokens(design: &Design, opts: &ModuleOptions) -> TokenStream {
     } else {
         DerivativeItems::default()
     };
-    let device_law = device_law_impl(design, &rt, &ty, opts.float, &derivs.gradient);
+    let device_law = device_law_impl(design, &rt, &ty, opts.float, derivs.gradient);
     let sampling = design.spec.controller.sample_rate_hz.map(|r| {
         let (rl, tl) = (literal(r, f), literal(1.0 / r, f));
         quote! {
@@ -188,10 +188,22 @@ fn device_law_impl(
     rt: &syn::Path,
     ty: &TokenStream,
     f: FloatTy,
-    gradient: &TokenStream,
+    gradient: bool,
 ) -> TokenStream {
     let nc = design.controller_states.len();
     if full_state_static(design) {
+        let gradient = gradient.then(|| {
+            quote! {
+                fn gradient(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> Option<#rt::ControlGradient<#ty>> {
+                    let g = control_gradient(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
+                    Some(#rt::ControlGradient {
+                        u: g[0],
+                        du_dx: [g[1], g[2], g[3]],
+                        du_dyd: [g[4], g[5], g[6], g[7]],
+                    })
+                }
+            }
+        });
         return quote! {
             impl #rt::Controller<#ty> for Device {
                 fn control(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> #rt::ControlOutput<#ty> {
@@ -286,6 +298,18 @@ fn device_law_impl(
             },
         )
     };
+    let gradient_fn = gradient.then(|| {
+        quote! {
+            fn gradient(&self, #xc_arg: &#xc_ty, y: &#y_ty, yd: &[#ty; 4], out: &mut [#ty]) -> bool {
+                let g = control_gradient(#args);
+                let Some(out) = out.get_mut(..g.len()) else {
+                    return false;
+                };
+                out.copy_from_slice(&g);
+                true
+            }
+        }
+    });
     let observer = design
         .observer
         .map(|(kind, wo)| observer_consts(design, kind, wo, ty, f));
@@ -317,6 +341,8 @@ fn device_law_impl(
             #derivative
 
             #advance
+
+            #gradient_fn
         }
     }
 }
@@ -333,15 +359,14 @@ struct DerivativeItems {
     fns: Vec<TokenStream>,
     /// `Plant::jacobian` of `Device` (empty: the trait's default, none).
     jacobian: TokenStream,
-    /// `Controller::gradient` of `Device` (empty: the trait's default, none).
-    gradient: TokenStream,
+    /// Whether `control_gradient` is emitted (then `Device`'s law returns it).
+    gradient: bool,
 }
 
-/// `plant_jacobian` from the design's plant Jacobian program and, for a law in the
-/// `Controller` form, `control_gradient` from its gradient program, with the trait methods
-/// that return them. A law with internal states or a partial measurement keeps the
-/// default (`StatefulController` has no gradient), and so does a design without the
-/// program ([`crate::jacobian::Derivatives::note`]).
+/// `plant_jacobian` from the design's plant Jacobian program, with the `Plant::jacobian`
+/// that returns it, and `control_gradient` from the law's gradient program (u and the
+/// partials of u and ẋ_c). A design without a program ([`crate::jacobian::Derivatives::note`])
+/// goes without it, and its trait method keeps the default (none).
 fn derivative_items(
     design: &Design,
     rt: &syn::Path,
@@ -367,28 +392,17 @@ fn derivative_items(
             }
         };
     }
-    if let Some(p) = design
-        .derivatives
-        .law
-        .as_ref()
-        .filter(|_| full_state_static(design))
-    {
-        items.fns.push(emit_fn(
-            p,
-            "control_gradient",
-            "u of `controller` and its exact partial derivatives ∂u/∂(θ, ω, V_ap, y_d, ẏ_d, ÿ_d, y_d‴), from the same inputs, for the closed loop's Jacobian (`Controller::gradient`).",
-            eo,
-        ));
-        items.gradient = quote! {
-            fn gradient(&self, x: &[#ty; 3], yd: &[#ty; 4]) -> Option<#rt::ControlGradient<#ty>> {
-                let g = control_gradient(x[0], x[1], x[2], yd[0], yd[1], yd[2], yd[3]);
-                Some(#rt::ControlGradient {
-                    u: g[0],
-                    du_dx: [g[1], g[2], g[3]],
-                    du_dyd: [g[4], g[5], g[6], g[7]],
-                })
-            }
+    if let Some(p) = &design.derivatives.law {
+        let doc = if full_state_static(design) {
+            "u of `controller` and its exact partial derivatives ∂u/∂(θ, ω, V_ap, y_d, ẏ_d, ÿ_d, y_d‴), from the same inputs, for the closed loop's Jacobian (`Controller::gradient`).".to_string()
+        } else {
+            format!(
+                "u of `controller`, then its exact partial derivatives and those of each ẋ_c,i of `controller_state` (`STATE_NAMES` order), each a row of {} partials with respect to the inputs of `controller` in their order, for the closed loop's Jacobian (`StatefulController::gradient`).",
+                p.inputs.len()
+            )
         };
+        items.fns.push(emit_fn(p, "control_gradient", &doc, eo));
+        items.gradient = true;
     }
     items
 }

@@ -119,6 +119,22 @@ pub trait StatefulController<T: Real, const NC: usize, const NY: usize, const NO
         yd: &[T; 4],
     ) -> SVector<T, NC>;
 
+    /// The exact partial derivatives of u (the first output) and of ẋ_c at the same
+    /// arguments, with respect to the law's inputs y, y_d…y_d‴ and x_c in that order
+    /// (`NY + 4 + NC` columns), written into `out`: u, then the row of ∂u, then one row per
+    /// ẋ_c,i, [`gradient_len`]`(NC, NY)` values. `false` (the default: none, or `out` too
+    /// short) makes the integrators use finite differences; generated laws return their
+    /// module's `control_gradient`.
+    fn gradient(
+        &self,
+        _xc: &SVector<T, NC>,
+        _y: &SVector<T, NY>,
+        _yd: &[T; 4],
+        _out: &mut [T],
+    ) -> bool {
+        false
+    }
+
     /// Advances `xc` by one classical RK4 step of `dt` with `y` and `yd` held, the update
     /// [`Sampled::step`] makes once per sample. The default evaluates
     /// [`StatefulController::state_derivative`] four times ([`rk4_advance_vector`]);
@@ -149,6 +165,12 @@ pub trait StatefulController<T: Real, const NC: usize, const NY: usize, const NO
     }
 }
 
+/// The length of [`StatefulController::gradient`]'s output for `nc` internal states and
+/// `ny` measured states: u, then 1 + `nc` rows of `ny` + 4 + `nc` partials.
+pub const fn gradient_len(nc: usize, ny: usize) -> usize {
+    1 + (1 + nc) * (ny + 4 + nc)
+}
+
 /// The outputs of every stateless law: u, the errors z1, z2, z3 and the v_ap target.
 pub const STATELESS_OUTPUTS: [&str; 5] = ["u", "z1", "z2", "z3", "alpha2"];
 
@@ -168,6 +190,20 @@ impl<T: Real, C: Controller<T>> StatefulController<T, 0, 3, 5> for C {
         _yd: &[T; 4],
     ) -> SVector<T, 0> {
         SVector::zeros()
+    }
+
+    /// [`Controller::gradient`]: u, ∂u/∂(θ, ω, V_ap), ∂u/∂(y_d…y_d‴).
+    fn gradient(&self, _xc: &SVector<T, 0>, y: &SVector<T, 3>, yd: &[T; 4], out: &mut [T]) -> bool {
+        let (Some(g), Some(out)) = (
+            Controller::gradient(self, &[y[0], y[1], y[2]], yd),
+            out.get_mut(..gradient_len(0, 3)),
+        ) else {
+            return false;
+        };
+        out[0] = g.u;
+        out[1..4].copy_from_slice(&g.du_dx);
+        out[4..].copy_from_slice(&g.du_dyd);
+        true
     }
 }
 
@@ -351,6 +387,39 @@ where
     }
     fn kappa(&self) -> [f64; 3] {
         self.kappa
+    }
+    /// The law's [`StatefulController::gradient`], its columns for y placed at the measured
+    /// states' indices (0 for the others).
+    fn gradient(&self, xc: &[f64], x: &[f64; 3], yd: &[f64; 4], out: &mut LoopGradient) -> bool {
+        const MAX: usize = gradient_len(MAX_CONTROLLER_STATES, 3);
+        if NC > MAX_CONTROLLER_STATES || NY > 3 {
+            return false;
+        }
+        let mut buf = [0.0; MAX];
+        let (n, len) = (NY + 4 + NC, gradient_len(NC, NY));
+        let xcv = SVector::<f64, NC>::from_column_slice(xc);
+        if !self
+            .law
+            .gradient(&xcv, &Self::measure(x), yd, &mut buf[..len])
+        {
+            return false;
+        }
+        out.u = buf[0];
+        for r in 0..=NC {
+            let row = &buf[1 + r * n..1 + (r + 1) * n];
+            let dst = if r == 0 {
+                &mut out.du
+            } else {
+                &mut out.dxc[r - 1]
+            };
+            *dst = LoopRow::default();
+            for (k, &i) in C::MEASURED.iter().enumerate() {
+                dst.dx[i] = row[k];
+            }
+            dst.dyd.copy_from_slice(&row[NY..NY + 4]);
+            dst.dxc[..NC].copy_from_slice(&row[NY + 4..]);
+        }
+        true
     }
 }
 

@@ -69,7 +69,7 @@ pub mod trace;
 
 pub use integrate::{Dp45, Dp45Options, IntegrateError, Jacobian, Rodas, Stats, Stepper};
 pub use law::{
-    LoopController, LoopGradient, LoopRow, Real, Sampled, SampledStateless, Stateful,
+    gradient_len, LoopController, LoopGradient, LoopRow, Real, Sampled, SampledStateless, Stateful,
     StatefulController, Static, MAX_CONTROLLER_STATES,
 };
 pub use reference::{quintic, Scan, Setpoint, SetpointError};

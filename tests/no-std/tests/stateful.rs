@@ -180,3 +180,97 @@ fn the_state_derivative_carries_the_correction_l_times_the_innovation() {
         worst[1]
     );
 }
+
+/// The generated `control_gradient` (through `StatefulController::gradient` and the
+/// simulator's `Stateful` adapter, its y columns placed at θ and V_ap) equals the
+/// interpreted gradient program: u and every partial of u and ẋ_c, to 1e-12 relative, on
+/// both sides of γ's series guard, with the estimates off the truth.
+#[test]
+fn compiled_gradient_matches_the_interpreted_program() {
+    use mirror_runtime::{LoopGradient, Stateful};
+    let src = include_str!("../rectangular_observer.toml");
+    let design = derive(&parse_spec(src).expect("spec")).expect("design");
+    let dev = InterpretedDevice::new(&design);
+    let law = Stateful {
+        law: &m::Device,
+        initial: m::INITIAL_STATE,
+        scale: [1.0; m::STATES],
+        names: m::STATE_NAMES,
+        kappa: m::KAPPA,
+    };
+    let r = m::SERIES_RADIUS;
+    let thetas = [0.0, 0.5 * r, -0.999 * r, 1.001 * r, -1.5 * r, 0.02, 0.045];
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+    for (k, &theta) in thetas.iter().enumerate() {
+        let s = k as f64 / 6.0;
+        let x = [theta, 3.0 * (7.0 * s).sin(), 200.0 + 120.0 * s];
+        let yd = [theta * 0.9, 2.0 * (5.0 * s).cos(), 1e3 * s, -1e6 * s];
+        let xc = [theta + 1e-5, x[1] - 0.5, 1e4 * (3.0 * s).cos()];
+        let (mut c, mut i) = (LoopGradient::default(), LoopGradient::default());
+        assert!(LoopController::gradient(&law, &xc, &x, &yd, &mut c));
+        assert!(LoopController::gradient(&dev, &xc, &x, &yd, &mut i));
+        assert_eq!(c.du.dx[1], 0.0, "ω is not measured");
+        let entries = |g: &LoopGradient| {
+            let mut v = vec![g.u];
+            for row in std::iter::once(&g.du).chain(&g.dxc[..m::STATES]) {
+                v.extend(row.dx.iter().chain(&row.dyd).chain(&row.dxc[..m::STATES]));
+            }
+            v
+        };
+        let (ce, ie) = (entries(&c), entries(&i));
+        assert!(ce.iter().any(|v| *v != 0.0));
+        for (n, (a, b)) in ce.iter().zip(&ie).enumerate() {
+            assert!(
+                same(*a, *b) && a.is_finite(),
+                "entry {n} at θ = {theta}: compiled {a} vs interpreted {b}"
+            );
+        }
+        // A buffer too short is refused, not written past.
+        let mut short = [0.0; 3];
+        assert!(!m::Device.gradient(
+            &SVector::from(xc),
+            &SVector::from([x[0], x[2]]),
+            &yd,
+            &mut short
+        ));
+    }
+}
+
+/// RODAS on the compiled stateful law (`simulate_loop` through `Stateful`, plant and law
+/// from the generated module) takes its Jacobians from the module: no right-hand-side
+/// evaluations go to them (1 + 6 per accepted step + 5 per rejected one), where finite
+/// differences of the loop [θ, ω, V_ap, θ̂, ω̂, d̂] would cost N + 1 = 7 more per step.
+#[test]
+fn rodas_on_the_compiled_stateful_law_takes_no_finite_differences() {
+    use mirror_runtime::{simulate_loop, Integrator, NoObserver, Scan, SimOptions, Stateful};
+    let src = include_str!("../rectangular_observer.toml");
+    let design = derive(&parse_spec(src).expect("spec")).expect("design");
+    let mut scale = [1.0; m::STATES];
+    for (s, c) in scale.iter_mut().zip(&design.controller_states) {
+        *s = c.scale;
+    }
+    let law = Stateful {
+        law: &m::Device,
+        initial: m::INITIAL_STATE,
+        scale,
+        names: m::STATE_NAMES,
+        kappa: m::KAPPA,
+    };
+    let mut so = SimOptions::new(2e-3);
+    so.integrator = Integrator::Rodas;
+    so.theta_range = [m::THETA_MIN, m::THETA_MAX];
+    let reference = Scan::new(1.0f64.to_radians(), 5e-3);
+    let r = simulate_loop(&m::Device, &law, &reference, &so, &mut NoObserver).expect("rodas");
+    let st = r.metrics.stats;
+    assert_eq!(
+        r.stop_reason,
+        mirror_runtime::StopReason::Completed,
+        "{st:?}"
+    );
+    assert!(st.accepted > 0 && st.jacobian_evals > 0, "{st:?}");
+    assert_eq!(
+        st.rhs_evals,
+        1 + 6 * st.accepted + 5 * st.rejected,
+        "{st:?}"
+    );
+}
