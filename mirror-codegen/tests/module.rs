@@ -113,6 +113,29 @@ fn rectangular_control_law_op_budget() {
     assert_eq!(ops.transcendental_unfused(), 5, "{ops:?}");
     assert_eq!(ops.transcendental(), 3, "{ops:?}");
     assert_eq!(ops.calls.get("sin_cos"), Some(&1), "{ops:?}");
+    // The emitted exact derivatives (closed form; measured: the plant's Jacobian 114 + 3,
+    // u's gradient 356 + 3) call no more transcendentals than u: every derivative of sin,
+    // cos, ln_1p is CSE'd onto the same calls.
+    let j = d
+        .derivatives
+        .plant
+        .as_ref()
+        .expect("Jacobian")
+        .fallback
+        .op_counts();
+    let g = d
+        .derivatives
+        .law
+        .as_ref()
+        .expect("gradient")
+        .fallback
+        .op_counts();
+    assert!(j.arithmetic() <= 130, "{j:?}");
+    assert!(g.arithmetic() <= 400, "{g:?}");
+    for c in [&j, &g] {
+        assert_eq!(c.transcendental(), 3, "{c:?}");
+        assert_eq!(c.calls.get("sin_cos"), Some(&1), "{c:?}");
+    }
 }
 
 #[test]
