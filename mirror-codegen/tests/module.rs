@@ -113,6 +113,29 @@ fn rectangular_control_law_op_budget() {
     assert_eq!(ops.transcendental_unfused(), 5, "{ops:?}");
     assert_eq!(ops.transcendental(), 3, "{ops:?}");
     assert_eq!(ops.calls.get("sin_cos"), Some(&1), "{ops:?}");
+    // The emitted exact derivatives (closed form; measured: the plant's Jacobian 114 + 3,
+    // u's gradient 356 + 3) call no more transcendentals than u: every derivative of sin,
+    // cos, ln_1p is CSE'd onto the same calls.
+    let j = d
+        .derivatives
+        .plant
+        .as_ref()
+        .expect("Jacobian")
+        .fallback
+        .op_counts();
+    let g = d
+        .derivatives
+        .law
+        .as_ref()
+        .expect("gradient")
+        .fallback
+        .op_counts();
+    assert!(j.arithmetic() <= 130, "{j:?}");
+    assert!(g.arithmetic() <= 400, "{g:?}");
+    for c in [&j, &g] {
+        assert_eq!(c.transcendental(), 3, "{c:?}");
+        assert_eq!(c.calls.get("sin_cos"), Some(&1), "{c:?}");
+    }
 }
 
 #[test]
@@ -271,4 +294,38 @@ fn written_out_layout_emits_the_shorthands_module() {
         emit_module(&b, &opts).expect("emits")
     );
     assert_eq!(a.statics, b.statics);
+}
+
+/// The exact derivatives are additions only: without them (`derivatives: false`) the module
+/// is the default one with `plant_jacobian`, `control_gradient` and the trait methods that
+/// return them left out, every other line the same and in the same order.
+#[test]
+fn derivatives_are_additions_that_the_option_leaves_out() {
+    for (name, d) in designs() {
+        let full = emit_module(&d, &ModuleOptions::default()).expect("emits");
+        let lean = emit_module(
+            &d,
+            &ModuleOptions {
+                derivatives: false,
+                ..ModuleOptions::default()
+            },
+        )
+        .expect("emits");
+        for f in [
+            "pub fn plant_jacobian(",
+            "fn jacobian(",
+            "pub fn control_gradient(",
+        ] {
+            assert!(full.contains(f), "{name}: {f}");
+            assert!(!lean.contains(f), "{name}: {f}");
+        }
+        // The lean module's lines are a subsequence of the full module's.
+        let mut rest = full.lines();
+        for line in lean.lines() {
+            assert!(
+                rest.any(|l| l == line),
+                "{name}: `{line}` is not in the full module (in order)"
+            );
+        }
+    }
 }
