@@ -200,20 +200,6 @@ fn the_observer_law_gradient_matches_central_differences() {
     assert_eq!(n, states(&d).len() * (7 + nc) * (1 + nc));
 }
 
-/// The peaks of a run: θ, ω, V_ap and u, min and max.
-fn peaks(m: &mirror_runtime::Metrics) -> [f64; 8] {
-    [
-        m.theta.min,
-        m.theta.max,
-        m.omega.min,
-        m.omega.max,
-        m.vap.min,
-        m.vap.max,
-        m.u.min,
-        m.u.max,
-    ]
-}
-
 #[test]
 fn rodas_with_the_exact_jacobian_reproduces_the_paper_peaks() {
     let d = rectangular();
@@ -239,7 +225,7 @@ fn rodas_with_the_exact_jacobian_reproduces_the_paper_peaks() {
         // ≤ 5e-7), u's maximum too (≤ 7e-7). u's minimum is a fast transient at the start
         // that RODAS's longer steps do not land on (up to 54 % apart on the 0.5° set-point),
         // so it is not compared; peaks on a common dense grid are the open part of this.
-        let (p, q) = (peaks(&dp.metrics), peaks(&ro.metrics));
+        let (p, q) = (dp.metrics.peaks(), ro.metrics.peaks());
         for (i, name) in ["θ", "ω", "V_ap", "u"].iter().enumerate() {
             let scale = p[2 * i].abs().max(p[2 * i + 1].abs());
             for j in [2 * i, 2 * i + 1] {

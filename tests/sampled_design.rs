@@ -13,13 +13,18 @@ use mirror::robust::{self, Settings};
 
 const RECT: &str = include_str!("../geometries/rectangular.toml");
 
-/// The built-in device under `flatness_feedback` at 1 kHz, with `extra` in `[controller]`.
-fn design(extra: &str) -> Design {
-    let src = RECT.replace(
+/// The built-in device's spec under `flatness_feedback` at 1 kHz, with `extra` in
+/// `[controller]`.
+fn spec_text(extra: &str) -> String {
+    RECT.replace(
         "sigma = [0.5, 0.5]",
         &format!("sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 1000.0\n{extra}"),
-    );
-    derive(&parse_spec(&src).expect("spec parses")).expect("design derives")
+    )
+}
+
+/// The design of [`spec_text`]`(extra)`.
+fn design(extra: &str) -> Design {
+    derive(&parse_spec(&spec_text(extra)).expect("spec parses")).expect("design derives")
 }
 
 /// 0 → 2.5° → 0 with 5 ms moves and 2 ms holds (`mirror robust`'s default set-point),
@@ -71,11 +76,7 @@ fn the_rate_flag_designs_for_its_rate() {
     let dir = std::env::temp_dir().join(format!("mirror-rate-flag-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let declared = dir.join("declared.toml");
-    let src = RECT.replace(
-        "sigma = [0.5, 0.5]",
-        "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 1000.0\nsample_rate_hz = 2e5",
-    );
-    std::fs::write(&declared, src).unwrap();
+    std::fs::write(&declared, spec_text("sample_rate_hz = 2e5")).unwrap();
     let run = |args: &[&str]| -> serde_json::Value {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_mirror"))
             .args(args)
@@ -86,14 +87,7 @@ fn the_rate_flag_designs_for_its_rate() {
     };
     let d = declared.to_str().unwrap();
     let flat = dir.join("flat.toml");
-    std::fs::write(
-        &flat,
-        RECT.replace(
-            "sigma = [0.5, 0.5]",
-            "sigma = [0.5, 0.5]\nlaw = \"flatness_feedback\"\nbandwidth_hz = 1000.0",
-        ),
-    )
-    .unwrap();
+    std::fs::write(&flat, spec_text("")).unwrap();
     let f = flat.to_str().unwrap();
     let sim = ["--setpoints-deg", "2.5,0", "--json"];
     let by_spec = run(&[&["simulate", d][..], &sim].concat());

@@ -20,22 +20,8 @@ fn theta_trace<D: Plant + Controller>(
     Ok((r, th))
 }
 
-/// Min and max of θ, ω, V_ap and u.
+/// Min and max of θ, ω, V_ap and u ([`mirror_runtime::Metrics::peaks`]).
 type Peaks = [f64; 8];
-
-/// The peaks of a run: θ, ω, V_ap and u, min and max.
-fn peaks(m: &mirror_runtime::Metrics) -> Peaks {
-    [
-        m.theta.min,
-        m.theta.max,
-        m.omega.min,
-        m.omega.max,
-        m.vap.min,
-        m.vap.max,
-        m.u.min,
-        m.u.max,
-    ]
-}
 
 /// One integrator configuration of the rows: method, tolerance factor over the defaults,
 /// `h_max` (s; infinite: unbounded).
@@ -127,7 +113,7 @@ pub(super) fn integrator_rows(reps: usize) -> Result<Vec<IntegratorRow>, String>
                     .map_err(|e| format!("{}: {e}", s.name))?;
                 let mut g = [0.0; 8];
                 g.copy_from_slice(&grid);
-                Ok((peaks(&r.metrics), g))
+                Ok((r.metrics.peaks(), g))
             })
             .collect()
     };

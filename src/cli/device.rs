@@ -264,7 +264,6 @@ pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
         // The compiled built-in has no observer: the design is interpreted.
         src.builtin = None;
     }
-    design_for_rate(&mut src, args.sample_rate_hz);
     Ok(src)
 }
 

@@ -153,10 +153,6 @@ pub struct DeviceArgs {
     /// The observer's bandwidth in Hz (with --observer; default: 5 × the law's fastest rate).
     #[arg(long, value_name = "HZ", requires = "observer")]
     pub observer_bandwidth_hz: Option<f64>,
-    /// The sample rate to design the controller for, overriding the spec's `[controller]
-    /// sample_rate_hz` (set from a command's own `--sample-rate-hz`, not a flag here).
-    #[arg(skip)]
-    pub sample_rate_hz: Option<f64>,
 }
 
 impl DeviceArgs {

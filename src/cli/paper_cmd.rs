@@ -37,7 +37,6 @@ impl Default for PaperArgs {
                 law: None,
                 observer: None,
                 observer_bandwidth_hz: None,
-                sample_rate_hz: None,
             },
             out: PathBuf::from("out"),
             integrator: IntegratorKind::default(),

@@ -7,7 +7,7 @@ use mirror::paper::{self, RunOptions, Scenario};
 use mirror::runtime::{plot, SimError, SimResult, Start, StopReason};
 use serde_json::{json, Value};
 
-use super::device::{load_from, load_source};
+use super::device::{design_for_rate, load_from, load_source};
 use super::reference::{positive, ReferenceArgs, ScenarioKind};
 use super::{print_json, write_output, CliError, DeviceArgs, IntegratorKind};
 
@@ -129,9 +129,8 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     // The controller is designed for the rate it is sampled at (the drive's zero-order-hold
     // correction), the spec's unless --sample-rate-hz gives another; the run's limits are
     // checked before the design is derived.
-    let mut device = args.device.clone();
-    device.sample_rate_hz = opts.sample_rate_hz;
-    let src = load_source(&device)?;
+    let mut src = load_source(&args.device)?;
+    design_for_rate(&mut src, opts.sample_rate_hz);
     opts.theta_range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
     if opts.sample_rate_hz.is_none() {
         // A declared firmware rate makes the run sampled unless --sample-rate-hz says otherwise.

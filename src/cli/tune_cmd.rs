@@ -215,7 +215,6 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
         law: None,
         observer: None,
         observer_bandwidth_hz: None,
-        sample_rate_hz: None,
     };
     let inputs = dev.inputs();
     distinct_outputs(&[("--plot", a.plot.as_deref()), ("--out", a.out.as_deref())])?;

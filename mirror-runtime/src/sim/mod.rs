@@ -308,6 +308,20 @@ pub struct Metrics {
 }
 
 impl Metrics {
+    /// The peaks of the run: min and max of θ, ω, V_ap and u, in that order.
+    pub fn peaks(&self) -> [f64; 8] {
+        [
+            self.theta.min,
+            self.theta.max,
+            self.omega.min,
+            self.omega.max,
+            self.vap.min,
+            self.vap.max,
+            self.u.min,
+            self.u.max,
+        ]
+    }
+
     fn new() -> Self {
         Self {
             max_abs_error: 0.0,
