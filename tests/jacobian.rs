@@ -147,7 +147,12 @@ fn check_law(d: &Design, xc_of: impl Fn(&[f64; 3]) -> Vec<f64>) -> usize {
         let mut g = LoopGradient::default();
         assert!(LoopController::gradient(&dev, &xc, &x, &yd, &mut g));
         let p: Vec<f64> = x.iter().chain(&yd).chain(&xc).copied().collect();
-        assert_eq!(g.u, law_values(&dev, nc, &p)[0]);
+        assert!(
+            same_u(g.u, law_values(&dev, nc, &p)[0]),
+            "{} vs {}",
+            g.u,
+            law_values(&dev, nc, &p)[0]
+        );
         let typical: Vec<f64> = TYPICAL_X
             .iter()
             .chain(&TYPICAL_YD)
@@ -186,7 +191,8 @@ fn the_static_law_gradient_matches_central_differences() {
     let dev = InterpretedDevice::new(&d);
     let (x, yd) = states(&d)[3];
     let g = Controller::gradient(&dev, &x, &yd).expect("gradient");
-    assert_eq!(g.u, Controller::control(&dev, &x, &yd).u);
+    let u = Controller::control(&dev, &x, &yd).u;
+    assert!(same_u(g.u, u), "{} vs {u}", g.u);
 }
 
 #[test]
@@ -309,6 +315,13 @@ fn guard_states(d: &Design) -> Vec<([f64; 3], [f64; 4])> {
 }
 
 /// |a − b| ≤ 1e-12·max(|a|, |b|).
+/// u from the gradient program against u from the controller program: the same law, each
+/// program's quotients by a shared divisor taken through one reciprocal (the lowering's
+/// `share_reciprocals`, decided per program), so the two differ by a few roundings at most.
+fn same_u(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 16.0 * f64::EPSILON * a.abs().max(b.abs())
+}
+
 fn same(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
 }
@@ -357,7 +370,8 @@ fn the_compiled_derivatives_of_every_builtin_equal_the_interpreted_programs() {
             }
             let gc = Controller::gradient(b, &x, &yd).expect("a compiled gradient");
             let gi = Controller::gradient(&dev, &x, &yd).expect("an interpreted gradient");
-            assert_eq!(gc.u, Controller::control(b, &x, &yd).u, "{}", b.name);
+            let u = Controller::control(b, &x, &yd).u;
+            assert!(same_u(gc.u, u), "{}: {} vs {u}", b.name, gc.u);
             let (c, i): (Vec<f64>, Vec<f64>) = std::iter::once((gc.u, gi.u))
                 .chain(gc.du_dx.into_iter().zip(gi.du_dx))
                 .chain(gc.du_dyd.into_iter().zip(gi.du_dyd))

@@ -29,11 +29,176 @@ enum Ins {
     SinCos(u32, u32, u32),
 }
 
-/// A block after resolution.
-#[derive(Clone, Debug)]
+/// What a [`Run`] executes: the four arithmetic operations and negation each have a
+/// loop of their own; everything else (powers, calls, series, `sin_cos`) is `Other`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Neg,
+    Other,
+}
+
+impl Kind {
+    fn of(ins: &Ins) -> Kind {
+        match ins {
+            Ins::Add(..) => Kind::Add,
+            Ins::Sub(..) => Kind::Sub,
+            Ins::Mul(..) => Kind::Mul,
+            Ins::Div(..) => Kind::Div,
+            Ins::Neg(..) => Kind::Neg,
+            _ => Kind::Other,
+        }
+    }
+}
+
+/// A run of independent instructions of one [`Kind`]: `start..end` of that kind's array.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    kind: Kind,
+    start: u32,
+    end: u32,
+}
+
+/// A block after resolution and scheduling ([`schedule`]): its instructions grouped into
+/// runs of one kind, each kind's operands in a flat array of its own, so that the loop
+/// dispatches once per run rather than once per instruction.
+#[derive(Clone, Debug, Default)]
 struct Code {
-    ins: Vec<Ins>,
+    runs: Vec<Run>,
+    /// `[dst, a, b]` of the binary runs (add, sub, mul, div), run after run.
+    bin: Vec<[u32; 3]>,
+    /// `[dst, a]` of the negations.
+    neg: Vec<[u32; 2]>,
+    /// Everything else, by the general match.
+    other: Vec<Ins>,
     outputs: Vec<u32>,
+}
+
+impl Code {
+    /// The number of instructions executed per call.
+    #[cfg(test)]
+    fn len(&self) -> usize {
+        self.bin.len() + self.neg.len() + self.other.len()
+    }
+}
+
+/// The slots an instruction reads.
+fn reads(ins: &Ins) -> impl Iterator<Item = u32> {
+    let (a, b) = match *ins {
+        Ins::Add(_, a, b) | Ins::Sub(_, a, b) | Ins::Mul(_, a, b) | Ins::Div(_, a, b) => {
+            (a, Some(b))
+        }
+        Ins::Powf(_, a, b) => (a, Some(b)),
+        Ins::Neg(_, a) | Ins::Powi(_, a, _) | Ins::Call(_, _, a) | Ins::Poly(_, a, _, _) => {
+            (a, None)
+        }
+        Ins::SinCos(_, _, a) => (a, None),
+    };
+    std::iter::once(a).chain(b)
+}
+
+/// The slots an instruction writes.
+fn writes(ins: &Ins) -> impl Iterator<Item = u32> {
+    let (a, b) = match *ins {
+        Ins::Add(d, ..)
+        | Ins::Sub(d, ..)
+        | Ins::Mul(d, ..)
+        | Ins::Div(d, ..)
+        | Ins::Neg(d, _)
+        | Ins::Powi(d, ..)
+        | Ins::Powf(d, ..)
+        | Ins::Call(d, ..)
+        | Ins::Poly(d, ..) => (d, None),
+        Ins::SinCos(s, c, _) => (s, Some(c)),
+    };
+    std::iter::once(a).chain(b)
+}
+
+/// Groups a block's instructions (in program order, each slot written once) into runs of
+/// one kind by list scheduling: of the instructions whose operands are all computed, the
+/// kind with the most is emitted next, all of them as one run, in program order (ties go
+/// to the earlier [`Kind`]). The instructions of a run are independent of each other, and
+/// each reads only slots written by earlier runs, so every instruction computes exactly
+/// the IEEE operation it did in program order: the values are bit-identical.
+fn schedule(ins: &[Ins], outputs: Vec<u32>) -> Code {
+    let mut producer: BTreeMap<u32, usize> = BTreeMap::new();
+    for (i, x) in ins.iter().enumerate() {
+        for w in writes(x) {
+            producer.insert(w, i);
+        }
+    }
+    let mut waiting = vec![0usize; ins.len()];
+    let mut users: Vec<Vec<usize>> = vec![Vec::new(); ins.len()];
+    for (i, x) in ins.iter().enumerate() {
+        let mut deps: Vec<usize> = reads(x).filter_map(|r| producer.get(&r).copied()).collect();
+        deps.sort_unstable();
+        deps.dedup();
+        waiting[i] = deps.len();
+        for d in deps {
+            users[d].push(i);
+        }
+    }
+    // Ready instructions by kind, in program order.
+    let mut ready: BTreeMap<Kind, std::collections::BTreeSet<usize>> = BTreeMap::new();
+    for (i, &w) in waiting.iter().enumerate() {
+        if w == 0 {
+            ready.entry(Kind::of(&ins[i])).or_default().insert(i);
+        }
+    }
+    let mut code = Code {
+        outputs,
+        ..Code::default()
+    };
+    loop {
+        let best = ready
+            .iter()
+            .filter(|(_, v)| !v.is_empty())
+            .max_by(|a, b| a.1.len().cmp(&b.1.len()).then(b.0.cmp(a.0)))
+            .map(|(&k, _)| k);
+        let Some(kind) = best else { break };
+        let batch = std::mem::take(ready.get_mut(&kind).expect("kind is ready"));
+        let start = match kind {
+            Kind::Neg => code.neg.len(),
+            Kind::Other => code.other.len(),
+            _ => code.bin.len(),
+        };
+        for &i in &batch {
+            match ins[i] {
+                Ins::Add(d, a, b) | Ins::Sub(d, a, b) | Ins::Mul(d, a, b) | Ins::Div(d, a, b) => {
+                    code.bin.push([d, a, b])
+                }
+                Ins::Neg(d, a) => code.neg.push([d, a]),
+                other => code.other.push(other),
+            }
+        }
+        let end = match kind {
+            Kind::Neg => code.neg.len(),
+            Kind::Other => code.other.len(),
+            _ => code.bin.len(),
+        };
+        code.runs.push(Run {
+            kind,
+            start: to_u32(start),
+            end: to_u32(end),
+        });
+        for &i in &batch {
+            for &u in &users[i] {
+                waiting[u] -= 1;
+                if waiting[u] == 0 {
+                    ready.entry(Kind::of(&ins[u])).or_default().insert(u);
+                }
+            }
+        }
+    }
+    debug_assert_eq!(
+        code.bin.len() + code.neg.len() + code.other.len(),
+        ins.len(),
+        "every instruction scheduled once"
+    );
+    code
 }
 
 /// A guard after resolution.
@@ -254,7 +419,7 @@ impl Builder<'_> {
             .iter()
             .map(|&o| slot_of(self, &reg_slot, o))
             .collect();
-        (Code { ins, outputs }, next - reg_base)
+        (schedule(&ins, outputs), next - reg_base)
     }
 }
 
@@ -303,6 +468,36 @@ fn live(block: &Block) -> (Vec<bool>, std::collections::BTreeSet<u32>) {
         }
     }
     (live, live_regs)
+}
+
+/// Runs one instruction of an `Other` run (powers, calls, series, `sin_cos`).
+#[inline]
+fn other(s: &mut [f64], coeffs: &[f64], ins: &Ins) {
+    match *ins {
+        Ins::Add(d, a, b) => s[d as usize] = s[a as usize] + s[b as usize],
+        Ins::Sub(d, a, b) => s[d as usize] = s[a as usize] - s[b as usize],
+        Ins::Mul(d, a, b) => s[d as usize] = s[a as usize] * s[b as usize],
+        Ins::Div(d, a, b) => s[d as usize] = s[a as usize] / s[b as usize],
+        Ins::Neg(d, a) => s[d as usize] = -s[a as usize],
+        Ins::Powi(d, a, n) => s[d as usize] = s[a as usize].powi(n),
+        Ins::Powf(d, a, b) => s[d as usize] = s[a as usize].powf(s[b as usize]),
+        Ins::Call(d, f, a) => s[d as usize] = f.apply(s[a as usize]),
+        Ins::SinCos(ds, dc, a) => {
+            let (sin, cos) = s[a as usize].sin_cos();
+            s[ds as usize] = sin;
+            s[dc as usize] = cos;
+        }
+        Ins::Poly(d, a, start, len) => {
+            let x = s[a as usize];
+            let c = &coeffs[start as usize..(start + len) as usize];
+            let (last, rest) = c.split_last().expect("Poly has coefficients");
+            let mut acc = *last;
+            for &ck in rest.iter().rev() {
+                acc = ck + x * acc;
+            }
+            s[d as usize] = acc;
+        }
+    }
 }
 
 impl Evaluator {
@@ -425,30 +620,38 @@ impl Evaluator {
         s[..inputs.len()].copy_from_slice(inputs);
         let code = &self.blocks[chosen];
         let coeffs = &self.coeffs[..];
-        for ins in &code.ins {
-            match *ins {
-                Ins::Add(d, a, b) => s[d as usize] = s[a as usize] + s[b as usize],
-                Ins::Sub(d, a, b) => s[d as usize] = s[a as usize] - s[b as usize],
-                Ins::Mul(d, a, b) => s[d as usize] = s[a as usize] * s[b as usize],
-                Ins::Div(d, a, b) => s[d as usize] = s[a as usize] / s[b as usize],
-                Ins::Neg(d, a) => s[d as usize] = -s[a as usize],
-                Ins::Powi(d, a, n) => s[d as usize] = s[a as usize].powi(n),
-                Ins::Powf(d, a, b) => s[d as usize] = s[a as usize].powf(s[b as usize]),
-                Ins::Call(d, f, a) => s[d as usize] = f.apply(s[a as usize]),
-                Ins::SinCos(ds, dc, a) => {
-                    let (sin, cos) = s[a as usize].sin_cos();
-                    s[ds as usize] = sin;
-                    s[dc as usize] = cos;
-                }
-                Ins::Poly(d, a, start, len) => {
-                    let x = s[a as usize];
-                    let c = &coeffs[start as usize..(start + len) as usize];
-                    let (last, rest) = c.split_last().expect("Poly has coefficients");
-                    let mut acc = *last;
-                    for &ck in rest.iter().rev() {
-                        acc = ck + x * acc;
+        for run in &code.runs {
+            let (a, b) = (run.start as usize, run.end as usize);
+            match run.kind {
+                Kind::Add => {
+                    for &[d, x, y] in &code.bin[a..b] {
+                        s[d as usize] = s[x as usize] + s[y as usize];
                     }
-                    s[d as usize] = acc;
+                }
+                Kind::Sub => {
+                    for &[d, x, y] in &code.bin[a..b] {
+                        s[d as usize] = s[x as usize] - s[y as usize];
+                    }
+                }
+                Kind::Mul => {
+                    for &[d, x, y] in &code.bin[a..b] {
+                        s[d as usize] = s[x as usize] * s[y as usize];
+                    }
+                }
+                Kind::Div => {
+                    for &[d, x, y] in &code.bin[a..b] {
+                        s[d as usize] = s[x as usize] / s[y as usize];
+                    }
+                }
+                Kind::Neg => {
+                    for &[d, x] in &code.neg[a..b] {
+                        s[d as usize] = -s[x as usize];
+                    }
+                }
+                Kind::Other => {
+                    for ins in &code.other[a..b] {
+                        other(s, coeffs, ins);
+                    }
                 }
             }
         }
@@ -473,6 +676,94 @@ impl Evaluator {
 mod tests {
     use super::*;
     use crate::program::NamedConst;
+
+    /// Program-order evaluation of a block's lets, straight from the IR (the reference the
+    /// scheduled runs must reproduce bit for bit).
+    fn in_order(p: &Program, inputs: &[f64]) -> Vec<f64> {
+        let mut regs: BTreeMap<u32, f64> = BTreeMap::new();
+        let v = |regs: &BTreeMap<u32, f64>, o: Operand| match o {
+            Operand::Reg(r) => regs[&r],
+            Operand::Input(i) => inputs[i as usize],
+            Operand::Const(c) => c,
+            Operand::Named(i) => p.constants[i as usize].value,
+        };
+        for l in &p.fallback.lets {
+            let x = match &l.op {
+                Op::Add(a, b) => v(&regs, *a) + v(&regs, *b),
+                Op::Sub(a, b) => v(&regs, *a) - v(&regs, *b),
+                Op::Mul(a, b) => v(&regs, *a) * v(&regs, *b),
+                Op::Div(a, b) => v(&regs, *a) / v(&regs, *b),
+                Op::Neg(a) => -v(&regs, *a),
+                Op::Powi(a, n) => v(&regs, *a).powi(*n),
+                Op::Powf(a, b) => v(&regs, *a).powf(v(&regs, *b)),
+                Op::Call(f, a) => f.apply(v(&regs, *a)),
+                Op::SinCos(a) => {
+                    let (s, c) = v(&regs, *a).sin_cos();
+                    regs.insert(l.dst + 1, c);
+                    s
+                }
+                Op::Poly(a, c) => {
+                    let x = v(&regs, *a);
+                    let (last, rest) = c.split_last().expect("coefficients");
+                    rest.iter().rev().fold(*last, |acc, &k| k + x * acc)
+                }
+            };
+            regs.insert(l.dst, x);
+        }
+        p.fallback.outputs.iter().map(|&o| v(&regs, o)).collect()
+    }
+
+    /// The scheduled runs compute every value exactly as program order does, and group
+    /// the instructions into fewer runs than there are instructions.
+    #[test]
+    fn scheduled_runs_match_program_order_bit_for_bit() {
+        use crate::graph::Graph;
+        use crate::lower::{lower, LowerOptions};
+        use crate::parse::{parse_str, Scope};
+        let mut g = Graph::new();
+        let mut scope = Scope::new();
+        let (x, y) = (g.symbol("x"), g.symbol("y"));
+        scope.insert("x".into(), g.sym(x));
+        scope.insert("y".into(), g.sym(y));
+        let src = [
+            "(x * y + 3.0) / (x - y * y) - sin(x) * cos(y) / (x * x + 1.0)",
+            "ln(1.0 + x * x) * (y - 2.0) / (x * y + 5.0) + tan(x + y) - (x * y + 3.0).powi(3)",
+            "-(x / (y * y + 1.0)) + (2.0 * x - y) * (3.0 * y + x) / (x * x + 1.0) + sqrt(x * x + y * y)",
+        ];
+        let outs: Vec<(String, _)> = src
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                (
+                    format!("f{k}"),
+                    parse_str(&mut g, e, &scope).expect("parses"),
+                )
+            })
+            .collect();
+        let ins = [("x".to_string(), x), ("y".to_string(), y)];
+        let p = lower(&mut g, &ins, &outs, &[], &LowerOptions::default()).expect("lowers");
+        let mut ev = Evaluator::new(&p);
+        let code = &ev.blocks[0];
+        assert!(
+            code.runs.len() < code.len(),
+            "{} runs for {} instructions",
+            code.runs.len(),
+            code.len()
+        );
+        for (x, y) in [
+            (0.3, 0.7),
+            (-1.1, 2.5),
+            (2.0, -0.25),
+            (0.05, 1e-3),
+            (7.5, -3.0),
+        ] {
+            let want = in_order(&p, &[x, y]);
+            let got = ev.eval_vec(&[x, y]);
+            for (w, g) in want.iter().zip(&got) {
+                assert_eq!(w.to_bits(), g.to_bits(), "at ({x}, {y}): {w} vs {g}");
+            }
+        }
+    }
 
     /// Lets on constants alone are folded when the evaluator is built, with the IEEE results
     /// the run-time loop would give, and are not run per call.
@@ -510,7 +801,7 @@ mod tests {
             ],
         };
         let mut ev = Evaluator::new(&program);
-        assert_eq!(ev.blocks[0].ins.len(), 2, "{:?}", ev.blocks[0].ins);
+        assert_eq!(ev.blocks[0].len(), 2, "{:?}", ev.blocks[0]);
         for x in [0.0, 1.5, -3.25e7] {
             let t0 = j * r;
             let t1 = t0 / 3.0;

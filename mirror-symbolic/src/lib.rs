@@ -52,7 +52,9 @@ pub use emit::{emit_expr, emit_fn, format_items, literal, EmitOptions, FloatTy, 
 pub use eval::Evaluator;
 pub use family::{design_kernel, family_program, KernelDesign};
 pub use graph::{FnId, Graph, Node, NodeId, SymbolId};
-pub use lower::{fuse_calls, lower, KernelBranches, KernelPart, LowerError, LowerOptions};
+pub use lower::{
+    fuse_calls, lower, share_reciprocals, KernelBranches, KernelPart, LowerError, LowerOptions,
+};
 pub use parse::{parse_expr, parse_str, ExprError, Scope};
 pub use program::{Block, Func, Guard, Let, NamedConst, Op, OpCounts, Operand, Program, Variant};
 pub use series::{

@@ -181,6 +181,22 @@ impl Op {
             _ => 1,
         }
     }
+
+    /// The same op with every operand replaced by `f(operand)` (passes that renumber).
+    pub fn map_operands(&self, mut f: impl FnMut(Operand) -> Operand) -> Op {
+        match self {
+            Op::Add(a, b) => Op::Add(f(*a), f(*b)),
+            Op::Sub(a, b) => Op::Sub(f(*a), f(*b)),
+            Op::Mul(a, b) => Op::Mul(f(*a), f(*b)),
+            Op::Div(a, b) => Op::Div(f(*a), f(*b)),
+            Op::Powf(a, b) => Op::Powf(f(*a), f(*b)),
+            Op::Neg(a) => Op::Neg(f(*a)),
+            Op::Powi(a, n) => Op::Powi(f(*a), *n),
+            Op::Call(g, a) => Op::Call(*g, f(*a)),
+            Op::Poly(a, c) => Op::Poly(f(*a), c.clone()),
+            Op::SinCos(a) => Op::SinCos(f(*a)),
+        }
+    }
 }
 
 /// `let r{dst} = op;` (`let (r{dst}, r{dst+1}) = op;` for [`Op::SinCos`])

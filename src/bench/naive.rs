@@ -140,6 +140,7 @@ pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String
         cse: false,
         accuracy_rewrites: true,
         fuse: false,
+        reciprocals: false,
     };
     lower(&mut g, &inputs, &outs, &[], &opts).map_err(|e| e.to_string())
 }

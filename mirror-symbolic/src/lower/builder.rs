@@ -3,6 +3,7 @@
 use std::collections::HashMap;
 
 use super::fuse::fuse_calls;
+use super::recip::share_reciprocals;
 use super::{LowerError, LowerOptions};
 use crate::graph::{Graph, Node, NodeId, SymbolId};
 use crate::program::{Block, Func, Let, Op, Operand};
@@ -73,7 +74,12 @@ pub(super) fn lower_block(
         outputs,
         fused_calls: 0,
     };
-    Ok(if opts.fuse { fuse_calls(&block) } else { block })
+    let block = if opts.fuse { fuse_calls(&block) } else { block };
+    Ok(if opts.reciprocals {
+        share_reciprocals(&block)
+    } else {
+        block
+    })
 }
 
 impl Builder<'_, '_> {

@@ -101,18 +101,7 @@ pub fn fuse_calls(block: &Block) -> Block {
     };
     for (k, l) in block.lets.iter().enumerate() {
         let Some(&(gk, trig)) = member.get(&k) else {
-            let op = match &l.op {
-                Op::Add(a, b) => Op::Add(re(&map, *a), re(&map, *b)),
-                Op::Sub(a, b) => Op::Sub(re(&map, *a), re(&map, *b)),
-                Op::Mul(a, b) => Op::Mul(re(&map, *a), re(&map, *b)),
-                Op::Div(a, b) => Op::Div(re(&map, *a), re(&map, *b)),
-                Op::Powf(a, b) => Op::Powf(re(&map, *a), re(&map, *b)),
-                Op::Neg(a) => Op::Neg(re(&map, *a)),
-                Op::Powi(a, n) => Op::Powi(re(&map, *a), *n),
-                Op::Call(f, a) => Op::Call(*f, re(&map, *a)),
-                Op::Poly(a, c) => Op::Poly(re(&map, *a), c.clone()),
-                Op::SinCos(a) => Op::SinCos(re(&map, *a)),
-            };
+            let op = l.op.map_operands(|o| re(&map, o));
             let results = op.results();
             let dst = push(&mut out, op);
             for i in 0..results {

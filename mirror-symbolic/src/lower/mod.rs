@@ -8,9 +8,11 @@
 
 mod builder;
 mod fuse;
+mod recip;
 mod series;
 
 pub use fuse::fuse_calls;
+pub use recip::share_reciprocals;
 
 use std::collections::HashMap;
 
@@ -82,6 +84,9 @@ pub struct LowerOptions {
     /// Run the call-fusion pass on each lowered block ([`fuse_calls`]): sin and cos of one
     /// argument as one `sin_cos`, tan as sin/cos when either is live, log10 from a live ln.
     pub fuse: bool,
+    /// Run the reciprocal-sharing pass after it ([`share_reciprocals`]): quotients by one
+    /// run-time divisor as products with its reciprocal, computed once.
+    pub reciprocals: bool,
 }
 
 impl Default for LowerOptions {
@@ -90,6 +95,7 @@ impl Default for LowerOptions {
             accuracy_rewrites: true,
             cse: true,
             fuse: true,
+            reciprocals: true,
         }
     }
 }

@@ -1,0 +1,168 @@
+//! The reciprocal-sharing pass over a lowered block: one division per shared divisor.
+
+use std::collections::{BTreeMap, HashMap};
+
+use super::builder::{key, Key};
+use crate::program::{Block, Let, Op, Operand};
+
+/// Rewrites the quotients of a block that share a run-time divisor (registers renumbered
+/// in order):
+///
+/// - when two or more live lets divide by the same register or input `d`, `r = 1 / d` is
+///   computed once, at the first of them, and each `x / d` becomes `x · r` (an existing
+///   live `1 / d` is that reciprocal);
+/// - a divisor used once keeps its quotient; literal and named-constant divisors are left
+///   alone (the graph already scales by a literal's reciprocal, and a quotient of
+///   constants is a constant let, folded once).
+///
+/// A division costs several multiplications' throughput (about 4–5 cycles each against
+/// one on current x86 and Arm cores), and the backstepping laws divide many terms by the
+/// same gap, barrier or `sin θ`. The product is within 1.5 ulp of the exact quotient (two
+/// roundings instead of one), unless `1/d` overflows or is subnormal, that is unless |d|
+/// lies outside about [2⁻¹⁰²², 2¹⁰²²] (f64) or [2⁻¹²⁶, 2¹²⁶] (f32). The decision is per
+/// block: a value that two programs compute (u in the controller and in its gradient,
+/// which divides by the same divisors more often) may differ between them by that
+/// rounding. Dead lets are copied unchanged.
+pub fn share_reciprocals(block: &Block) -> Block {
+    let live = crate::eval::live_lets(block);
+    let divisor = |o: Operand| matches!(o, Operand::Reg(_) | Operand::Input(_));
+    let mut uses: BTreeMap<Key, usize> = BTreeMap::new();
+    for (l, &is_live) in block.lets.iter().zip(&live) {
+        if let Op::Div(_, d) = l.op {
+            if is_live && divisor(d) {
+                *uses.entry(key(d)).or_default() += 1;
+            }
+        }
+    }
+    if uses.values().all(|&n| n < 2) {
+        return block.clone();
+    }
+    let mut out: Vec<Let> = Vec::with_capacity(block.lets.len() + uses.len());
+    let mut map: HashMap<u32, Operand> = HashMap::new();
+    // The new reciprocal of each shared divisor, by the divisor's (old) key.
+    let mut recip: BTreeMap<Key, Operand> = BTreeMap::new();
+    let re = |map: &HashMap<u32, Operand>, o: Operand| match o {
+        Operand::Reg(r) => map[&r],
+        o => o,
+    };
+    let push = |out: &mut Vec<Let>, op: Op| -> u32 {
+        let dst = out.last().map_or(0, |l: &Let| l.dst + l.op.results());
+        out.push(Let { dst, op });
+        dst
+    };
+    for (l, &is_live) in block.lets.iter().zip(&live) {
+        if let (Op::Div(a, d), true) = (&l.op, is_live) {
+            let k = key(*d);
+            if divisor(*d) && uses.get(&k).is_some_and(|&n| n >= 2) {
+                let r = match recip.get(&k) {
+                    Some(&r) => r,
+                    None => {
+                        let r = Operand::Reg(push(
+                            &mut out,
+                            Op::Div(Operand::Const(1.0), re(&map, *d)),
+                        ));
+                        recip.insert(k, r);
+                        r
+                    }
+                };
+                let v = if *a == Operand::Const(1.0) {
+                    r
+                } else {
+                    Operand::Reg(push(&mut out, Op::Mul(re(&map, *a), r)))
+                };
+                map.insert(l.dst, v);
+                continue;
+            }
+        }
+        let op = l.op.map_operands(|o| re(&map, o));
+        let results = op.results();
+        let dst = push(&mut out, op);
+        for i in 0..results {
+            map.insert(l.dst + i, Operand::Reg(dst + i));
+        }
+    }
+    let outputs = block.outputs.iter().map(|&o| re(&map, o)).collect();
+    Block {
+        lets: out,
+        outputs,
+        fused_calls: block.fused_calls,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::Evaluator;
+    use crate::graph::Graph;
+    use crate::lower::{lower, LowerOptions};
+    use crate::parse::{parse_str, Scope};
+    use crate::program::Program;
+
+    /// Lowers `src` (over x and y) with and without the pass.
+    fn lowered(src: &str) -> (Program, Program) {
+        let mut g = Graph::new();
+        let mut scope = Scope::new();
+        let (x, y) = (g.symbol("x"), g.symbol("y"));
+        scope.insert("x".into(), g.sym(x));
+        scope.insert("y".into(), g.sym(y));
+        let e = parse_str(&mut g, src, &scope).expect("parses");
+        let ins = [("x".to_string(), x), ("y".to_string(), y)];
+        let outs = [("f".to_string(), e)];
+        let shared = lower(&mut g, &ins, &outs, &[], &LowerOptions::default()).expect("lowers");
+        let opts = LowerOptions {
+            reciprocals: false,
+            ..LowerOptions::default()
+        };
+        let plain = lower(&mut g, &ins, &outs, &[], &opts).expect("lowers");
+        (shared, plain)
+    }
+
+    fn divisions(p: &Program) -> usize {
+        p.fallback
+            .lets
+            .iter()
+            .filter(|l| matches!(l.op, Op::Div(..)))
+            .count()
+    }
+
+    /// Shared and plain agree to 2 ulps at a few points.
+    fn agree(a: &Program, b: &Program) {
+        let (mut ea, mut eb) = (Evaluator::new(a), Evaluator::new(b));
+        for (x, y) in [(0.3, 0.7), (-1.1, 2.5), (2.0, -0.25), (0.05, 1e-3)] {
+            let (u, v) = (ea.eval_vec(&[x, y])[0], eb.eval_vec(&[x, y])[0]);
+            assert!(
+                (u - v).abs() <= 4.0 * f64::EPSILON * v.abs(),
+                "{u} vs {v} at {x}, {y}"
+            );
+        }
+    }
+
+    #[test]
+    fn quotients_by_one_divisor_share_its_reciprocal() {
+        let (shared, plain) =
+            lowered("(x + 1.0) / (x * y + 3.0) + sin(x) / (x * y + 3.0) + y / (x * y + 3.0)");
+        assert_eq!((divisions(&plain), divisions(&shared)), (3, 1));
+        assert!(shared
+            .fallback
+            .lets
+            .iter()
+            .any(|l| matches!(l.op, Op::Div(Operand::Const(c), _) if c == 1.0)));
+        agree(&shared, &plain);
+        // Registers stay numbered in definition order.
+        let mut next = 0;
+        for l in &shared.fallback.lets {
+            assert_eq!(l.dst, next, "{:?}", shared.fallback.lets);
+            next += l.op.results();
+        }
+    }
+
+    #[test]
+    fn an_input_divisor_is_shared_and_a_lone_one_is_not() {
+        let (shared, plain) = lowered("x / y + sin(x) / y + 1.0 / y");
+        assert_eq!((divisions(&plain), divisions(&shared)), (3, 1));
+        agree(&shared, &plain);
+        let (shared, plain) = lowered("x / y + sin(x) / (y * y + 1.0)");
+        assert_eq!(divisions(&plain), 2);
+        assert_eq!(shared.fallback, plain.fallback);
+    }
+}
