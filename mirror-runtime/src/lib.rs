@@ -67,7 +67,9 @@ pub mod plot;
 #[cfg(feature = "std")]
 pub mod trace;
 
-pub use integrate::{Dp45, Dp45Options, IntegrateError, Jacobian, Rodas, Stats, Stepper};
+pub use integrate::{
+    Dp45, Dp45Options, IntegrateError, Jacobian, Rodas, RodasMethod, Stats, Stepper,
+};
 pub use law::{
     gradient_len, LoopController, LoopGradient, LoopRow, Real, Sampled, SampledStateless, Stateful,
     StatefulController, Static, MAX_CONTROLLER_STATES,

@@ -16,7 +16,7 @@ use nalgebra::{SMatrix, SVector};
 
 pub use dp45::{dp45_integrate, Dp45, Dp45Options, StepInfo};
 pub use rk4::{rk4_integrate, rk4_step, rk4_step_with};
-pub use rodas::{rodas_integrate, Rodas};
+pub use rodas::{rodas_integrate, Rodas, RodasMethod};
 
 /// Work counters of an integration.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

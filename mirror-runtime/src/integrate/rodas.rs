@@ -1,5 +1,7 @@
-//! RODAS4, the adaptive Rosenbrock stepper for stiff systems (exact or finite-difference
-//! Jacobian), its stage linear algebra in nalgebra's statically sized `SMatrix`/`SVector`.
+//! The adaptive Rosenbrock stepper for stiff systems (exact or finite-difference Jacobian):
+//! RODAS4 and Steinebach's Rodas4P, Rodas4P2 and Rodas5P ([`RodasMethod`]), one stage loop
+//! over their tableaus in rodas.f's transformed form, its stage linear algebra in nalgebra's
+//! statically sized `SMatrix`/`SVector`.
 
 use nalgebra::{Const, DimMin, SMatrix, SVector, LU};
 
@@ -66,6 +68,244 @@ const R_CC: [[f64; 5]; 5] = [
     ],
 ];
 
+/// The most stages of a tableau (Rodas5P's 8).
+const MAX_STAGES: usize = 8;
+
+/// A stiffly accurate Rosenbrock method in rodas.f's transformed form (Hairer & Wanner II,
+/// §IV.7, (7.25)), as OrdinaryDiffEq.jl stores it: stage i solves
+/// `(I/(γh) − J) k_i = f(t + α_i h, y + Σ_{j<i} a_ij k_j) + Σ_{j<i} (C_ij/h) k_j + h d_i ∂f/∂t`,
+/// the solution is the last stage's argument plus its k (`y + Σ a_sj k_j + k_s`) and the
+/// embedded estimate's difference is `k_s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Tableau {
+    /// Number of stages s (≤ [`MAX_STAGES`]).
+    pub(super) stages: usize,
+    /// Order of the solution (the embedded one is one lower).
+    pub(super) order: u32,
+    /// The diagonal γ.
+    pub(super) gamma: f64,
+    /// `a_ij` (row i: stage i's argument), zero on and above the diagonal.
+    pub(super) a: [[f64; MAX_STAGES]; MAX_STAGES],
+    /// `C_ij`, zero on and above the diagonal.
+    pub(super) c: [[f64; MAX_STAGES]; MAX_STAGES],
+    /// The nodes α_i.
+    pub(super) nodes: [f64; MAX_STAGES],
+    /// `d_i = γ_i`, the row sums of the untransformed Γ.
+    pub(super) d: [f64; MAX_STAGES],
+    /// Dense output: `q_r = Σ_i h_ri k_i` and
+    /// `y(t₀ + θh) = (1−θ)y₀ + θ(y₁ + (1−θ)(q₀ + θ(q₁ + θq₂)))`.
+    pub(super) h: [[f64; MAX_STAGES]; 3],
+    /// Rows of `h` in use; 0: the cubic Hermite interpolant instead.
+    pub(super) dense_rows: usize,
+}
+
+/// RODAS4 from rodas.f's digits above (dense output: cubic Hermite, as before).
+const fn rodas4() -> Tableau {
+    let mut a = [[0.0; MAX_STAGES]; MAX_STAGES];
+    let mut c = [[0.0; MAX_STAGES]; MAX_STAGES];
+    let mut i = 1;
+    while i < 6 {
+        let mut j = 0;
+        while j < i {
+            a[i][j] = R_A[i - 1][j];
+            c[i][j] = R_CC[i - 1][j];
+            j += 1;
+        }
+        i += 1;
+    }
+    Tableau {
+        stages: 6,
+        order: 4,
+        gamma: R_GAMMA,
+        a,
+        c,
+        nodes: [0.0, R_C[0], R_C[1], R_C[2], R_C[3], R_C[3], 0.0, 0.0],
+        d: [R_D[0], R_D[1], R_D[2], R_D[3], 0.0, 0.0, 0.0, 0.0],
+        h: [[0.0; MAX_STAGES]; 3],
+        dense_rows: 0,
+    }
+}
+
+// Rodas4P (Steinebach 1995), Rodas4P2 (Steinebach 2020) and Rodas5P (Steinebach 2023, BIT
+// 63:27), with their dense-output matrices H, as OrdinaryDiffEq.jl has them: SciML/
+// OrdinaryDiffEq.jl at commit b211787f7b18d3c5391121bd8c9e2d5fee54efee,
+// lib/OrdinaryDiffEqRosenbrockTableaus/src/rosenbrock_tableaus.jl (RODAS4P*, RODAS4P2*) and
+// lib/OrdinaryDiffEqRosenbrock/src/rosenbrock_tableaus.jl (RODAS5P*); extracted by script
+// (rows padded with zeros to MAX_STAGES), and every entry equal to the named coefficients
+// of the author's own commit 000230a3e53a445a22c090aff9148430367a0a74 (G. Steinebach,
+// 2022, src/tableaus/rosenbrock_tableaus.jl). The tests check their order conditions.
+#[rustfmt::skip]
+const RODAS4P_A: [[f64; MAX_STAGES]; MAX_STAGES] = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.831036793486759, 0.4955183967433795, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [2.304376582692669, -0.05249275245743001, -1.176798761832782, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-7.170454962423024, -4.741636671481785, -16.31002631330971, -1.062004044111401, 0.0, 0.0, 0.0, 0.0],
+    [-7.170454962423024, -4.741636671481785, -16.31002631330971, -1.062004044111401, 1.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS4P_C: [[f64; MAX_STAGES]; MAX_STAGES] = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-12.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-8.791795173947035, -2.207865586973518, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [10.81793056857153, 6.780270611428266, 19.5348594464241, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [34.19095006749676, 15.49671153725963, 54.7476087596413, 14.16005392148534, 0.0, 0.0, 0.0, 0.0],
+    [34.62605830930532, 15.30084976114473, 56.99955578662667, 18.40807009793095, -5.714285714285717, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS4P_NODES: [f64; MAX_STAGES] = [0.0, 0.75, 0.21, 0.63, 1.0, 1.0, 0.0, 0.0];
+#[rustfmt::skip]
+const RODAS4P_D: [f64; MAX_STAGES] = [0.25, -0.5, -0.023504, -0.0362, 0.0, 0.0, 0.0, 0.0];
+#[rustfmt::skip]
+const RODAS4P_H: [[f64; MAX_STAGES]; 3] = [
+    [25.09876703708589, 11.62013104361867, 28.49148307714626, -5.664021568594133, 0.0, 0.0, 0.0, 0.0],
+    [1.638054557396973, -0.7373619806678748, 8.47791821923899, 15.9925314877952, -1.882352941176471, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS4P2_A: [[f64; MAX_STAGES]; MAX_STAGES] = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.906377755268814, -0.189707390391685, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.758617027739064, 1.161741776019525, -0.849258085312803, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [7.089566927282776, 4.573591406461604, -8.423496976860259, -0.959280113459775, 0.0, 0.0, 0.0, 0.0],
+    [7.089566927282776, 4.573591406461604, -8.423496976860259, -0.959280113459775, 1.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS4P2_C: [[f64; MAX_STAGES]; MAX_STAGES] = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-12.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-6.354581592719008, 0.338972550544623, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-8.575016317114033, -7.606483992117508, 12.22499765012482, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-5.888975457523102, -8.15739661784182, 24.805546872612922, 12.79040151279698, 0.0, 0.0, 0.0, 0.0],
+    [-4.408651676063871, -6.692003137674639, 24.625568527593117, 16.627521966636085, -5.714285714285718, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS4P2_NODES: [f64; MAX_STAGES] = [0.0, 0.75, 0.321448134013046, 0.519745732277726, 1.0, 1.0, 0.0, 0.0];
+#[rustfmt::skip]
+const RODAS4P2_D: [f64; MAX_STAGES] = [0.25, -0.5, -0.189532918363016, 0.085612108792769, 0.0, 0.0, 0.0, 0.0];
+#[rustfmt::skip]
+const RODAS4P2_H: [[f64; MAX_STAGES]; 3] = [
+    [-5.323528268423303, -10.042123754867493, 17.175254928256965, -5.079931171878093, -0.016185991706112, 0.0, 0.0, 0.0],
+    [6.984505741529879, 6.914061169603662, -0.849178943070653, 18.104410789349338, -3.516963011559032, 0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS5P_A: [[f64; MAX_STAGES]; MAX_STAGES] = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [2.849394379747939, 0.45842242204463923, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-6.954028509809101, 2.489845061869568, -10.358996098473584, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [2.8029986275628964, 0.5072464736228206, -0.3988312541770524, -0.04721187230404641, 0.0, 0.0, 0.0, 0.0],
+    [-7.502846399306121, 2.561846144803919, -11.627539656261098, -0.18268767659942256, 0.030198172008377946, 0.0, 0.0, 0.0],
+    [-7.502846399306121, 2.561846144803919, -11.627539656261098, -0.18268767659942256, 0.030198172008377946, 1.0, 0.0, 0.0],
+    [-7.502846399306121, 2.561846144803919, -11.627539656261098, -0.18268767659942256, 0.030198172008377946, 1.0, 1.0, 0.0],
+];
+#[rustfmt::skip]
+const RODAS5P_C: [[f64; MAX_STAGES]; MAX_STAGES] = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-14.155112264123755, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-17.97296035885952, -2.859693295451294, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [147.12150275711716, -1.41221402718213, 71.68940251302358, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [165.43517024871676, -0.4592823456491126, 42.90938336958603, -5.961986721573306, 0.0, 0.0, 0.0, 0.0],
+    [24.854864614690072, -3.0009227002832186, 47.4931110020768, 5.5814197821558125, -0.6610691825249471, 0.0, 0.0, 0.0],
+    [30.91273214028599, -3.1208243349937974, 77.79954646070892, 34.28646028294783, -19.097331116725623, -28.087943162872662, 0.0, 0.0],
+    [37.80277123390563, -3.2571969029072276, 112.26918849496327, 66.9347231244047, -40.06618937091002, -54.66780262877968, -9.48861652309627, 0.0],
+];
+#[rustfmt::skip]
+const RODAS5P_NODES: [f64; MAX_STAGES] = [0.0, 0.6358126895828704, 0.4095798393397535, 0.9769306725060716, 0.4288403609558664, 1.0, 1.0, 1.0];
+#[rustfmt::skip]
+const RODAS5P_D: [f64; MAX_STAGES] = [0.21193756319429014, -0.42387512638858027, -0.3384627126235924, 1.8046452872882734, 2.325825639765069, 0.0, 0.0, 0.0];
+#[rustfmt::skip]
+const RODAS5P_H: [[f64; MAX_STAGES]; 3] = [
+    [25.948786856663858, -2.5579724845846235, 10.433815404888879, -2.3679251022685204, 0.524948541321073, 1.1241088310450404, 0.4272876194431874, -0.17202221070155493],
+    [-9.91568850695171, -0.9689944594115154, 3.0438037242978453, -24.495224566215796, 20.176138334709044, 15.98066361424651, -6.789040303419874, -6.710236069923372],
+    [11.419903575922262, 2.8879645146136994, 72.92137995996029, 80.12511834622643, -52.072871366152654, -59.78993625266729, -0.15582684282751913, 4.883087185713722],
+];
+
+const RODAS4_TABLEAU: Tableau = rodas4();
+const RODAS4P_TABLEAU: Tableau = Tableau {
+    stages: 6,
+    order: 4,
+    gamma: 0.25,
+    a: RODAS4P_A,
+    c: RODAS4P_C,
+    nodes: RODAS4P_NODES,
+    d: RODAS4P_D,
+    h: RODAS4P_H,
+    dense_rows: 2,
+};
+const RODAS4P2_TABLEAU: Tableau = Tableau {
+    stages: 6,
+    order: 4,
+    gamma: 0.25,
+    a: RODAS4P2_A,
+    c: RODAS4P2_C,
+    nodes: RODAS4P2_NODES,
+    d: RODAS4P2_D,
+    h: RODAS4P2_H,
+    dense_rows: 2,
+};
+const RODAS5P_TABLEAU: Tableau = Tableau {
+    stages: 8,
+    order: 5,
+    gamma: 0.21193756319429014,
+    a: RODAS5P_A,
+    c: RODAS5P_C,
+    nodes: RODAS5P_NODES,
+    d: RODAS5P_D,
+    h: RODAS5P_H,
+    dense_rows: 3,
+};
+
+/// The Rosenbrock methods of [`Rodas`]: all stiffly accurate and L-stable, with an embedded
+/// estimate of one order lower.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RodasMethod {
+    /// RODAS4 (Hairer & Wanner, rodas.f): 6 stages, order 4(3); cubic Hermite dense output.
+    #[default]
+    Rodas4,
+    /// Rodas4P (Steinebach 1995): 6 stages, order 4(3), built against the order reduction
+    /// of RODAS4 on stiff forced (Prothero–Robinson) problems; its own dense output.
+    Rodas4P,
+    /// Rodas4P2 (Steinebach 2020): Rodas4P with improved coefficients and dense output.
+    Rodas4P2,
+    /// Rodas5P (Steinebach 2023): 8 stages, order 5(4), no Prothero–Robinson order
+    /// reduction, fourth-order dense output.
+    Rodas5P,
+}
+
+impl RodasMethod {
+    /// Its tableau.
+    pub(super) const fn tableau(self) -> &'static Tableau {
+        match self {
+            RodasMethod::Rodas4 => &RODAS4_TABLEAU,
+            RodasMethod::Rodas4P => &RODAS4P_TABLEAU,
+            RodasMethod::Rodas4P2 => &RODAS4P2_TABLEAU,
+            RodasMethod::Rodas5P => &RODAS5P_TABLEAU,
+        }
+    }
+
+    /// Number of stages (right-hand-side evaluations per trial step, the first reused from
+    /// the previous step's end).
+    pub const fn stages(self) -> usize {
+        self.tableau().stages
+    }
+
+    /// Order of the solution.
+    pub const fn order(self) -> u32 {
+        self.tableau().order
+    }
+}
+
 /// The LU factors (partial pivoting, nalgebra's `SMatrix::lu`) of RODAS's stage matrix
 /// `I/(γh) − J`; `None` when an entry is not finite or the matrix is singular.
 pub(super) fn stage_lu<const N: usize>(
@@ -83,27 +323,30 @@ where
     lu.is_invertible().then_some(lu)
 }
 
-/// Adaptive Rosenbrock stepper RODAS4 (order 4(3), L-stable, stiffly accurate) for stiff
-/// systems, with an exact Jacobian when the caller has one ([`Rodas::step_with_jacobian`]),
-/// else a finite-difference one.
+/// Adaptive Rosenbrock stepper for stiff systems: RODAS4 by default ([`Rodas::new`]), or any
+/// [`RodasMethod`] ([`Rodas::with_method`]); all L-stable and stiffly accurate, with an exact
+/// Jacobian when the caller has one ([`Rodas::step_with_jacobian`]), else a
+/// finite-difference one.
 ///
-/// Each step solves six linear systems with `I/(γh) − J` (γ = 1/4), one LU factorisation
-/// (nalgebra's, on a statically sized `SMatrix<f64, N, N>`) per trial step, and evaluates the
-/// right-hand side 6 times. Without an exact Jacobian, `J = ∂f/∂y` and `∂f/∂t` are forward
-/// differences at the step's start, recomputed once per accepted step and reused by
-/// rejected trials: column j steps `y_j` by `δ_j = √ε·max(|y_j|, atol_j/rtol)` (rounded so
-/// that `y_j + δ_j − y_j` is exact), the time by `√ε·max(|t|, h)`; that is N + 1 RHS
-/// evaluations, counted in [`Stats::rhs_evals`] and once in [`Stats::jacobian_evals`].
-/// `f(t_new, y_new)` of an accepted step is the next step's first stage, and with it the
-/// dense output is the cubic Hermite interpolant (third order, as RODAS's own).
+/// Each step solves s linear systems (s: the method's stages, 6 or 8) with `I/(γh) − J`,
+/// one LU factorisation (nalgebra's, on a statically sized `SMatrix<f64, N, N>`) per trial
+/// step, and evaluates the right-hand side s times. Without an exact Jacobian, `J = ∂f/∂y`
+/// and `∂f/∂t` are forward differences at the step's start, recomputed once per accepted
+/// step and reused by rejected trials: column j steps `y_j` by `δ_j = √ε·max(|y_j|,
+/// atol_j/rtol)` (rounded so that `y_j + δ_j − y_j` is exact), the time by `√ε·max(|t|, h)`;
+/// that is N + 1 RHS evaluations, counted in [`Stats::rhs_evals`] and once in
+/// [`Stats::jacobian_evals`]. `f(t_new, y_new)` of an accepted step is the next step's first
+/// stage. The dense output is the cubic Hermite interpolant for RODAS4 (third order, as
+/// RODAS's own) and the method's own (stiffly accurate) interpolant for the others.
 ///
 /// Step control uses the options of [`Dp45Options`] (tolerances, `h_init`, `h_min`,
 /// `h_max`, `max_steps`, `safety`, `fac_min`, `fac_max`; `beta` is not used): the error
 /// estimate is the embedded difference in the same weighted RMS norm, and the new step is
-/// `h·clamp(safety·err^(−1/4), fac_min, fac_max)`.
+/// `h·clamp(safety·err^(−1/p), fac_min, fac_max)` (p: the method's order).
 #[derive(Clone, Debug)]
 pub struct Rodas<const N: usize> {
     opts: Dp45Options<N>,
+    method: RodasMethod,
     t: f64,
     y: [f64; N],
     f0: [f64; N],
@@ -111,20 +354,28 @@ pub struct Rodas<const N: usize> {
     h: f64,
     rejected_last: bool,
     stats: Stats,
-    // Dense output of the last accepted step: Hermite data at both ends.
+    // Dense output of the last accepted step: Hermite data at both ends, and the method's
+    // interpolation coefficients q_r.
     t_old: f64,
     y_old: [f64; N],
     f_old: [f64; N],
+    q: [[f64; N]; 3],
 }
 
 impl<const N: usize> Rodas<N>
 where
     Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
-    /// A stepper at `(t0, y0)` with the given options.
+    /// A RODAS4 stepper at `(t0, y0)` with the given options.
     pub fn new(opts: Dp45Options<N>, t0: f64, y0: [f64; N]) -> Self {
+        Self::with_method(RodasMethod::Rodas4, opts, t0, y0)
+    }
+
+    /// A stepper of `method` at `(t0, y0)` with the given options.
+    pub fn with_method(method: RodasMethod, opts: Dp45Options<N>, t0: f64, y0: [f64; N]) -> Self {
         Self {
             opts,
+            method,
             t: t0,
             y: y0,
             f0: [0.0; N],
@@ -135,7 +386,13 @@ where
             t_old: t0,
             y_old: y0,
             f_old: [0.0; N],
+            q: [[0.0; N]; 3],
         }
+    }
+
+    /// The method.
+    pub fn method(&self) -> RodasMethod {
+        self.method
     }
 
     /// Current time.
@@ -196,48 +453,66 @@ where
         Jacobian { dy, dt: ft }
     }
 
-    /// One trial step of `hs` from the current point with the Jacobian `jac`: the new state
-    /// and the embedded error estimate (5 RHS evaluations), `None` when the stage matrix is
-    /// singular or not finite.
-    fn trial<F>(&self, f: &mut F, jac: &Jacobian<N>, hs: f64) -> Option<([f64; N], [f64; N])>
+    /// One trial step of `hs` from the current point with the Jacobian `jac`: the new state,
+    /// the embedded error estimate and the dense-output coefficients (s − 1 RHS
+    /// evaluations), `None` when the stage matrix is singular or not finite.
+    #[allow(clippy::type_complexity)]
+    fn trial<F>(
+        &self,
+        f: &mut F,
+        jac: &Jacobian<N>,
+        hs: f64,
+    ) -> Option<([f64; N], [f64; N], [[f64; N]; 3])>
     where
         F: FnMut(f64, &[f64; N]) -> [f64; N],
     {
-        let lu = stage_lu(&jac.dy, R_GAMMA * hs)?;
+        let tab = self.method.tableau();
+        let st = tab.stages;
+        let lu = stage_lu(&jac.dy, tab.gamma * hs)?;
         let t = self.t;
         let y = SVector::from(self.y);
-        let mut k = [SVector::<f64, N>::zeros(); 6];
-        for s in 0..6 {
+        let mut k = [SVector::<f64, N>::zeros(); MAX_STAGES];
+        for s in 0..st {
             // Stage argument and right-hand side.
             let mut rhs = if s == 0 {
                 SVector::from(self.f0)
             } else {
                 let mut ys = y;
                 for (j, kj) in k.iter().enumerate().take(s) {
-                    let a = R_A[s - 1][j];
+                    let a = tab.a[s][j];
                     if a != 0.0 {
                         ys.axpy(a, kj, 1.0);
                     }
                 }
-                SVector::from(f(t + R_C[(s - 1).min(3)] * hs, &ys.into()))
+                SVector::from(f(t + tab.nodes[s] * hs, &ys.into()))
             };
             for (j, kj) in k.iter().enumerate().take(s) {
-                rhs.axpy(R_CC[s - 1][j] / hs, kj, 1.0);
+                rhs.axpy(tab.c[s][j] / hs, kj, 1.0);
             }
-            if s < 4 {
-                rhs.axpy(hs * R_D[s], &jac.dt, 1.0);
+            if tab.d[s] != 0.0 {
+                rhs.axpy(hs * tab.d[s], &jac.dt, 1.0);
             }
             // The factors are invertible (checked by `stage_lu`).
             lu.solve_mut(&mut rhs);
             k[s] = rhs;
         }
-        // y_new = y + Σ a5j k_j + k5 + k6; the error estimate is k6.
+        // y_new = y + Σ a_sj k_j + k_s (the last stage's argument plus its k); the error
+        // estimate is k_s.
+        let last = st - 1;
         let mut y_new = y;
-        for (j, kj) in k.iter().enumerate().take(5) {
-            y_new.axpy(R_A[4][j], kj, 1.0);
+        for (j, kj) in k.iter().enumerate().take(last) {
+            y_new.axpy(tab.a[last][j], kj, 1.0);
         }
-        y_new += k[5];
-        Some((y_new.into(), k[5].into()))
+        y_new += k[last];
+        let mut q = [[0.0; N]; 3];
+        for (r, qr) in q.iter_mut().enumerate().take(tab.dense_rows) {
+            let mut v = SVector::<f64, N>::zeros();
+            for (j, kj) in k.iter().enumerate().take(st) {
+                v.axpy(tab.h[r][j], kj, 1.0);
+            }
+            *qr = v.into();
+        }
+        Some((y_new.into(), k[last].into(), q))
     }
 
     /// Takes one accepted step toward `t_end` (never past it), retrying rejected trials.
@@ -310,8 +585,9 @@ where
                 }
             };
             let trial = self.trial(f, &jac, hs);
-            self.stats.rhs_evals += 5;
-            let (y_new, err_vec) = trial.unwrap_or(([f64::NAN; N], [f64::NAN; N]));
+            self.stats.rhs_evals += self.method.stages() as u64 - 1;
+            let (y_new, err_vec, q) =
+                trial.unwrap_or(([f64::NAN; N], [f64::NAN; N], [[f64::NAN; N]; 3]));
             let mut err = 0.0;
             for i in 0..N {
                 let sk = self.scale(i, self.y[i], y_new[i]);
@@ -333,7 +609,8 @@ where
                 continue;
             }
             last_non_finite = false;
-            let fac = (self.opts.safety / libm::pow(err.max(1e-10), 0.25))
+            let expo = 1.0 / self.method.order() as f64;
+            let fac = (self.opts.safety / libm::pow(err.max(1e-10), expo))
                 .clamp(self.opts.fac_min, self.opts.fac_max);
             let h_new = h * fac;
             if err <= 1.0 {
@@ -344,6 +621,7 @@ where
                 self.t = t_new;
                 self.y = y_new;
                 self.f0 = f_new;
+                self.q = q;
                 let h_next = if self.rejected_last {
                     h_new.min(h)
                 } else {
@@ -364,10 +642,23 @@ where
         }
     }
 
-    /// Dense output of the last accepted step at time `t` (cubic Hermite on the step).
+    /// Dense output of the last accepted step at time `t`: cubic Hermite on the step for
+    /// RODAS4, the method's own interpolant for the others.
     pub fn dense(&self, t: f64) -> [f64; N] {
         if self.t == self.t_old {
             return self.y;
+        }
+        let rows = self.method.tableau().dense_rows;
+        if rows > 0 {
+            let th = (t - self.t_old) / (self.t - self.t_old);
+            let th1 = 1.0 - th;
+            let mut out = [0.0; N];
+            for (i, o) in out.iter_mut().enumerate() {
+                // (1−θ)y₀ + θ(y₁ + (1−θ)(q₀ + θ(q₁ + θq₂))), q₂ = 0 with two rows.
+                let inner = self.q[0][i] + th * (self.q[1][i] + th * self.q[2][i]);
+                *o = th1 * self.y_old[i] + th * (self.y[i] + th1 * inner);
+            }
+            return out;
         }
         hermite(
             self.t_old,
@@ -417,7 +708,7 @@ where
     }
 }
 
-/// Integrates from `(t0, y0)` to `t_end` with RODAS4 ([`Rodas`]), calling `on_step(t, &y)`
+/// Integrates from `(t0, y0)` to `t_end` with RODAS4 ([`Rodas::new`]), calling `on_step(t, &y)`
 /// after every accepted step; returns the final state and the counters.
 pub fn rodas_integrate<const N: usize, F, O>(
     f: F,
