@@ -56,6 +56,9 @@ fn method(name: &str) -> String {
         "dp45" => "DP45".into(),
         "rodas" => "RODAS4".into(),
         "rodas_fd" => "RODAS4 (FD Jacobian)".into(),
+        "rodas4p" => "Rodas4P".into(),
+        "rodas4p2" => "Rodas4P2".into(),
+        "rodas5p" => "Rodas5P".into(),
         other => other.to_uppercase(),
     }
 }

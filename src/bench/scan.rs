@@ -1,7 +1,9 @@
 //! Simulation timings: the 20 ms scan, the integrator rows, every paper scenario.
 
 use mirror_codegen::{Design, InterpretedDevice};
-use mirror_runtime::{simulate, Controller, Integrator, NoObserver, Plant, SimOptions, SimResult};
+use mirror_runtime::{
+    simulate, Controller, Integrator, NoObserver, Plant, RodasMethod, SimOptions, SimResult,
+};
 
 use super::measure::time_ms;
 use super::{IntegratorRow, SimBench};
@@ -180,14 +182,19 @@ pub(super) fn integrator_rows(reps: usize) -> Result<Vec<IntegratorRow>, String>
 /// and every measurement 0.
 fn unmeasured_row(c: &Config) -> IntegratorRow {
     IntegratorRow {
-        integrator: match c.integrator {
-            Integrator::Dp45 => "dp45",
-            Integrator::Rodas | Integrator::RodasFd => "rodas",
+        integrator: match c.integrator.rosenbrock() {
+            None => "dp45",
+            Some((m, _)) => match m {
+                RodasMethod::Rodas4 => "rodas",
+                RodasMethod::Rodas4P => "rodas4p",
+                RodasMethod::Rodas4P2 => "rodas4p2",
+                RodasMethod::Rodas5P => "rodas5p",
+            },
         },
-        jacobian: match c.integrator {
-            Integrator::Dp45 => "-",
-            Integrator::Rodas => "exact",
-            Integrator::RodasFd => "fd",
+        jacobian: match c.integrator.rosenbrock() {
+            None => "-",
+            Some((_, true)) => "exact",
+            Some((_, false)) => "fd",
         },
         default: is_default(c),
         rtol: mirror_runtime::Dp45Options::default().rtol * c.factor,

@@ -122,6 +122,16 @@ pub enum IntegratorKind {
     /// RODAS4, Rosenbrock (L-stable): the exact closed-loop Jacobian from the design's
     /// derivative programs, interpreted for a device file, compiled into a built-in's module.
     Rodas,
+    /// Rodas4P (Steinebach), Rosenbrock order 4 without RODAS4's order reduction on stiff
+    /// forced problems; the Jacobian as for `rodas`.
+    #[value(name = "rodas4p")]
+    Rodas4P,
+    /// Rodas4P2 (Steinebach), Rodas4P improved; the Jacobian as for `rodas`.
+    #[value(name = "rodas4p2")]
+    Rodas4P2,
+    /// Rodas5P (Steinebach), Rosenbrock order 5, 8 stages; the Jacobian as for `rodas`.
+    #[value(name = "rodas5p")]
+    Rodas5P,
 }
 
 impl IntegratorKind {
@@ -130,6 +140,9 @@ impl IntegratorKind {
         match self {
             IntegratorKind::Dp45 => mirror::runtime::Integrator::Dp45,
             IntegratorKind::Rodas => mirror::runtime::Integrator::Rodas,
+            IntegratorKind::Rodas4P => mirror::runtime::Integrator::Rodas4P,
+            IntegratorKind::Rodas4P2 => mirror::runtime::Integrator::Rodas4P2,
+            IntegratorKind::Rodas5P => mirror::runtime::Integrator::Rodas5P,
         }
     }
 }

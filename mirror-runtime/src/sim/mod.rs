@@ -4,7 +4,7 @@
 //! Allocation-free: traces go to an [`Observer`] at fixed output times (dense output), and the
 //! run returns a [`SimResult`] with metrics, the initial errors `z(0)` and a [`StopReason`].
 
-use crate::integrate::{Dp45Options, Stats};
+use crate::integrate::{Dp45Options, RodasMethod, Stats};
 pub use crate::law::MAX_CONTROLLER_STATES;
 
 mod run;
@@ -68,15 +68,64 @@ pub enum Integrator {
     /// RODAS4 with a finite-difference Jacobian even when the exact one is available (for
     /// comparison).
     RodasFd,
+    /// Rodas4P ([`RodasMethod::Rodas4P`]), the Jacobian as for [`Integrator::Rodas`].
+    Rodas4P,
+    /// Rodas4P with a finite-difference Jacobian.
+    Rodas4PFd,
+    /// Rodas4P2 ([`RodasMethod::Rodas4P2`]), the Jacobian as for [`Integrator::Rodas`].
+    Rodas4P2,
+    /// Rodas4P2 with a finite-difference Jacobian.
+    Rodas4P2Fd,
+    /// Rodas5P ([`RodasMethod::Rodas5P`]), order 5, the Jacobian as for
+    /// [`Integrator::Rodas`].
+    Rodas5P,
+    /// Rodas5P with a finite-difference Jacobian.
+    Rodas5PFd,
 }
 
 impl Integrator {
-    /// Stable name (`dp45`, `rodas`), as the CLI's `--integrator` takes it.
+    /// Every integrator, in declaration order.
+    pub const ALL: [Integrator; 9] = [
+        Integrator::Dp45,
+        Integrator::Rodas,
+        Integrator::RodasFd,
+        Integrator::Rodas4P,
+        Integrator::Rodas4PFd,
+        Integrator::Rodas4P2,
+        Integrator::Rodas4P2Fd,
+        Integrator::Rodas5P,
+        Integrator::Rodas5PFd,
+    ];
+
+    /// Stable name (`dp45`, `rodas`, `rodas_fd`, `rodas4p`, …), as the CLI's `--integrator`
+    /// takes it (the `_fd` variants aside).
     pub fn as_str(&self) -> &'static str {
         match self {
             Integrator::Dp45 => "dp45",
             Integrator::Rodas => "rodas",
             Integrator::RodasFd => "rodas_fd",
+            Integrator::Rodas4P => "rodas4p",
+            Integrator::Rodas4PFd => "rodas4p_fd",
+            Integrator::Rodas4P2 => "rodas4p2",
+            Integrator::Rodas4P2Fd => "rodas4p2_fd",
+            Integrator::Rodas5P => "rodas5p",
+            Integrator::Rodas5PFd => "rodas5p_fd",
+        }
+    }
+
+    /// The Rosenbrock method and whether the exact Jacobian is used when available; `None`
+    /// for DP45.
+    pub fn rosenbrock(&self) -> Option<(RodasMethod, bool)> {
+        match self {
+            Integrator::Dp45 => None,
+            Integrator::Rodas => Some((RodasMethod::Rodas4, true)),
+            Integrator::RodasFd => Some((RodasMethod::Rodas4, false)),
+            Integrator::Rodas4P => Some((RodasMethod::Rodas4P, true)),
+            Integrator::Rodas4PFd => Some((RodasMethod::Rodas4P, false)),
+            Integrator::Rodas4P2 => Some((RodasMethod::Rodas4P2, true)),
+            Integrator::Rodas4P2Fd => Some((RodasMethod::Rodas4P2, false)),
+            Integrator::Rodas5P => Some((RodasMethod::Rodas5P, true)),
+            Integrator::Rodas5PFd => Some((RodasMethod::Rodas5P, false)),
         }
     }
 }

@@ -478,12 +478,16 @@ where
             let exact =
                 |t: f64, y: &[f64; N], h: f64| loop_jacobian(plant, ctrl, reference, t, y, h);
             let fd = |_: f64, _: &[f64; N], _: f64| None;
-            let (t, y, s) = match opts.integrator {
-                Integrator::Dp45 => continuous(&mut run, Dp45::new(wide, 0.0, y0), f, fd, stop),
-                Integrator::Rodas => {
-                    continuous(&mut run, Rodas::new(wide, 0.0, y0), f, exact, stop)
+            let (t, y, s) = match opts.integrator.rosenbrock() {
+                None => continuous(&mut run, Dp45::new(wide, 0.0, y0), f, fd, stop),
+                Some((m, true)) => {
+                    let s = Rodas::with_method(m, wide, 0.0, y0);
+                    continuous(&mut run, s, f, exact, stop)
                 }
-                Integrator::RodasFd => continuous(&mut run, Rodas::new(wide, 0.0, y0), f, fd, stop),
+                Some((m, false)) => {
+                    let s = Rodas::with_method(m, wide, 0.0, y0);
+                    continuous(&mut run, s, f, fd, stop)
+                }
             };
             stop = s;
             xc_final[..nc].copy_from_slice(&y[3..]);
