@@ -237,6 +237,13 @@ fn rodas_integrator_runs_the_paper_scans_and_agrees_with_dp45() {
         1 + 6 * s + 5 * r,
         "compiled exact: {s} steps, {r} rejected, {rhs} rhs"
     );
+    // Rodas5P: 8 stages, 1 + 8 per accepted step + 7 per rejected one.
+    let (s, r, rhs) = counts(&simulate(&["--integrator", "rodas5p", "--period-ms", "5"]));
+    assert_eq!(
+        rhs,
+        1 + 8 * s + 7 * r,
+        "compiled exact Rodas5P: {s} steps, {r} rejected, {rhs} rhs"
+    );
     let bad = mirror(&["simulate", "--integrator", "euler"]);
     assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
 }

@@ -533,6 +533,12 @@ fn rectangular_design() -> Result<mirror_codegen::Design, String> {
     derive(&spec).map_err(|e| format!("{} design errors", e.len()))
 }
 
+/// The integrator rows alone ([`BenchReport::integrators`]), each simulation timed as the
+/// median of `run_repeats`.
+pub fn integrators_only(run_repeats: usize) -> Result<Vec<IntegratorRow>, String> {
+    integrator_rows(run_repeats)
+}
+
 /// The 20 ms scan of Fig. 6 alone (compiled, interpreted, and at 100× looser tolerances),
 /// medians of `run_repeats`: what `mirror bench --scan-only` prints, for scripts that time
 /// another tool on the same loop in the same run (`scripts/bench_scipy.py`).

@@ -58,6 +58,7 @@ fn method(name: &str) -> String {
         "rodas_fd" => "RODAS4 (FD Jacobian)".into(),
         "rodas4p" => "Rodas4P".into(),
         "rodas4p2" => "Rodas4P2".into(),
+        "rodas4p2_hermite" => "Rodas4P2 (Hermite dense output)".into(),
         "rodas5p" => "Rodas5P".into(),
         other => other.to_uppercase(),
     }

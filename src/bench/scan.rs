@@ -37,8 +37,12 @@ struct Config {
 /// The configurations measured: DP45 at the default tolerances (the default), 100× looser
 /// and 10× looser; RODAS with the finite-difference Jacobian at the two tolerances that
 /// bracket DP45's default accuracy with the 10 µs `h_max`; RODAS with the exact Jacobian,
-/// bounded by 10 µs and unbounded (the Hermite dense output serving the grid).
-const CONFIGS: [Config; 9] = {
+/// bounded by 10 µs and unbounded (the Hermite dense output serving the grid); Steinebach's
+/// Rodas4P, Rodas4P2 and Rodas5P (exact Jacobian) at rtol 1e-6 bounded by 10 µs and
+/// unbounded (their own dense output), the cheapest Rodas4P2 and Rodas5P settings found
+/// within max |θ − y_d| ≤ 1e-11 (`h_max` 14 and 18 µs), and Rodas4P2 with the Hermite dense
+/// output at 20 µs steps (the cheapest found with it).
+const CONFIGS: [Config; 18] = {
     const fn c(integrator: Integrator, factor: f64, h_max: f64) -> Config {
         Config {
             integrator,
@@ -57,6 +61,15 @@ const CONFIGS: [Config; 9] = {
         c(Integrator::Rodas, 100.0, INF),
         c(Integrator::Rodas, 10.0, INF),
         c(Integrator::Rodas, 3.0, INF),
+        c(Integrator::Rodas4P, 100.0, 1e-5),
+        c(Integrator::Rodas4P, 100.0, INF),
+        c(Integrator::Rodas4P2, 100.0, 1e-5),
+        c(Integrator::Rodas4P2, 100.0, INF),
+        c(Integrator::Rodas4P2, 3.0, 1.4e-5),
+        c(Integrator::Rodas4P2Hermite, 100.0, 2e-5),
+        c(Integrator::Rodas5P, 100.0, 1e-5),
+        c(Integrator::Rodas5P, 100.0, INF),
+        c(Integrator::Rodas5P, 10.0, 1.8e-5),
     ]
 };
 
@@ -187,6 +200,7 @@ fn unmeasured_row(c: &Config) -> IntegratorRow {
             Some((m, _)) => match m {
                 RodasMethod::Rodas4 => "rodas",
                 RodasMethod::Rodas4P => "rodas4p",
+                RodasMethod::Rodas4P2 if c.integrator.hermite_dense() => "rodas4p2_hermite",
                 RodasMethod::Rodas4P2 => "rodas4p2",
                 RodasMethod::Rodas5P => "rodas5p",
             },
@@ -287,8 +301,15 @@ mod tests {
     fn the_integrator_rows_measure_the_default_once_first() {
         assert!(is_default(&CONFIGS[0]));
         assert_eq!(CONFIGS.iter().filter(|c| is_default(c)).count(), 1);
-        // And both methods, RODAS with both Jacobians.
-        for i in [Integrator::Dp45, Integrator::Rodas, Integrator::RodasFd] {
+        // And every method, RODAS4 with both Jacobians.
+        for i in [
+            Integrator::Dp45,
+            Integrator::Rodas,
+            Integrator::RodasFd,
+            Integrator::Rodas4P,
+            Integrator::Rodas4P2,
+            Integrator::Rodas5P,
+        ] {
             assert!(CONFIGS.iter().any(|c| c.integrator == i), "{i:?}");
         }
     }

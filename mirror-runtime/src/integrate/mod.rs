@@ -1,5 +1,6 @@
 //! ODE integrators: adaptive Dormand–Prince 5(4) with dense output, the adaptive
-//! Rosenbrock method RODAS4 for stiff systems ([`Rodas`]), and fixed-step RK4.
+//! Rosenbrock methods for stiff systems ([`Rodas`]: RODAS4, Rodas4P, Rodas4P2, Rodas5P, see
+//! [`RodasMethod`]), and fixed-step RK4.
 //!
 //! All work on `[f64; N]` states with a right-hand side `FnMut(t, &y) -> dy/dt`, never
 //! allocate, and count accepted steps, rejected steps, RHS and Jacobian evaluations in

@@ -337,7 +337,8 @@ where
 /// that is N + 1 RHS evaluations, counted in [`Stats::rhs_evals`] and once in
 /// [`Stats::jacobian_evals`]. `f(t_new, y_new)` of an accepted step is the next step's first
 /// stage. The dense output is the cubic Hermite interpolant for RODAS4 (third order, as
-/// RODAS's own) and the method's own (stiffly accurate) interpolant for the others.
+/// RODAS's own) and the method's own (stiffly accurate) interpolant for the others, or
+/// Hermite for them too ([`Rodas::with_hermite_dense`]).
 ///
 /// Step control uses the options of [`Dp45Options`] (tolerances, `h_init`, `h_min`,
 /// `h_max`, `max_steps`, `safety`, `fac_min`, `fac_max`; `beta` is not used): the error
@@ -347,6 +348,7 @@ where
 pub struct Rodas<const N: usize> {
     opts: Dp45Options<N>,
     method: RodasMethod,
+    hermite: bool,
     t: f64,
     y: [f64; N],
     f0: [f64; N],
@@ -376,6 +378,7 @@ where
         Self {
             opts,
             method,
+            hermite: method.tableau().dense_rows == 0,
             t: t0,
             y: y0,
             f0: [0.0; N],
@@ -393,6 +396,19 @@ where
     /// The method.
     pub fn method(&self) -> RodasMethod {
         self.method
+    }
+
+    /// The same stepper with the cubic Hermite dense output (`true`, RODAS4's) or the
+    /// method's own (`false`; RODAS4 has none and keeps Hermite). Either serves the same
+    /// steps: only [`Rodas::dense`] changes.
+    pub fn with_hermite_dense(mut self, hermite: bool) -> Self {
+        self.hermite = hermite || self.method.tableau().dense_rows == 0;
+        self
+    }
+
+    /// Whether [`Rodas::dense`] is the cubic Hermite interpolant.
+    pub fn hermite_dense(&self) -> bool {
+        self.hermite
     }
 
     /// Current time.
@@ -643,13 +659,13 @@ where
     }
 
     /// Dense output of the last accepted step at time `t`: cubic Hermite on the step for
-    /// RODAS4, the method's own interpolant for the others.
+    /// RODAS4 (and with [`Rodas::with_hermite_dense`]), the method's own interpolant for the
+    /// others.
     pub fn dense(&self, t: f64) -> [f64; N] {
         if self.t == self.t_old {
             return self.y;
         }
-        let rows = self.method.tableau().dense_rows;
-        if rows > 0 {
+        if !self.hermite {
             let th = (t - self.t_old) / (self.t - self.t_old);
             let th1 = 1.0 - th;
             let mut out = [0.0; N];
@@ -1031,18 +1047,26 @@ mod tests {
     fn every_method_has_an_accurate_dense_output() {
         let mut f = |_t: f64, y: &[f64; 2]| [y[1], -y[0]];
         for m in METHODS {
-            let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
-            let mut s = Rodas::with_method(m, opts, 0.0, [1.0, 0.0]);
-            let mut worst: f64 = 0.0;
-            while s.t() < 6.0 {
-                let info = s.step(&mut f, 6.0).unwrap();
-                for k in 0..=4 {
-                    let t = info.t_old + (info.t_new - info.t_old) * k as f64 / 4.0;
-                    worst = worst.max((s.dense(t)[0] - libm::cos(t)).abs());
+            let mut stats = Vec::new();
+            for hermite in [false, true] {
+                let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
+                let mut s =
+                    Rodas::with_method(m, opts, 0.0, [1.0, 0.0]).with_hermite_dense(hermite);
+                assert_eq!(s.hermite_dense(), hermite || m == RodasMethod::Rodas4);
+                let mut worst: f64 = 0.0;
+                while s.t() < 6.0 {
+                    let info = s.step(&mut f, 6.0).unwrap();
+                    for k in 0..=4 {
+                        let t = info.t_old + (info.t_new - info.t_old) * k as f64 / 4.0;
+                        worst = worst.max((s.dense(t)[0] - libm::cos(t)).abs());
+                    }
                 }
+                assert!(worst < 1e-7, "{m:?} hermite {hermite}: {worst}");
+                assert_eq!(s.method(), m);
+                stats.push(s.stats());
             }
-            assert!(worst < 1e-7, "{m:?}: {worst}");
-            assert_eq!(s.method(), m);
+            // The dense output does not change the steps.
+            assert_eq!(stats[0], stats[1], "{m:?}");
         }
     }
 }

@@ -76,6 +76,9 @@ pub enum Integrator {
     Rodas4P2,
     /// Rodas4P2 with a finite-difference Jacobian.
     Rodas4P2Fd,
+    /// Rodas4P2 with the cubic Hermite dense output instead of its own (the same steps;
+    /// on the 20 ms scan's 10 µs grid the more accurate of the two, `mirror bench`).
+    Rodas4P2Hermite,
     /// Rodas5P ([`RodasMethod::Rodas5P`]), order 5, the Jacobian as for
     /// [`Integrator::Rodas`].
     Rodas5P,
@@ -85,7 +88,7 @@ pub enum Integrator {
 
 impl Integrator {
     /// Every integrator, in declaration order.
-    pub const ALL: [Integrator; 9] = [
+    pub const ALL: [Integrator; 10] = [
         Integrator::Dp45,
         Integrator::Rodas,
         Integrator::RodasFd,
@@ -93,6 +96,7 @@ impl Integrator {
         Integrator::Rodas4PFd,
         Integrator::Rodas4P2,
         Integrator::Rodas4P2Fd,
+        Integrator::Rodas4P2Hermite,
         Integrator::Rodas5P,
         Integrator::Rodas5PFd,
     ];
@@ -108,6 +112,7 @@ impl Integrator {
             Integrator::Rodas4PFd => "rodas4p_fd",
             Integrator::Rodas4P2 => "rodas4p2",
             Integrator::Rodas4P2Fd => "rodas4p2_fd",
+            Integrator::Rodas4P2Hermite => "rodas4p2_hermite",
             Integrator::Rodas5P => "rodas5p",
             Integrator::Rodas5PFd => "rodas5p_fd",
         }
@@ -124,9 +129,19 @@ impl Integrator {
             Integrator::Rodas4PFd => Some((RodasMethod::Rodas4P, false)),
             Integrator::Rodas4P2 => Some((RodasMethod::Rodas4P2, true)),
             Integrator::Rodas4P2Fd => Some((RodasMethod::Rodas4P2, false)),
+            Integrator::Rodas4P2Hermite => Some((RodasMethod::Rodas4P2, true)),
             Integrator::Rodas5P => Some((RodasMethod::Rodas5P, true)),
             Integrator::Rodas5PFd => Some((RodasMethod::Rodas5P, false)),
         }
+    }
+
+    /// Whether a Rosenbrock method's dense output is the cubic Hermite interpolant (RODAS4's
+    /// always, [`Integrator::Rodas4P2Hermite`]) rather than the method's own.
+    pub fn hermite_dense(&self) -> bool {
+        matches!(
+            self,
+            Integrator::Rodas | Integrator::RodasFd | Integrator::Rodas4P2Hermite
+        )
     }
 }
 

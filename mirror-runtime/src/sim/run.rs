@@ -480,13 +480,14 @@ where
             let fd = |_: f64, _: &[f64; N], _: f64| None;
             let (t, y, s) = match opts.integrator.rosenbrock() {
                 None => continuous(&mut run, Dp45::new(wide, 0.0, y0), f, fd, stop),
-                Some((m, true)) => {
-                    let s = Rodas::with_method(m, wide, 0.0, y0);
-                    continuous(&mut run, s, f, exact, stop)
-                }
-                Some((m, false)) => {
-                    let s = Rodas::with_method(m, wide, 0.0, y0);
-                    continuous(&mut run, s, f, fd, stop)
+                Some((m, exact_jacobian)) => {
+                    let hermite = opts.integrator.hermite_dense();
+                    let s = Rodas::with_method(m, wide, 0.0, y0).with_hermite_dense(hermite);
+                    if exact_jacobian {
+                        continuous(&mut run, s, f, exact, stop)
+                    } else {
+                        continuous(&mut run, s, f, fd, stop)
+                    }
                 }
             };
             stop = s;
