@@ -222,3 +222,56 @@ fn sampled_data_rk4_and_dp45_track() {
         assert!(!res.metrics.barrier_violated);
     }
 }
+
+/// Every integrator of the continuous loop (`Integrator::ALL`: DP45 and the Rosenbrock
+/// methods, exact-Jacobian variants falling back to finite differences on this model) runs
+/// the 20 ms scan to the same θ on the output grid.
+#[test]
+fn every_integrator_tracks_the_scan_alike() {
+    use mirror_runtime::Integrator;
+    let (m, c) = setup();
+    let r = Scan::new(2.5 * DEG, 20e-3);
+    let run = |i: Integrator| {
+        let mut o = opts(20e-3, Start::Precharge);
+        o.integrator = i;
+        let mut th = Vec::new();
+        let res = simulate(&m, &c, &r, &o, &mut |s: &mirror_runtime::Sample| {
+            th.push(s.theta)
+        })
+        .unwrap();
+        (res, th)
+    };
+    let (_, th_dp) = run(Integrator::Dp45);
+    for i in Integrator::ALL {
+        let (res, th) = run(i);
+        report(i.as_str(), &res);
+        assert_eq!(res.stop_reason, StopReason::Completed, "{}", i.as_str());
+        let st = res.metrics.stats;
+        match i.rosenbrock() {
+            None => assert_eq!(st.jacobian_evals, 0),
+            Some((method, _)) => {
+                assert_eq!(st.jacobian_evals, st.accepted, "{}: {st:?}", i.as_str());
+                // At least s evaluations per accepted step and s − 1 per rejected one.
+                let s = method.stages() as u64;
+                assert!(st.rhs_evals > s * st.accepted + (s - 1) * st.rejected);
+            }
+        }
+        assert!(
+            res.metrics.max_abs_error < 1e-9,
+            "{}: {}",
+            i.as_str(),
+            res.metrics.max_abs_error
+        );
+        assert_eq!(th.len(), th_dp.len(), "{}", i.as_str());
+        let worst = th
+            .iter()
+            .zip(&th_dp)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-9,
+            "{}: θ differs from DP45's by {worst}",
+            i.as_str()
+        );
+    }
+}
