@@ -1,5 +1,6 @@
 //! ODE integrators: adaptive Dormand–Prince 5(4) with dense output, the adaptive
-//! Rosenbrock method RODAS4 for stiff systems ([`Rodas`]), and fixed-step RK4.
+//! Rosenbrock methods for stiff systems ([`Rodas`]: RODAS4, Rodas4P, Rodas4P2, Rodas5P, see
+//! [`RodasMethod`]), and fixed-step RK4.
 //!
 //! All work on `[f64; N]` states with a right-hand side `FnMut(t, &y) -> dy/dt`, never
 //! allocate, and count accepted steps, rejected steps, RHS and Jacobian evaluations in
@@ -16,7 +17,7 @@ use nalgebra::{SMatrix, SVector};
 
 pub use dp45::{dp45_integrate, Dp45, Dp45Options, StepInfo};
 pub use rk4::{rk4_integrate, rk4_step, rk4_step_with};
-pub use rodas::{rodas_integrate, Rodas};
+pub use rodas::{rodas_integrate, Rodas, RodasMethod};
 
 /// Work counters of an integration.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
