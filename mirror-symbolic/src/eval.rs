@@ -54,7 +54,8 @@ impl Kind {
     }
 }
 
-/// A run of independent instructions of one [`Kind`]: `start..end` of that kind's array.
+/// A run of instructions of one [`Kind`], each after those computing its operands:
+/// `start..end` of that kind's array.
 #[derive(Clone, Copy, Debug)]
 struct Run {
     kind: Kind,
@@ -78,6 +79,47 @@ struct Code {
 }
 
 impl Code {
+    /// Runs the block's runs on the register file `s` (`coeffs`: the `Poly` coefficients).
+    /// Not inlined: one copy of the loop, laid out once, whatever calls it.
+    #[inline(never)]
+    fn run(&self, s: &mut [f64], coeffs: &[f64]) {
+        for run in &self.runs {
+            let (a, b) = (run.start as usize, run.end as usize);
+            match run.kind {
+                Kind::Add => {
+                    for &[d, x, y] in &self.bin[a..b] {
+                        s[d as usize] = s[x as usize] + s[y as usize];
+                    }
+                }
+                Kind::Sub => {
+                    for &[d, x, y] in &self.bin[a..b] {
+                        s[d as usize] = s[x as usize] - s[y as usize];
+                    }
+                }
+                Kind::Mul => {
+                    for &[d, x, y] in &self.bin[a..b] {
+                        s[d as usize] = s[x as usize] * s[y as usize];
+                    }
+                }
+                Kind::Div => {
+                    for &[d, x, y] in &self.bin[a..b] {
+                        s[d as usize] = s[x as usize] / s[y as usize];
+                    }
+                }
+                Kind::Neg => {
+                    for &[d, x] in &self.neg[a..b] {
+                        s[d as usize] = -s[x as usize];
+                    }
+                }
+                Kind::Other => {
+                    for ins in &self.other[a..b] {
+                        other(s, coeffs, ins);
+                    }
+                }
+            }
+        }
+    }
+
     /// The number of instructions executed per call.
     #[cfg(test)]
     fn len(&self) -> usize {
@@ -118,11 +160,15 @@ fn writes(ins: &Ins) -> impl Iterator<Item = u32> {
 }
 
 /// Groups a block's instructions (in program order, each slot written once) into runs of
-/// one kind by list scheduling: of the instructions whose operands are all computed, the
-/// kind with the most is emitted next, all of them as one run, in program order (ties go
-/// to the earlier [`Kind`]). The instructions of a run are independent of each other, and
-/// each reads only slots written by earlier runs, so every instruction computes exactly
-/// the IEEE operation it did in program order: the values are bit-identical.
+/// one kind by list scheduling. The kinds take turns in a fixed cycle (add, sub, mul, div,
+/// neg, other): the next kind in the cycle with an instruction whose operands are all
+/// computed is emitted as one run, with those instructions in program order, then the
+/// instructions of that kind that they make ready, and so on (a chain of multiplications is
+/// one run). Every instruction comes after the instructions that compute its operands, in
+/// its run or an earlier one, so it computes exactly the IEEE operation it did in program
+/// order: the values are bit-identical. (Taking turns gave the fastest loop of the
+/// heuristics tried on the rectangular law: fewer runs than emitting the kind with the most
+/// ready instructions first, once chains are allowed.)
 fn schedule(ins: &[Ins], outputs: Vec<u32>) -> Code {
     let mut producer: BTreeMap<u32, usize> = BTreeMap::new();
     for (i, x) in ins.iter().enumerate() {
@@ -152,26 +198,50 @@ fn schedule(ins: &[Ins], outputs: Vec<u32>) -> Code {
         outputs,
         ..Code::default()
     };
+    // The kinds in a fixed cycle; `next` is where the search for a ready kind starts.
+    let cycle = [
+        Kind::Add,
+        Kind::Sub,
+        Kind::Mul,
+        Kind::Div,
+        Kind::Neg,
+        Kind::Other,
+    ];
+    let mut next = 0;
     loop {
-        let best = ready
-            .iter()
-            .filter(|(_, v)| !v.is_empty())
-            .max_by(|a, b| a.1.len().cmp(&b.1.len()).then(b.0.cmp(a.0)))
-            .map(|(&k, _)| k);
-        let Some(kind) = best else { break };
-        let batch = std::mem::take(ready.get_mut(&kind).expect("kind is ready"));
+        let best = (0..cycle.len())
+            .map(|k| (next + k) % cycle.len())
+            .find(|&c| ready.get(&cycle[c]).is_some_and(|v| !v.is_empty()));
+        let Some(c) = best else { break };
+        next = (c + 1) % cycle.len();
+        let kind = cycle[c];
         let start = match kind {
             Kind::Neg => code.neg.len(),
             Kind::Other => code.other.len(),
             _ => code.bin.len(),
         };
-        for &i in &batch {
-            match ins[i] {
-                Ins::Add(d, a, b) | Ins::Sub(d, a, b) | Ins::Mul(d, a, b) | Ins::Div(d, a, b) => {
-                    code.bin.push([d, a, b])
+        loop {
+            let batch = std::mem::take(ready.get_mut(&kind).expect("kind is ready"));
+            if batch.is_empty() {
+                break;
+            }
+            for &i in &batch {
+                match ins[i] {
+                    Ins::Add(d, a, b)
+                    | Ins::Sub(d, a, b)
+                    | Ins::Mul(d, a, b)
+                    | Ins::Div(d, a, b) => code.bin.push([d, a, b]),
+                    Ins::Neg(d, a) => code.neg.push([d, a]),
+                    other => code.other.push(other),
                 }
-                Ins::Neg(d, a) => code.neg.push([d, a]),
-                other => code.other.push(other),
+            }
+            for &i in &batch {
+                for &u in &users[i] {
+                    waiting[u] -= 1;
+                    if waiting[u] == 0 {
+                        ready.entry(Kind::of(&ins[u])).or_default().insert(u);
+                    }
+                }
             }
         }
         let end = match kind {
@@ -184,14 +254,6 @@ fn schedule(ins: &[Ins], outputs: Vec<u32>) -> Code {
             start: to_u32(start),
             end: to_u32(end),
         });
-        for &i in &batch {
-            for &u in &users[i] {
-                waiting[u] -= 1;
-                if waiting[u] == 0 {
-                    ready.entry(Kind::of(&ins[u])).or_default().insert(u);
-                }
-            }
-        }
     }
     debug_assert_eq!(
         code.bin.len() + code.neg.len() + code.other.len(),
@@ -619,42 +681,7 @@ impl Evaluator {
         let s = &mut self.slots[..];
         s[..inputs.len()].copy_from_slice(inputs);
         let code = &self.blocks[chosen];
-        let coeffs = &self.coeffs[..];
-        for run in &code.runs {
-            let (a, b) = (run.start as usize, run.end as usize);
-            match run.kind {
-                Kind::Add => {
-                    for &[d, x, y] in &code.bin[a..b] {
-                        s[d as usize] = s[x as usize] + s[y as usize];
-                    }
-                }
-                Kind::Sub => {
-                    for &[d, x, y] in &code.bin[a..b] {
-                        s[d as usize] = s[x as usize] - s[y as usize];
-                    }
-                }
-                Kind::Mul => {
-                    for &[d, x, y] in &code.bin[a..b] {
-                        s[d as usize] = s[x as usize] * s[y as usize];
-                    }
-                }
-                Kind::Div => {
-                    for &[d, x, y] in &code.bin[a..b] {
-                        s[d as usize] = s[x as usize] / s[y as usize];
-                    }
-                }
-                Kind::Neg => {
-                    for &[d, x] in &code.neg[a..b] {
-                        s[d as usize] = -s[x as usize];
-                    }
-                }
-                Kind::Other => {
-                    for ins in &code.other[a..b] {
-                        other(s, coeffs, ins);
-                    }
-                }
-            }
-        }
+        code.run(s, &self.coeffs);
         for (o, &slot) in out.iter_mut().zip(&code.outputs) {
             *o = s[slot as usize];
         }

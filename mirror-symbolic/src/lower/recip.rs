@@ -11,18 +11,21 @@ use crate::program::{Block, Let, Op, Operand};
 /// - when two or more live lets divide by the same register or input `d`, `r = 1 / d` is
 ///   computed once, at the first of them, and each `x / d` becomes `x · r` (an existing
 ///   live `1 / d` is that reciprocal);
-/// - a divisor used once keeps its quotient; literal and named-constant divisors are left
+/// - a divisor that is a product `p · q` whose factors' reciprocals are already computed
+///   (p = q included: a square) gets its reciprocal as `(1/p) · (1/q)`, a multiplication
+///   instead of a division, whether it is shared or not;
+/// - any other divisor used once keeps its quotient; literal and named-constant divisors are left
 ///   alone (the graph already scales by a literal's reciprocal, and a quotient of
 ///   constants is a constant let, folded once).
 ///
 /// A division costs several multiplications' throughput (about 4–5 cycles each against
 /// one on current x86 and Arm cores), and the backstepping laws divide many terms by the
-/// same gap, barrier or `sin θ`. The product is within 1.5 ulp of the exact quotient (two
-/// roundings instead of one), unless `1/d` overflows or is subnormal, that is unless |d|
+/// same gap, barrier or `sin θ`, and by their squares. The product is within 1.5 ulp of the
+/// exact quotient (two roundings instead of one; 2.5 ulp through a product of reciprocals), unless `1/d` overflows or is subnormal, that is unless |d|
 /// lies outside about [2⁻¹⁰²², 2¹⁰²²] (f64) or [2⁻¹²⁶, 2¹²⁶] (f32). The decision is per
 /// block: a value that two programs compute (u in the controller and in its gradient,
 /// which divides by the same divisors more often) may differ between them by that
-/// rounding. Dead lets are copied unchanged.
+/// rounding. Lets left without a use are dropped.
 pub fn share_reciprocals(block: &Block) -> Block {
     let live = crate::eval::live_lets(block);
     let divisor = |o: Operand| matches!(o, Operand::Reg(_) | Operand::Input(_));
@@ -50,21 +53,42 @@ pub fn share_reciprocals(block: &Block) -> Block {
         out.push(Let { dst, op });
         dst
     };
+    // The (old) product lets, for 1/(p·q) = (1/p)·(1/q).
+    let products: HashMap<u32, (Operand, Operand)> = block
+        .lets
+        .iter()
+        .filter_map(|l| match l.op {
+            Op::Mul(p, q) => Some((l.dst, (p, q))),
+            _ => None,
+        })
+        .collect();
     for (l, &is_live) in block.lets.iter().zip(&live) {
         if let (Op::Div(a, d), true) = (&l.op, is_live) {
             let k = key(*d);
-            if divisor(*d) && uses.get(&k).is_some_and(|&n| n >= 2) {
-                let r = match recip.get(&k) {
-                    Some(&r) => r,
-                    None => {
-                        let r = Operand::Reg(push(
-                            &mut out,
-                            Op::Div(Operand::Const(1.0), re(&map, *d)),
-                        ));
+            let r = match recip.get(&k) {
+                Some(&r) => Some(r),
+                None => {
+                    let factors = match d {
+                        Operand::Reg(rd) => products
+                            .get(rd)
+                            .and_then(|&(p, q)| Some((*recip.get(&key(p))?, *recip.get(&key(q))?))),
+                        _ => None,
+                    };
+                    let r = if let Some((rp, rq)) = factors {
+                        Some(Operand::Reg(push(&mut out, Op::Mul(rp, rq))))
+                    } else if divisor(*d) && uses.get(&k).is_some_and(|&n| n >= 2) {
+                        let one = Operand::Const(1.0);
+                        Some(Operand::Reg(push(&mut out, Op::Div(one, re(&map, *d)))))
+                    } else {
+                        None
+                    };
+                    if let Some(r) = r {
                         recip.insert(k, r);
-                        r
                     }
-                };
+                    r
+                }
+            };
+            if let Some(r) = r {
                 let v = if *a == Operand::Const(1.0) {
                     r
                 } else {
@@ -82,9 +106,42 @@ pub fn share_reciprocals(block: &Block) -> Block {
         }
     }
     let outputs = block.outputs.iter().map(|&o| re(&map, o)).collect();
-    Block {
+    without_dead_lets(&Block {
         lets: out,
         outputs,
+        fused_calls: block.fused_calls,
+    })
+}
+
+/// `block` without the lets no output depends on (a product whose only use was as a
+/// divisor, once its reciprocal comes from its factors), registers renumbered in order.
+fn without_dead_lets(block: &Block) -> Block {
+    let live = crate::eval::live_lets(block);
+    if live.iter().all(|&l| l) {
+        return block.clone();
+    }
+    let mut map: HashMap<u32, Operand> = HashMap::new();
+    let re = |map: &HashMap<u32, Operand>, o: Operand| match o {
+        Operand::Reg(r) => map[&r],
+        o => o,
+    };
+    let mut lets: Vec<Let> = Vec::with_capacity(block.lets.len());
+    let mut next = 0;
+    for (l, &is_live) in block.lets.iter().zip(&live) {
+        if !is_live {
+            continue;
+        }
+        let op = l.op.map_operands(|o| re(&map, o));
+        for i in 0..op.results() {
+            map.insert(l.dst + i, Operand::Reg(next + i));
+        }
+        let results = op.results();
+        lets.push(Let { dst: next, op });
+        next += results;
+    }
+    Block {
+        outputs: block.outputs.iter().map(|&o| re(&map, o)).collect(),
+        lets,
         fused_calls: block.fused_calls,
     }
 }
@@ -154,6 +211,27 @@ mod tests {
             assert_eq!(l.dst, next, "{:?}", shared.fallback.lets);
             next += l.op.results();
         }
+    }
+
+    #[test]
+    fn a_squared_divisor_takes_the_square_of_its_reciprocal() {
+        let (shared, plain) = lowered("x / y + sin(x) / y + cos(x) / (y * y) + x / (y * y * y)");
+        assert_eq!((divisions(&plain), divisions(&shared)), (4, 1));
+        // y² and y³ are no longer computed: only their reciprocals, from 1/y.
+        let muls = |p: &Program| {
+            p.fallback
+                .lets
+                .iter()
+                .filter(|l| {
+                    matches!(
+                        l.op,
+                        Op::Mul(Operand::Input(1), _) | Op::Mul(_, Operand::Input(1))
+                    )
+                })
+                .count()
+        };
+        assert_eq!(muls(&shared), 0, "{:?}", shared.fallback.lets);
+        agree(&shared, &plain);
     }
 
     #[test]
