@@ -11,21 +11,23 @@ use crate::program::{Block, Let, Op, Operand};
 /// - when two or more live lets divide by the same register or input `d`, `r = 1 / d` is
 ///   computed once, at the first of them, and each `x / d` becomes `x · r` (an existing
 ///   live `1 / d` is that reciprocal);
-/// - a divisor that is a product `p · q` whose factors' reciprocals are already computed
-///   (p = q included: a square) gets its reciprocal as `(1/p) · (1/q)`, a multiplication
-///   instead of a division, whether it is shared or not;
-/// - any other divisor used once keeps its quotient; literal and named-constant divisors are left
-///   alone (the graph already scales by a literal's reciprocal, and a quotient of
-///   constants is a constant let, folded once).
+/// - a divisor that is a product `p · q` whose factors have reciprocals (computed already,
+///   or computed here because the block divides by them too; p = q included: a square)
+///   gets its reciprocal as `(1/p) · (1/q)`, a multiplication instead of a division,
+///   whether it is shared or not;
+/// - any other divisor used once keeps its quotient, unless it is a factor of such a
+///   product divisor (its reciprocal then serves both);
+/// - literal and named-constant divisors are left alone (the graph already scales by a
+///   literal's reciprocal, and a quotient of constants is a constant let, folded once).
 ///
 /// A division costs several multiplications' throughput (about 4–5 cycles each against
 /// one on current x86 and Arm cores), and the backstepping laws divide many terms by the
-/// same gap, barrier or `sin θ`, and by their squares. The product is within 1.5 ulp of the
-/// exact quotient (two roundings instead of one; 2.5 ulp through a product of reciprocals), unless `1/d` overflows or is subnormal, that is unless |d|
-/// lies outside about [2⁻¹⁰²², 2¹⁰²²] (f64) or [2⁻¹²⁶, 2¹²⁶] (f32). The decision is per
-/// block: a value that two programs compute (u in the controller and in its gradient,
-/// which divides by the same divisors more often) may differ between them by that
-/// rounding. Lets left without a use are dropped.
+/// same gap, barrier or `sin θ`, and by their squares. A rewritten quotient is within
+/// 1.5 ulp of the exact one (2.5 ulp through a product of reciprocals) unless `1/d`
+/// overflows or is subnormal, that is unless |d| lies outside about [2⁻¹⁰²², 2¹⁰²²] (f64)
+/// or [2⁻¹²⁶, 2¹²⁶] (f32). The decision is per block: a value that two programs compute (u
+/// in the controller and in its gradient, which divides by the same divisors more often)
+/// may differ between them by that rounding. Lets left without a use are dropped.
 pub fn share_reciprocals(block: &Block) -> Block {
     let live = crate::eval::live_lets(block);
     let divisor = |o: Operand| matches!(o, Operand::Reg(_) | Operand::Input(_));
@@ -37,7 +39,7 @@ pub fn share_reciprocals(block: &Block) -> Block {
             }
         }
     }
-    if uses.values().all(|&n| n < 2) {
+    if uses.is_empty() {
         return block.clone();
     }
     let mut out: Vec<Let> = Vec::with_capacity(block.lets.len() + uses.len());
@@ -62,21 +64,52 @@ pub fn share_reciprocals(block: &Block) -> Block {
             _ => None,
         })
         .collect();
+    // The factors of product divisors: their reciprocals serve the product's too.
+    let factors_of_divisors: std::collections::BTreeSet<Key> = uses
+        .keys()
+        .filter_map(|k| match k {
+            Key::Reg(r) => products.get(r),
+            _ => None,
+        })
+        .flat_map(|&(p, q)| [key(p), key(q)])
+        .collect();
     for (l, &is_live) in block.lets.iter().zip(&live) {
         if let (Op::Div(a, d), true) = (&l.op, is_live) {
             let k = key(*d);
             let r = match recip.get(&k) {
                 Some(&r) => Some(r),
                 None => {
+                    // A factor has a reciprocal when one is computed already, or when
+                    // the block divides by it as well (then it is computed here, earlier).
+                    let has = |recip: &BTreeMap<Key, Operand>, f: Operand| {
+                        recip.contains_key(&key(f)) || (divisor(f) && uses.contains_key(&key(f)))
+                    };
                     let factors = match d {
                         Operand::Reg(rd) => products
                             .get(rd)
-                            .and_then(|&(p, q)| Some((*recip.get(&key(p))?, *recip.get(&key(q))?))),
+                            .copied()
+                            .filter(|&(p, q)| has(&recip, p) && has(&recip, q)),
                         _ => None,
                     };
+                    let factors = factors.map(|(p, q)| {
+                        let mut rec = |f: Operand| match recip.get(&key(f)) {
+                            Some(&r) => r,
+                            None => {
+                                let one = Operand::Const(1.0);
+                                let r = Operand::Reg(push(&mut out, Op::Div(one, re(&map, f))));
+                                recip.insert(key(f), r);
+                                r
+                            }
+                        };
+                        let rp = rec(p);
+                        (rp, rec(q))
+                    });
                     let r = if let Some((rp, rq)) = factors {
                         Some(Operand::Reg(push(&mut out, Op::Mul(rp, rq))))
-                    } else if divisor(*d) && uses.get(&k).is_some_and(|&n| n >= 2) {
+                    } else if divisor(*d)
+                        && (uses.get(&k).is_some_and(|&n| n >= 2)
+                            || factors_of_divisors.contains(&k))
+                    {
                         let one = Operand::Const(1.0);
                         Some(Operand::Reg(push(&mut out, Op::Div(one, re(&map, *d)))))
                     } else {
@@ -232,6 +265,15 @@ mod tests {
         };
         assert_eq!(muls(&shared), 0, "{:?}", shared.fallback.lets);
         agree(&shared, &plain);
+        // The same with each quotient once, in either order: 1/y is computed for the first.
+        for src in [
+            "cos(x) / (y * y) + sin(x) / y",
+            "sin(x) / y + cos(x) / (y * y)",
+        ] {
+            let (shared, plain) = lowered(src);
+            assert_eq!((divisions(&plain), divisions(&shared)), (2, 1), "{src}");
+            agree(&shared, &plain);
+        }
     }
 
     #[test]
