@@ -118,6 +118,8 @@ pub struct Ops {
     pub calls: Vec<(String, usize)>,
     /// Transcendental calls removed by call fusion.
     pub fused: usize,
+    /// Divisions (run time; those on constants alone are folded).
+    pub divisions: usize,
 }
 
 impl Ops {
@@ -128,6 +130,7 @@ impl Ops {
             transcendental: c.transcendental(),
             calls: c.calls.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
             fused: c.fused,
+            divisions: c.div,
         }
     }
 
@@ -147,6 +150,7 @@ impl Ops {
             "arithmetic": self.arithmetic,
             "transcendental": self.transcendental,
             "fused_calls": self.fused,
+            "divisions": self.divisions,
             "calls": calls,
         })
     }
@@ -225,6 +229,8 @@ pub struct OrderRow {
 pub struct Naive {
     /// Op count of the CSE'd closed-form block.
     pub cse_ops: Ops,
+    /// Its run-time divisions lowered again without the reciprocal sharing.
+    pub divisions_unshared: usize,
     /// Tree-expanded op count predicted from the CSE'd block (every register recomputed at
     /// every use).
     pub unfolded_ops_estimate: f64,

@@ -53,6 +53,28 @@ pub fn unfolded_ops(block: &Block) -> f64 {
 /// sin and cos, and the quotient of its halves tan again. Returns a program with that block
 /// only.
 pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String> {
+    let opts = LowerOptions {
+        cse: false,
+        accuracy_rewrites: true,
+        fuse: false,
+        reciprocals: false,
+    };
+    relower(program, block, &opts)
+}
+
+/// The run-time divisions of `block` lowered again with CSE and call fusion but without
+/// the reciprocal sharing (`LowerOptions::reciprocals`): the divisions that pass saves.
+pub fn unshared_divisions(program: &Program, block: &Block) -> Result<usize, String> {
+    let opts = LowerOptions {
+        reciprocals: false,
+        ..LowerOptions::default()
+    };
+    Ok(relower(program, block, &opts)?.fallback.op_counts().div)
+}
+
+/// `block` of `program` turned back into a graph (registers become nodes; a `sin_cos`
+/// becomes sin and cos) and lowered with `opts`; a program with that block only.
+fn relower(program: &Program, block: &Block, opts: &LowerOptions) -> Result<Program, String> {
     let mut g = Graph::new();
     let syms: Vec<_> = program.inputs.iter().map(|n| g.symbol(n)).collect();
     let ins: Vec<_> = syms.iter().map(|&s| g.sym(s)).collect();
@@ -136,13 +158,7 @@ pub fn naive_program(program: &Program, block: &Block) -> Result<Program, String
         outs.push((name.clone(), node(&mut g, &regs, o)?));
     }
     let inputs: Vec<(String, _)> = program.inputs.iter().cloned().zip(syms).collect();
-    let opts = LowerOptions {
-        cse: false,
-        accuracy_rewrites: true,
-        fuse: false,
-        reciprocals: false,
-    };
-    lower(&mut g, &inputs, &outs, &[], &opts).map_err(|e| e.to_string())
+    lower(&mut g, &inputs, &outs, &[], opts).map_err(|e| e.to_string())
 }
 
 pub(super) fn naive_baseline(
@@ -166,9 +182,11 @@ pub(super) fn naive_baseline(
     });
     let est = unfolded_ops(&prog.fallback);
     let cse_ops = Ops::of(&prog.fallback.op_counts());
+    let divisions_unshared = unshared_divisions(prog, &prog.fallback)?;
     if est > NAIVE_OP_CAP {
         return Ok(Naive {
-            cse_ops,
+            cse_ops: cse_ops.clone(),
+            divisions_unshared,
             unfolded_ops_estimate: est,
             naive_ops: None,
             cse_interpreted_ns: cse_ns,
@@ -200,7 +218,8 @@ pub(super) fn naive_baseline(
     );
     let rust_source = format_items(&tokens).ok();
     Ok(Naive {
-        cse_ops,
+        cse_ops: cse_ops.clone(),
+        divisions_unshared,
         unfolded_ops_estimate: est,
         naive_ops: Some(Ops::of(&naive.fallback.op_counts())),
         cse_interpreted_ns: cse_ns,

@@ -230,11 +230,13 @@ impl BenchReport {
         let o = &self.naive.cse_ops;
         let calls: Vec<String> = o.calls.iter().map(|(k, v)| format!("{k} ×{v}")).collect();
         format!(
-            "Transcendental calls per evaluation of u (closed form): {} → {} ({}); its op count after fusion: `{}`.",
+            "Transcendental calls per evaluation of u (closed form): {} → {} ({}); its op count after fusion: `{}`. Run-time divisions without and with the shared reciprocals: {} → {}.",
             o.transcendental + o.fused,
             o.transcendental,
             calls.join(", "),
-            o.short()
+            o.short(),
+            self.naive.divisions_unshared,
+            o.divisions
         )
     }
 
@@ -416,6 +418,7 @@ impl BenchReport {
             transcendental: t,
             calls: vec![("ln_1p".into(), 2), ("sin_cos".into(), 1)],
             fused: 2,
+            divisions: 1,
         };
         let cg = |name: &str| Codegen {
             device: name.into(),
@@ -458,6 +461,7 @@ impl BenchReport {
             plant_compiled_ns: 1.0,
             naive: Naive {
                 cse_ops: ops(1, 3),
+                divisions_unshared: 1,
                 unfolded_ops_estimate: 1.0,
                 naive_ops: Some(ops(1, 1)),
                 cse_interpreted_ns: 1.0,

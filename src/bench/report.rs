@@ -70,6 +70,7 @@ impl BenchReport {
             "u_naive_unfolded_ops_estimate": nv.unfolded_ops_estimate,
             "u_cse_ops": nv.cse_ops.total(),
             "u_cse_ops_detail": nv.cse_ops.json(),
+            "u_divisions_unshared": nv.divisions_unshared,
             "u_naive_max_rel_diff": nv.max_rel_diff_u,
             "u_naive_note": nv.note,
             "gamma_family_ns": {

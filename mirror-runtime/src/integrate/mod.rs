@@ -331,42 +331,6 @@ mod tests {
         assert!(stage_lu(&j, 1.0).is_none());
     }
 
-    /// y' = A y with A = [[−1, 1], [0, −10⁶]]: y₂ = e^(−10⁶ t), y₁ = e^(−t) + (e^(−t) −
-    /// e^(−10⁶ t))/(10⁶ − 1) from y(0) = [1, 1]; stiff (ratio 10⁶), with the exact Jacobian.
-    #[test]
-    fn rodas_with_an_exact_jacobian_solves_a_stiff_linear_system() {
-        let lam = 1e6;
-        let f = |_t: f64, y: &[f64; 2]| [-y[0] + y[1], -lam * y[1]];
-        let jac = Jacobian {
-            dy: SMatrix::<f64, 2, 2>::new(-1.0, 1.0, 0.0, -lam),
-            dt: SVector::<f64, 2>::zeros(),
-        };
-        let exact = |t: f64| {
-            let (e1, e2) = (libm::exp(-t), libm::exp(-lam * t));
-            [e1 + (e1 - e2) / (lam - 1.0), e2]
-        };
-        for rtol in [1e-6, 1e-9] {
-            let opts = Dp45Options::<2>::uniform(rtol, rtol * 1e-3);
-            let mut s = Rodas::new(opts, 0.0, [1.0, 1.0]);
-            let mut worst: f64 = 0.0;
-            let mut ff = f;
-            while s.t() < 2.0 {
-                s.step_with_jacobian(&mut ff, &mut |_, _, _| Some(jac), 2.0)
-                    .unwrap();
-                let want = exact(s.t());
-                worst = worst.max((s.y()[0] - want[0]).abs());
-                worst = worst.max((s.y()[1] - want[1]).abs());
-            }
-            let st = s.stats();
-            assert!(worst < 10.0 * rtol, "rtol {rtol}: worst {worst}, {st:?}");
-            // No RHS evaluations go to the Jacobian: 1 + 6 per accepted, 5 per rejected.
-            assert_eq!(st.jacobian_evals, st.accepted, "{st:?}");
-            assert_eq!(st.rhs_evals, 1 + 6 * st.accepted + 5 * st.rejected);
-            // Stability does not bound the step (an explicit method needs ~10⁶ steps).
-            assert!(st.accepted < 2000, "rtol {rtol}: {st:?}");
-        }
-    }
-
     #[test]
     fn hermite_is_exact_for_cubics() {
         let p = |t: f64| [t * t * t - t];

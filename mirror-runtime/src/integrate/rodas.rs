@@ -1000,8 +1000,10 @@ mod tests {
         }
     }
 
-    /// y' = A y with A = [[−1, 1], [0, −10⁶]] from y(0) = [1, 1] (as the RODAS4 test of
-    /// `integrate`): every method with the exact Jacobian, adaptive.
+    /// y' = A y with A = [[−1, 1], [0, −10⁶]]: y₂ = e^(−10⁶ t), y₁ = e^(−t) + (e^(−t) −
+    /// e^(−10⁶ t))/(10⁶ − 1) from y(0) = [1, 1]; stiff (ratio 10⁶): every method with the
+    /// exact Jacobian, adaptive, within 10·rtol, its step not bounded by stability (an
+    /// explicit method needs ~10⁶ steps) and no evaluation spent on the Jacobian.
     #[test]
     fn every_method_solves_a_stiff_linear_system_with_an_exact_jacobian() {
         let lam = 1e6;

@@ -152,29 +152,18 @@ pub fn fuse_calls(block: &Block) -> Block {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::Evaluator;
-    use crate::graph::Graph;
-    use crate::lower::{lower, LowerOptions};
-    use crate::parse::{parse_str, Scope};
+    use crate::lower::LowerOptions;
     use crate::program::Program;
 
     /// Lowers `src` (over x and y) with and without the fusion pass.
     fn lowered(src: &str) -> (Program, Program) {
-        let mut g = Graph::new();
-        let mut scope = Scope::new();
-        let (x, y) = (g.symbol("x"), g.symbol("y"));
-        scope.insert("x".into(), g.sym(x));
-        scope.insert("y".into(), g.sym(y));
-        let e = parse_str(&mut g, src, &scope).expect("parses");
-        let ins = [("x".to_string(), x), ("y".to_string(), y)];
-        let outs = [("f".to_string(), e)];
-        let fused = lower(&mut g, &ins, &outs, &[], &LowerOptions::default()).expect("lowers");
-        let opts = LowerOptions {
-            fuse: false,
-            ..LowerOptions::default()
-        };
-        let plain = lower(&mut g, &ins, &outs, &[], &opts).expect("lowers");
-        (fused, plain)
+        crate::lower::test_util::lowered_xy(
+            src,
+            &LowerOptions {
+                fuse: false,
+                ..Default::default()
+            },
+        )
     }
 
     fn calls(p: &Program) -> Vec<(&'static str, usize)> {
@@ -182,16 +171,8 @@ mod tests {
         c.calls.into_iter().collect()
     }
 
-    /// Fused and unfused agree to a few ulps at a few points.
     fn agree(a: &Program, b: &Program) {
-        let (mut ea, mut eb) = (Evaluator::new(a), Evaluator::new(b));
-        for x in [0.3, -1.1, 2.0, 0.05] {
-            let (u, v) = (ea.eval_vec(&[x, 0.7])[0], eb.eval_vec(&[x, 0.7])[0]);
-            assert!(
-                (u - v).abs() <= 1e-14 * v.abs().max(1.0),
-                "{u} vs {v} at {x}"
-            );
-        }
+        crate::lower::test_util::agree(a, b, 1e-14);
     }
 
     #[test]

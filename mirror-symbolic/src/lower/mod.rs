@@ -243,3 +243,48 @@ fn accurate_expm1(g: &mut Graph, ts: &[NodeId]) -> Option<NodeId> {
         .collect();
     Some(g.sum(&rest))
 }
+
+/// Helpers of the passes' unit tests.
+#[cfg(test)]
+pub(crate) mod test_util {
+    use super::{lower, LowerOptions};
+    use crate::eval::Evaluator;
+    use crate::graph::Graph;
+    use crate::parse::{parse_str, Scope};
+    use crate::program::Program;
+
+    /// Lowers `src` (an expression over x and y, output `f`) with the default options and
+    /// with `other`.
+    pub(crate) fn lowered_xy(src: &str, other: &LowerOptions) -> (Program, Program) {
+        let mut g = Graph::new();
+        let mut scope = Scope::new();
+        let (x, y) = (g.symbol("x"), g.symbol("y"));
+        scope.insert("x".into(), g.sym(x));
+        scope.insert("y".into(), g.sym(y));
+        let e = parse_str(&mut g, src, &scope).expect("parses");
+        let ins = [("x".to_string(), x), ("y".to_string(), y)];
+        let outs = [("f".to_string(), e)];
+        let default = lower(&mut g, &ins, &outs, &[], &LowerOptions::default()).expect("lowers");
+        let other = lower(&mut g, &ins, &outs, &[], other).expect("lowers");
+        (default, other)
+    }
+
+    /// `a` and `b` (programs over x and y) agree to `rel` relative (with a floor of 1 in
+    /// the scale) at a few points.
+    pub(crate) fn agree(a: &Program, b: &Program, rel: f64) {
+        let (mut ea, mut eb) = (Evaluator::new(a), Evaluator::new(b));
+        for (x, y) in [
+            (0.3, 0.7),
+            (-1.1, 2.5),
+            (2.0, -0.25),
+            (0.05, 1e-3),
+            (-1.1, 0.7),
+        ] {
+            let (u, v) = (ea.eval_vec(&[x, y])[0], eb.eval_vec(&[x, y])[0]);
+            assert!(
+                (u - v).abs() <= rel * v.abs().max(1.0),
+                "{u} vs {v} at ({x}, {y})"
+            );
+        }
+    }
+}

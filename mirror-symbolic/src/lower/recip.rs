@@ -182,29 +182,18 @@ fn without_dead_lets(block: &Block) -> Block {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::Evaluator;
-    use crate::graph::Graph;
-    use crate::lower::{lower, LowerOptions};
-    use crate::parse::{parse_str, Scope};
+    use crate::lower::LowerOptions;
     use crate::program::Program;
 
     /// Lowers `src` (over x and y) with and without the pass.
     fn lowered(src: &str) -> (Program, Program) {
-        let mut g = Graph::new();
-        let mut scope = Scope::new();
-        let (x, y) = (g.symbol("x"), g.symbol("y"));
-        scope.insert("x".into(), g.sym(x));
-        scope.insert("y".into(), g.sym(y));
-        let e = parse_str(&mut g, src, &scope).expect("parses");
-        let ins = [("x".to_string(), x), ("y".to_string(), y)];
-        let outs = [("f".to_string(), e)];
-        let shared = lower(&mut g, &ins, &outs, &[], &LowerOptions::default()).expect("lowers");
-        let opts = LowerOptions {
-            reciprocals: false,
-            ..LowerOptions::default()
-        };
-        let plain = lower(&mut g, &ins, &outs, &[], &opts).expect("lowers");
-        (shared, plain)
+        crate::lower::test_util::lowered_xy(
+            src,
+            &LowerOptions {
+                reciprocals: false,
+                ..Default::default()
+            },
+        )
     }
 
     fn divisions(p: &Program) -> usize {
@@ -215,16 +204,8 @@ mod tests {
             .count()
     }
 
-    /// Shared and plain agree to 2 ulps at a few points.
     fn agree(a: &Program, b: &Program) {
-        let (mut ea, mut eb) = (Evaluator::new(a), Evaluator::new(b));
-        for (x, y) in [(0.3, 0.7), (-1.1, 2.5), (2.0, -0.25), (0.05, 1e-3)] {
-            let (u, v) = (ea.eval_vec(&[x, y])[0], eb.eval_vec(&[x, y])[0]);
-            assert!(
-                (u - v).abs() <= 4.0 * f64::EPSILON * v.abs(),
-                "{u} vs {v} at {x}, {y}"
-            );
-        }
+        crate::lower::test_util::agree(a, b, 4.0 * f64::EPSILON);
     }
 
     #[test]
