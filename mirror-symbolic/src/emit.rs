@@ -12,7 +12,7 @@ use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::eval::{live_lets, op_operands, read_regs};
-use crate::program::{Block, Guard, Op, Operand, Program};
+use crate::program::{Block, Guard, Op, Operand, Program, ESTRIN_FROM};
 
 /// The floating-point type of the emitted code.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -477,18 +477,50 @@ impl<'p> Cx<'p> {
                     self.libm_call(f.libm_name(), &[a])
                 }
             },
-            Op::Poly(a, c) if c.len() > 4 => {
-                // Long series: the coefficients one per line in a const array, Horner's rule
-                // as a fold (same operations, same order, as the nested form below; LLVM
-                // unrolls it), so that a reviewer reads a table, not 40 levels of brackets.
+            Op::Poly(a, c) if c.len() >= ESTRIN_FROM => {
+                // Long series: the coefficients one per line in a const array, then Estrin's
+                // scheme level by level (`program::estrin`, the evaluator's definition: pairs
+                // b[2i] + b[2i+1]·p with p = x, x², x⁴, …, an odd last value carried over),
+                // so that a reviewer reads a table and a few short levels, and the levels'
+                // multiply–adds are independent instead of one long Horner chain.
                 let x = self.operand(*a);
                 let ty = self.ty();
                 let n = proc_macro2::Literal::usize_unsuffixed(c.len());
                 let cs: Vec<TokenStream> = c.iter().map(|&k| self.constant(k)).collect();
-                let zero = self.constant(0.0);
+                let mut body = Vec::new();
+                let mut m = c.len();
+                let mut level = 0;
+                while m > 1 {
+                    let (src, p) = if level == 0 {
+                        (quote!(C), quote!(x))
+                    } else {
+                        (quote!(b), quote!(p))
+                    };
+                    if level == 1 {
+                        body.push(quote!(let p = x * x;));
+                    } else if level > 1 {
+                        body.push(quote!(let p = p * p;));
+                    }
+                    let idx = proc_macro2::Literal::usize_unsuffixed;
+                    let mut items: Vec<TokenStream> = (0..m / 2)
+                        .map(|i| {
+                            let (e, o) = (idx(2 * i), idx(2 * i + 1));
+                            quote!(#src[#e] + #src[#o] * #p)
+                        })
+                        .collect();
+                    if m % 2 == 1 {
+                        let last = idx(m - 1);
+                        items.push(quote!(#src[#last]));
+                    }
+                    body.push(quote!(let b = [#(#items),*];));
+                    m -= m / 2;
+                    level += 1;
+                }
                 quote!({
                     const C: [#ty; #n] = [#(#cs),*];
-                    C.iter().rev().fold(#zero, |acc, &c| acc * #x + c)
+                    let x = #x;
+                    #(#body)*
+                    b[0]
                 })
             }
             Op::Poly(a, c) => {

@@ -10,7 +10,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::program::{Block, Func, Guard, Let, Op, Operand, Program};
+use crate::program::{estrin, horner, Block, Func, Guard, Let, Op, Operand, Program, ESTRIN_FROM};
 
 /// One resolved instruction: every operand and destination is a register-file slot.
 #[derive(Clone, Copy, Debug)]
@@ -79,10 +79,11 @@ struct Code {
 }
 
 impl Code {
-    /// Runs the block's runs on the register file `s` (`coeffs`: the `Poly` coefficients).
+    /// Runs the block's runs on the register file `s` (`coeffs`: the `Poly` coefficients,
+    /// `scratch`: Estrin's working space).
     /// Not inlined: one copy of the loop, laid out once, whatever calls it.
     #[inline(never)]
-    fn run(&self, s: &mut [f64], coeffs: &[f64]) {
+    fn run(&self, s: &mut [f64], coeffs: &[f64], scratch: &mut [f64]) {
         for run in &self.runs {
             let (a, b) = (run.start as usize, run.end as usize);
             match run.kind {
@@ -113,7 +114,7 @@ impl Code {
                 }
                 Kind::Other => {
                     for ins in &self.other[a..b] {
-                        other(s, coeffs, ins);
+                        other(s, coeffs, scratch, ins);
                     }
                 }
             }
@@ -278,6 +279,8 @@ pub struct Evaluator {
     n_outputs: usize,
     slots: Vec<f64>,
     coeffs: Vec<f64>,
+    /// Working space of Estrin's scheme, as long as the longest `Poly`.
+    scratch: Vec<f64>,
     guards: Vec<SlotGuard>,
     /// The variant blocks in order, then the fallback block last.
     blocks: Vec<Code>,
@@ -290,6 +293,8 @@ struct Builder<'p> {
     const_index: BTreeMap<u64, u32>,
     consts: Vec<f64>,
     coeffs: Vec<f64>,
+    /// The most coefficients of one `Poly` (Estrin's working space).
+    longest_poly: usize,
     /// Per block (in [`Builder::scan_consts`] order), the values of its constant lets
     /// ([`Block::constant_lets`]) by register: folded once here, as the emitter makes them
     /// `const` items, and read from the constant table at run time.
@@ -462,6 +467,7 @@ impl Builder<'_> {
                     );
                     let start = to_u32(self.coeffs.len());
                     self.coeffs.extend_from_slice(c);
+                    self.longest_poly = self.longest_poly.max(c.len());
                     Ins::Poly(d, slot_of(self, &reg_slot, *a), start, to_u32(c.len()))
                 }
                 Op::SinCos(a) => Ins::SinCos(d, d + 1, slot_of(self, &reg_slot, *a)),
@@ -534,7 +540,7 @@ fn live(block: &Block) -> (Vec<bool>, std::collections::BTreeSet<u32>) {
 
 /// Runs one instruction of an `Other` run (powers, calls, series, `sin_cos`).
 #[inline]
-fn other(s: &mut [f64], coeffs: &[f64], ins: &Ins) {
+fn other(s: &mut [f64], coeffs: &[f64], scratch: &mut [f64], ins: &Ins) {
     match *ins {
         Ins::Add(d, a, b) => s[d as usize] = s[a as usize] + s[b as usize],
         Ins::Sub(d, a, b) => s[d as usize] = s[a as usize] - s[b as usize],
@@ -552,12 +558,11 @@ fn other(s: &mut [f64], coeffs: &[f64], ins: &Ins) {
         Ins::Poly(d, a, start, len) => {
             let x = s[a as usize];
             let c = &coeffs[start as usize..(start + len) as usize];
-            let (last, rest) = c.split_last().expect("Poly has coefficients");
-            let mut acc = *last;
-            for &ck in rest.iter().rev() {
-                acc = ck + x * acc;
-            }
-            s[d as usize] = acc;
+            s[d as usize] = if c.len() >= ESTRIN_FROM {
+                estrin(c, x, scratch)
+            } else {
+                horner(c, x)
+            };
         }
     }
 }
@@ -579,6 +584,7 @@ impl Evaluator {
             const_index: BTreeMap::new(),
             consts: Vec::new(),
             coeffs: Vec::new(),
+            longest_poly: 0,
             folded: Vec::new(),
         };
         let n_inputs = program.inputs.len();
@@ -632,6 +638,7 @@ impl Evaluator {
             n_inputs,
             n_outputs: program.outputs.len(),
             slots,
+            scratch: vec![0.0; b.longest_poly.max(1)],
             coeffs: b.coeffs,
             guards,
             blocks: code,
@@ -681,7 +688,7 @@ impl Evaluator {
         let s = &mut self.slots[..];
         s[..inputs.len()].copy_from_slice(inputs);
         let code = &self.blocks[chosen];
-        code.run(s, &self.coeffs);
+        code.run(s, &self.coeffs, &mut self.scratch);
         for (o, &slot) in out.iter_mut().zip(&code.outputs) {
             *o = s[slot as usize];
         }
@@ -729,15 +736,61 @@ mod tests {
                     regs.insert(l.dst + 1, c);
                     s
                 }
-                Op::Poly(a, c) => {
-                    let x = v(&regs, *a);
-                    let (last, rest) = c.split_last().expect("coefficients");
-                    rest.iter().rev().fold(*last, |acc, &k| k + x * acc)
+                Op::Poly(a, c) if c.len() >= ESTRIN_FROM => {
+                    estrin(c, v(&regs, *a), &mut vec![0.0; c.len()])
                 }
+                Op::Poly(a, c) => horner(c, v(&regs, *a)),
             };
             regs.insert(l.dst, x);
         }
         p.fallback.outputs.iter().map(|&o| v(&regs, o)).collect()
+    }
+
+    /// Estrin's scheme against Horner's rule on polynomials of 1…40 coefficients of both
+    /// signs: both are backward stable, so they agree within a few roundings of Σ|c_k x^k|;
+    /// and the op counts price the squarings.
+    #[test]
+    fn estrin_agrees_with_horner_within_its_error_bound() {
+        use crate::program::{estrin_levels, horner};
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut scratch = vec![0.0; 40];
+        for n in 1..=40 {
+            let c: Vec<f64> = (0..n).map(|_| next() * 10f64.powf(3.0 * next())).collect();
+            for x in [0.0, 0.3, -0.7, 1.0, -1.3, 1e-3] {
+                let (e, h) = (estrin(&c, x, &mut scratch), horner(&c, x));
+                let scale: f64 = c
+                    .iter()
+                    .enumerate()
+                    .map(|(k, ck)| (ck * x.powi(k as i32)).abs())
+                    .sum();
+                let bound = 4.0 * (n as f64) * f64::EPSILON * scale;
+                assert!(
+                    (e - h).abs() <= bound,
+                    "n = {n}, x = {x}: {e} vs {h} (bound {bound})"
+                );
+            }
+        }
+        assert_eq!(
+            (1..=9).map(estrin_levels).collect::<Vec<_>>(),
+            [0, 1, 2, 2, 3, 3, 3, 3, 4]
+        );
+        let block = Block {
+            lets: vec![Let {
+                dst: 0,
+                op: Op::Poly(Operand::Input(0), vec![1.0; 20]),
+            }],
+            outputs: vec![Operand::Reg(0)],
+            fused_calls: 0,
+        };
+        let c = block.op_counts();
+        // 19 multiply–adds and 4 squarings (x², x⁴, x⁸, x¹⁶) over 5 levels.
+        assert_eq!((c.mul, c.add), (19 + 4, 19));
     }
 
     /// The scheduled runs compute every value exactly as program order does, and group

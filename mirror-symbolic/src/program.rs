@@ -167,10 +167,63 @@ pub enum Op {
     Powf(Operand, Operand),
     /// f(a)
     Call(Func, Operand),
-    /// Σ coeffs\[k\]·a^k, evaluated by Horner's rule (coeffs.len() ≥ 1).
+    /// Σ coeffs\[k\]·a^k (coeffs.len() ≥ 1), by Horner's rule up to [`ESTRIN_FROM`] − 1
+    /// coefficients and by Estrin's scheme ([`estrin`]) from there: a long Horner chain is
+    /// one dependent multiply–add per coefficient, Estrin's levels are independent.
     Poly(Operand, Vec<f64>),
     /// (sin a, cos a) from one call: the let writes sin a to `dst` and cos a to `dst + 1`.
     SinCos(Operand),
+}
+
+/// The coefficient count from which an [`Op::Poly`] is evaluated by Estrin's scheme.
+pub const ESTRIN_FROM: usize = 5;
+
+/// Σ c\[k\]·x^k by Estrin's scheme, level by level, the definition that the evaluator and
+/// the emitted code both follow operation for operation: at each level, with `p` = x, x²,
+/// x⁴, … (each the square of the last), the values pair up as `b[2i] + b[2i+1]·p`, an odd
+/// last value carried over unchanged, until one is left. `scratch` holds at least
+/// ⌈`c.len()`/2⌉ values; `c` is not empty. No allocation; ⌈log₂ n⌉ levels, n − 1 multiply–adds
+/// and ⌈log₂ n⌉ − 1 squarings for n coefficients.
+pub fn estrin(c: &[f64], x: f64, scratch: &mut [f64]) -> f64 {
+    // The first level reads the coefficients themselves; the others work in place.
+    let b = &mut scratch[..c.len().div_ceil(2)];
+    for (bi, pair) in b.iter_mut().zip(c.chunks(2)) {
+        *bi = match *pair {
+            [e, o] => e + o * x,
+            [e] => e,
+            _ => unreachable!("chunks of two"),
+        };
+    }
+    let mut n = b.len();
+    let mut p = x;
+    while n > 1 {
+        p = p * p;
+        for i in 0..n / 2 {
+            b[i] = b[2 * i] + b[2 * i + 1] * p;
+        }
+        if n % 2 == 1 {
+            b[n / 2] = b[n - 1];
+        }
+        n -= n / 2;
+    }
+    b[0]
+}
+
+/// Σ c\[k\]·x^k by Horner's rule (`c` not empty): `c[k] + x·acc` from the last coefficient.
+pub fn horner(c: &[f64], x: f64) -> f64 {
+    let (last, rest) = c.split_last().expect("a polynomial has coefficients");
+    rest.iter().rev().fold(*last, |acc, &k| k + x * acc)
+}
+
+/// The levels of Estrin's scheme for `n` coefficients: ⌈log₂ n⌉.
+pub fn estrin_levels(n: usize) -> usize {
+    let mut levels = 0;
+    let mut m = n;
+    while m > 1 {
+        m -= m / 2;
+        levels += 1;
+    }
+    levels
 }
 
 impl Op {
@@ -354,7 +407,8 @@ impl Block {
         out
     }
 
-    /// Counts the operations of this block; a `Poly` of n coefficients counts n−1 × and +.
+    /// Counts the operations of this block; a `Poly` of n coefficients counts n−1 × and +,
+    /// and by Estrin's scheme its ⌈log₂ n⌉ − 1 squarings as ×.
     /// Arithmetic on constants alone is counted apart ([`OpCounts::constant`]): it costs
     /// nothing at run time.
     pub fn op_counts(&self) -> OpCounts {
@@ -382,6 +436,9 @@ impl Block {
                     let n = k.len().saturating_sub(1);
                     c.mul += n;
                     c.add += n;
+                    if k.len() >= ESTRIN_FROM {
+                        c.mul += estrin_levels(k.len()) - 1;
+                    }
                 }
             }
         }

@@ -7,7 +7,7 @@
 //!
 //! # Why these bounds
 //!
-//! γ…γ‴: inside the series radius each is a Taylor polynomial in Horner form with |θ/ρ| ≪ 1,
+//! γ…γ‴: inside the series radius each is a Taylor polynomial (Estrin's scheme) with |θ/ρ| ≪ 1,
 //! so its relative error is a few u₃₂ (u₃₂ = 2⁻²⁴ ≈ 6e-8). Outside, the closed form of the
 //! m-th derivative is a difference of terms ~ γ/θᵐ (the removable 0/0 at θ = 0), so in f32
 //! its relative error is about u₃₂·Kₘ/θᵐ, largest just outside the radius r. `derive_for`
