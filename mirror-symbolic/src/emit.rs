@@ -487,38 +487,57 @@ impl<'p> Cx<'p> {
                 let ty = self.ty();
                 let n = proc_macro2::Literal::usize_unsuffixed(c.len());
                 let cs: Vec<TokenStream> = c.iter().map(|&k| self.constant(k)).collect();
-                let mut body = Vec::new();
+                let idx = proc_macro2::Literal::usize_unsuffixed;
+                // The first level reads C into `b`; the others pair up `b` in place (b[i] is
+                // written after b[2i], b[2i+1] are read, and no later pair reads it again).
                 let mut m = c.len();
-                let mut level = 0;
+                let first: Vec<TokenStream> = (0..m.div_ceil(2))
+                    .map(|i| {
+                        let (e, o) = (idx(2 * i), idx(2 * i + 1));
+                        if 2 * i + 1 < m {
+                            quote!(C[#e] + C[#o] * x)
+                        } else {
+                            quote!(C[#e])
+                        }
+                    })
+                    .collect();
+                m = m.div_ceil(2);
+                let mut body = Vec::new();
+                let mut level = 1;
                 while m > 1 {
-                    let (src, p) = if level == 0 {
-                        (quote!(C), quote!(x))
+                    body.push(if level == 1 {
+                        quote!(let p = x * x;)
                     } else {
-                        (quote!(b), quote!(p))
-                    };
-                    if level == 1 {
-                        body.push(quote!(let p = x * x;));
-                    } else if level > 1 {
-                        body.push(quote!(let p = p * p;));
+                        quote!(let p = p * p;)
+                    });
+                    for i in 0..m / 2 {
+                        let (d, e, o) = (idx(i), idx(2 * i), idx(2 * i + 1));
+                        // b[0] += b[1]·p is b[0] + b[1]·p, the same IEEE operations.
+                        body.push(if i == 0 {
+                            quote!(b[0] += b[1] * p;)
+                        } else {
+                            quote!(b[#d] = b[#e] + b[#o] * p;)
+                        });
                     }
-                    let idx = proc_macro2::Literal::usize_unsuffixed;
-                    let mut items: Vec<TokenStream> = (0..m / 2)
-                        .map(|i| {
-                            let (e, o) = (idx(2 * i), idx(2 * i + 1));
-                            quote!(#src[#e] + #src[#o] * #p)
-                        })
-                        .collect();
                     if m % 2 == 1 {
-                        let last = idx(m - 1);
-                        items.push(quote!(#src[#last]));
+                        let (d, last) = (idx(m / 2), idx(m - 1));
+                        body.push(quote!(b[#d] = b[#last];));
                     }
-                    body.push(quote!(let b = [#(#items),*];));
                     m -= m / 2;
                     level += 1;
                 }
+                // `static`, not `const`: a debug build would copy a const array onto the stack
+                // at every `C[i]` (kilobytes per series); a static is read in place, and `b`
+                // is one array per series.
+                let b_decl = if body.is_empty() {
+                    quote!(let b = [#(#first),*];)
+                } else {
+                    quote!(let mut b = [#(#first),*];)
+                };
                 quote!({
-                    const C: [#ty; #n] = [#(#cs),*];
+                    static C: [#ty; #n] = [#(#cs),*];
                     let x = #x;
+                    #b_decl
                     #(#body)*
                     b[0]
                 })
