@@ -3,7 +3,8 @@
 use std::collections::{BTreeMap, HashMap};
 
 use super::builder::{key, Key};
-use crate::program::{Block, Func, Let, Op, Operand};
+use super::rewrite::Rewrite;
+use crate::program::{Block, Func, Op, Operand};
 
 /// A group of live calls on one argument that the fusion pass computes together.
 #[derive(Default)]
@@ -88,25 +89,10 @@ pub fn fuse_calls(block: &Block) -> Block {
     if member.is_empty() {
         return block.clone();
     }
-    let mut out: Vec<Let> = Vec::with_capacity(block.lets.len());
-    let mut map: HashMap<u32, Operand> = HashMap::new();
-    let re = |map: &HashMap<u32, Operand>, o: Operand| match o {
-        Operand::Reg(r) => map[&r],
-        o => o,
-    };
-    let push = |out: &mut Vec<Let>, op: Op| -> u32 {
-        let dst = out.last().map_or(0, |l: &Let| l.dst + l.op.results());
-        out.push(Let { dst, op });
-        dst
-    };
+    let mut out = Rewrite::with_capacity(block.lets.len());
     for (k, l) in block.lets.iter().enumerate() {
         let Some(&(gk, trig)) = member.get(&k) else {
-            let op = l.op.map_operands(|o| re(&map, o));
-            let results = op.results();
-            let dst = push(&mut out, op);
-            for i in 0..results {
-                map.insert(l.dst + i, Operand::Reg(dst + i));
-            }
+            out.copy(l);
             continue;
         };
         let g = &groups[&gk];
@@ -117,38 +103,34 @@ pub fn fuse_calls(block: &Block) -> Block {
         let Op::Call(_, a) = &l.op else {
             unreachable!("group members are calls")
         };
-        let a = re(&map, *a);
+        let a = out.operand(*a);
         let reg_of = |i: Option<usize>| i.map(|i| block.lets[i].dst);
         if trig {
-            let sc = push(&mut out, Op::SinCos(a));
+            let sc = out.push(Op::SinCos(a));
             let (s, c) = (Operand::Reg(sc), Operand::Reg(sc + 1));
             for (r, v) in [(reg_of(g.sin), s), (reg_of(g.cos), c)] {
                 if let Some(r) = r {
-                    map.insert(r, v);
+                    out.set(r, v);
                 }
             }
             if let Some(t) = reg_of(g.tan) {
-                let q = push(&mut out, Op::Div(s, c));
-                map.insert(t, Operand::Reg(q));
+                let q = out.push(Op::Div(s, c));
+                out.set(t, Operand::Reg(q));
             }
         } else {
-            let ln = push(&mut out, Op::Call(Func::Ln, a));
-            map.insert(reg_of(g.ln).expect("log group has ln"), Operand::Reg(ln));
+            let ln = out.push(Op::Call(Func::Ln, a));
+            out.set(reg_of(g.ln).expect("log group has ln"), Operand::Reg(ln));
             let e = Operand::Const(std::f64::consts::LOG10_E);
-            let lg = push(&mut out, Op::Mul(Operand::Reg(ln), e));
-            map.insert(
+            let lg = out.push(Op::Mul(Operand::Reg(ln), e));
+            out.set(
                 reg_of(g.log10).expect("log group has log10"),
                 Operand::Reg(lg),
             );
         }
     }
-    let outputs = block.outputs.iter().map(|&o| re(&map, o)).collect();
-    Block {
-        lets: out,
-        outputs,
-        fused_calls,
-    }
+    out.finish(&block.outputs, fused_calls)
 }
+
 #[cfg(test)]
 mod tests {
     use super::*;

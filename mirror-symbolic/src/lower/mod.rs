@@ -9,6 +9,7 @@
 mod builder;
 mod fuse;
 mod recip;
+mod rewrite;
 mod series;
 
 pub use fuse::fuse_calls;

@@ -3,7 +3,8 @@
 use std::collections::{BTreeMap, HashMap};
 
 use super::builder::{key, Key};
-use crate::program::{Block, Let, Op, Operand};
+use super::rewrite::Rewrite;
+use crate::program::{Block, Op, Operand};
 
 /// Rewrites the quotients of a block that share a run-time divisor (registers renumbered
 /// in order):
@@ -42,19 +43,9 @@ pub fn share_reciprocals(block: &Block) -> Block {
     if uses.is_empty() {
         return block.clone();
     }
-    let mut out: Vec<Let> = Vec::with_capacity(block.lets.len() + uses.len());
-    let mut map: HashMap<u32, Operand> = HashMap::new();
+    let mut out = Rewrite::with_capacity(block.lets.len() + uses.len());
     // The new reciprocal of each shared divisor, by the divisor's (old) key.
     let mut recip: BTreeMap<Key, Operand> = BTreeMap::new();
-    let re = |map: &HashMap<u32, Operand>, o: Operand| match o {
-        Operand::Reg(r) => map[&r],
-        o => o,
-    };
-    let push = |out: &mut Vec<Let>, op: Op| -> u32 {
-        let dst = out.last().map_or(0, |l: &Let| l.dst + l.op.results());
-        out.push(Let { dst, op });
-        dst
-    };
     // The (old) product lets, for 1/(p·q) = (1/p)·(1/q).
     let products: HashMap<u32, (Operand, Operand)> = block
         .lets
@@ -81,69 +72,55 @@ pub fn share_reciprocals(block: &Block) -> Block {
                 None => {
                     // A factor has a reciprocal when one is computed already, or when
                     // the block divides by it as well (then it is computed here, earlier).
-                    let has = |recip: &BTreeMap<Key, Operand>, f: Operand| {
+                    let has = |f: Operand| {
                         recip.contains_key(&key(f)) || (divisor(f) && uses.contains_key(&key(f)))
                     };
                     let factors = match d {
-                        Operand::Reg(rd) => products
-                            .get(rd)
-                            .copied()
-                            .filter(|&(p, q)| has(&recip, p) && has(&recip, q)),
+                        Operand::Reg(rd) => {
+                            products.get(rd).copied().filter(|&(p, q)| has(p) && has(q))
+                        }
                         _ => None,
                     };
-                    let factors = factors.map(|(p, q)| {
-                        let mut rec = |f: Operand| match recip.get(&key(f)) {
-                            Some(&r) => r,
-                            None => {
-                                let one = Operand::Const(1.0);
-                                let r = Operand::Reg(push(&mut out, Op::Div(one, re(&map, f))));
-                                recip.insert(key(f), r);
-                                r
-                            }
-                        };
-                        let rp = rec(p);
-                        (rp, rec(q))
-                    });
-                    let r = if let Some((rp, rq)) = factors {
-                        Some(Operand::Reg(push(&mut out, Op::Mul(rp, rq))))
+                    if let Some((p, q)) = factors {
+                        let rp = reciprocal(&mut out, &mut recip, p);
+                        let rq = reciprocal(&mut out, &mut recip, q);
+                        let r = Operand::Reg(out.push(Op::Mul(rp, rq)));
+                        recip.insert(k, r);
+                        Some(r)
                     } else if divisor(*d)
                         && (uses.get(&k).is_some_and(|&n| n >= 2)
                             || factors_of_divisors.contains(&k))
                     {
-                        let one = Operand::Const(1.0);
-                        Some(Operand::Reg(push(&mut out, Op::Div(one, re(&map, *d)))))
+                        Some(reciprocal(&mut out, &mut recip, *d))
                     } else {
                         None
-                    };
-                    if let Some(r) = r {
-                        recip.insert(k, r);
                     }
-                    r
                 }
             };
             if let Some(r) = r {
                 let v = if *a == Operand::Const(1.0) {
                     r
                 } else {
-                    Operand::Reg(push(&mut out, Op::Mul(re(&map, *a), r)))
+                    Operand::Reg(out.push(Op::Mul(out.operand(*a), r)))
                 };
-                map.insert(l.dst, v);
+                out.set(l.dst, v);
                 continue;
             }
         }
-        let op = l.op.map_operands(|o| re(&map, o));
-        let results = op.results();
-        let dst = push(&mut out, op);
-        for i in 0..results {
-            map.insert(l.dst + i, Operand::Reg(dst + i));
-        }
+        out.copy(l);
     }
-    let outputs = block.outputs.iter().map(|&o| re(&map, o)).collect();
-    without_dead_lets(&Block {
-        lets: out,
-        outputs,
-        fused_calls: block.fused_calls,
-    })
+    without_dead_lets(&out.finish(&block.outputs, block.fused_calls))
+}
+
+/// The reciprocal of the old block's `d` in `out`: the one computed already, else `1 / d`,
+/// pushed now and recorded in `recip`.
+fn reciprocal(out: &mut Rewrite, recip: &mut BTreeMap<Key, Operand>, d: Operand) -> Operand {
+    if let Some(&r) = recip.get(&key(d)) {
+        return r;
+    }
+    let r = Operand::Reg(out.push(Op::Div(Operand::Const(1.0), out.operand(d))));
+    recip.insert(key(d), r);
+    r
 }
 
 /// `block` without the lets no output depends on (a product whose only use was as a
@@ -153,30 +130,13 @@ fn without_dead_lets(block: &Block) -> Block {
     if live.iter().all(|&l| l) {
         return block.clone();
     }
-    let mut map: HashMap<u32, Operand> = HashMap::new();
-    let re = |map: &HashMap<u32, Operand>, o: Operand| match o {
-        Operand::Reg(r) => map[&r],
-        o => o,
-    };
-    let mut lets: Vec<Let> = Vec::with_capacity(block.lets.len());
-    let mut next = 0;
+    let mut out = Rewrite::with_capacity(block.lets.len());
     for (l, &is_live) in block.lets.iter().zip(&live) {
-        if !is_live {
-            continue;
+        if is_live {
+            out.copy(l);
         }
-        let op = l.op.map_operands(|o| re(&map, o));
-        for i in 0..op.results() {
-            map.insert(l.dst + i, Operand::Reg(next + i));
-        }
-        let results = op.results();
-        lets.push(Let { dst: next, op });
-        next += results;
     }
-    Block {
-        outputs: block.outputs.iter().map(|&o| re(&map, o)).collect(),
-        lets,
-        fused_calls: block.fused_calls,
-    }
+    out.finish(&block.outputs, block.fused_calls)
 }
 
 #[cfg(test)]
