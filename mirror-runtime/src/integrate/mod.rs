@@ -215,8 +215,8 @@ mod tests {
     }
 
     /// The worst error of `s`'s dense output against cos t on the oscillator over [0, 6],
-    /// sampled at five points of every accepted step.
-    fn worst_dense_error(mut s: impl Stepper<2>) -> f64 {
+    /// sampled at five points of every accepted step (also the RODAS tableaus' test).
+    pub(super) fn worst_dense_error(s: &mut impl Stepper<2>) -> f64 {
         let mut f = osc;
         let mut worst: f64 = 0.0;
         while s.t() < 6.0 {
@@ -232,7 +232,7 @@ mod tests {
     #[test]
     fn dp45_dense_output() {
         let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
-        let worst = worst_dense_error(Dp45::new(opts, 0.0, [1.0, 0.0]));
+        let worst = worst_dense_error(&mut Dp45::new(opts, 0.0, [1.0, 0.0]));
         assert!(worst < 1e-8, "{worst}");
     }
 
@@ -305,7 +305,7 @@ mod tests {
     #[test]
     fn rodas_dense_output_and_non_finite() {
         let opts = Dp45Options::<2>::uniform(1e-10, 1e-12);
-        let worst = worst_dense_error(Rodas::new(opts, 0.0, [1.0, 0.0]));
+        let worst = worst_dense_error(&mut Rodas::new(opts, 0.0, [1.0, 0.0]));
         assert!(worst < 1e-7, "{worst}");
         let opts = Dp45Options::<1>::uniform(1e-8, 1e-10);
         let r = rodas_integrate(|_, y| [y[0] * y[0]], 0.0, [1.0], 2.0, opts, |_, _| {});
