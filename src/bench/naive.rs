@@ -185,7 +185,7 @@ pub(super) fn naive_baseline(
     let divisions_unshared = unshared_divisions(prog, &prog.fallback)?;
     if est > NAIVE_OP_CAP {
         return Ok(Naive {
-            cse_ops: cse_ops.clone(),
+            cse_ops,
             divisions_unshared,
             unfolded_ops_estimate: est,
             naive_ops: None,
@@ -218,7 +218,7 @@ pub(super) fn naive_baseline(
     );
     let rust_source = format_items(&tokens).ok();
     Ok(Naive {
-        cse_ops: cse_ops.clone(),
+        cse_ops,
         divisions_unshared,
         unfolded_ops_estimate: est,
         naive_ops: Some(Ops::of(&naive.fallback.op_counts())),
