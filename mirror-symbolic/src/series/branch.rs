@@ -6,6 +6,9 @@
 
 use std::collections::HashMap;
 
+use super::growth::Growth;
+use super::locate::nearest_singular_distance;
+use super::verify::{verify, MIN_POINTS};
 use super::{taylor, SeriesError};
 use crate::graph::{Graph, Node, NodeId, SymbolId};
 use crate::program::Func;
@@ -246,6 +249,25 @@ pub struct SeriesBranch {
     /// The truncation bound the radius was chosen for (≤ `eps`; tighter for f32, where
     /// more terms push the switch-over out of the closed form's cancellation region).
     pub truncation_target: f64,
+    /// The radius of convergence the design assumed: the fitted growth of the coefficients,
+    /// capped at the nearest singular point located in the expression.
+    pub convergence_radius: f64,
+    /// The error the branch claims, per derivative order: the largest, over the points it
+    /// was verified at, of (tail bound + coefficient rounding) / term magnitude plus the
+    /// rounding of an f64 polynomial evaluation, relative to the magnitude of the terms.
+    pub bound: Vec<f64>,
+    /// The measured error at the verification points, per derivative order: the largest
+    /// |branch − reference| / term magnitude (reference: the Taylor arithmetic of the closed
+    /// form about each point). A point fails when this exceeds `bound` by more than the
+    /// reference's own rounding bound there.
+    pub measured: Vec<f64>,
+    /// The reference's rounding bound at the verification points, per derivative order
+    /// (largest, same measure): how finely `measured` resolves the branch's error.
+    pub resolution: Vec<f64>,
+    /// How many points of the interval the branch serves it was verified at: ≥ 16, or
+    /// fewer only where the closed form is too ill-conditioned to be a reference there and
+    /// the radius is at most half the radius of convergence.
+    pub verified_points: usize,
 }
 
 impl SeriesBranch {
@@ -340,12 +362,18 @@ pub struct BranchTarget {
 /// Designs the series branch of `body` (a function of `var`) at a removable point `center`
 /// for `target`: derivatives up to `max_order`, unit roundoff `eps`, radius ≤ `max_radius`.
 ///
-/// For each candidate number of terms and truncation target (`eps` itself; for f32 also
-/// tighter ones) it takes the largest radius at which the estimated truncation error of every
-/// derivative stays below the target, measures how well the f64 closed form agrees with the
-/// series there, scales that cancellation error to `eps`, and keeps the candidate whose
-/// predicted error at the switch-over is smallest. Coefficients must be finite in the target
-/// precision (f32 coefficients of γ‴ overflow for long series).
+/// The radius of convergence comes from the fitted growth of the trusted coefficients
+/// ([`Growth`]), capped at the nearest singular point the expression shows within twice the
+/// interval's width (past the interval too). For each candidate number of terms and
+/// truncation target (`eps` itself; for f32 also tighter ones) it takes the largest radius at
+/// which the tail bound of every derivative stays below the target, measures how well the
+/// f64 closed form agrees with the series at the switch-over, scales that cancellation error
+/// to `eps`, and prefers the candidate whose predicted error there is smallest. The chosen
+/// branch is then verified against an accurate evaluation of the closed form at ≥ 16 points
+/// of the part of the interval it serves; a branch whose measured error exceeds its claim is
+/// dropped for the next candidate, and when none holds the design fails with the measured
+/// disagreement. Coefficients must be finite in the target precision (f32 coefficients of γ‴
+/// overflow for long series).
 pub fn design_branch(
     graph: &mut Graph,
     body: NodeId,
@@ -363,6 +391,9 @@ pub fn design_branch(
     let body = graph.expand_kernels(body);
     let work = 64;
     let full = taylor(graph, body, var, center, work, scale)?;
+    let cap = nearest_singular_distance(graph, body, var, center, 2.0 * scale);
+    let growth = Growth::fit(&full, cap);
+    let convergence_radius = growth.rho().min(cap);
     let derivs: Vec<NodeId> = (0..=max_order)
         .map(|m| graph.derivative_n(body, var, m))
         .collect();
@@ -374,35 +405,40 @@ pub fn design_branch(
     } else {
         &[eps]
     };
-    let mut best: Option<(f64, SeriesBranch)> = None;
-    let candidates = targets
+    let rho = convergence_radius.min(scale).min(max_radius);
+    let mut candidates: Vec<(f64, SeriesBranch)> = Vec::new();
+    let plan = targets
         .iter()
         .flat_map(|&t| [12usize, 16, 20, 24, 28, 32, 40, 48].map(|n| (n, t)));
-    for (terms, target) in candidates {
+    for (terms, target) in plan {
         let terms = terms.min(full.valid);
         if terms <= max_order + 2 {
             continue;
         }
-        let coeffs: Vec<f64> = full.c[..terms].to_vec();
         let proto = SeriesBranch {
             center,
             radius: 0.0,
-            coeffs,
+            coeffs: full.c[..terms].to_vec(),
             max_order,
             truncation: vec![],
             agreement: vec![],
             eps,
             truncation_target: target,
+            convergence_radius,
+            bound: vec![],
+            measured: vec![],
+            resolution: vec![],
+            verified_points: 0,
         };
         let dcs: Vec<Vec<f64>> = (0..=max_order)
             .map(|m| proto.derivative_coeffs(m))
             .collect();
+        // The tail bound of each derivative relative to its value at ±h.
         let trunc = |h: f64| -> Vec<f64> {
             dcs.iter()
-                .map(|d| {
-                    let k = d.len() - 1;
-                    let tail =
-                        d[k].abs() * h.powi(k as i32) + d[k - 1].abs() * h.powi(k as i32 - 1);
+                .enumerate()
+                .map(|(m, d)| {
+                    let tail = growth.tail(&full, terms, m, h);
                     let mag = poly_eval(d, h).abs().min(poly_eval(d, -h).abs());
                     if tail == 0.0 {
                         0.0
@@ -416,15 +452,6 @@ pub fn design_branch(
             continue;
         }
         let ok = |h: f64| trunc(h).iter().all(|t| *t <= target);
-        // Radius of convergence estimate from the growth of the highest coefficient that is
-        // not mostly rounding noise (noise from cancellation says nothing about convergence).
-        let rho = (1..terms)
-            .rev()
-            .find(|&k| full.c[k] != 0.0 && full.e[k] <= 0.1 * full.c[k].abs())
-            .map(|k| full.c[k].abs().powf(-1.0 / k as f64))
-            .unwrap_or(scale)
-            .min(scale)
-            .min(max_radius);
         let Some(r) = largest_radius(ok, rho) else {
             continue;
         };
@@ -439,27 +466,84 @@ pub fn design_branch(
         let score = worst
             .max(eps)
             .max(branch.truncation.iter().fold(0.0, |a: f64, &b| a.max(b)));
-        if best.as_ref().is_none_or(|(s, _)| score < *s * 0.5) {
-            best = Some((score, branch));
-        }
+        candidates.push((score, branch));
     }
-    let Some((_, branch)) = best else {
-        return Err(SeriesError::NoBranch {
-            center,
-            reason: "no truncation of the series is accurate at any radius".into(),
+    // In plan order, a later candidate replaces the preferred one only when it predicts
+    // less than half the error; a preferred one that fails verification is dropped.
+    let mut refusal: Option<String> = None;
+    while !candidates.is_empty() {
+        let mut pick = 0;
+        for (i, (score, _)) in candidates.iter().enumerate() {
+            if *score < candidates[pick].0 * 0.5 {
+                pick = i;
+            }
+        }
+        let (_, mut branch) = candidates.remove(pick);
+        let v = verify(
+            graph,
+            body,
+            var,
+            &full,
+            &growth,
+            branch.coeffs.len(),
+            (center, branch.radius),
+            (lo, hi),
+            max_order,
+        );
+        // Where the closed form is too ill-conditioned to be a reference anywhere in the
+        // served region (its 0/0 cancels over the whole range: the singular points are far),
+        // a branch within half its radius of convergence is taken on its tail bound, whose
+        // extrapolation then has a factor 2^terms to spare; `verified_points` says so.
+        let unverifiable_but_safe = v.violation.is_none()
+            && v.points < MIN_POINTS
+            && branch.radius <= 0.5 * convergence_radius;
+        if v.holds() || unverifiable_but_safe {
+            branch.bound = v.bound;
+            branch.measured = v.measured;
+            branch.resolution = v.resolution;
+            branch.verified_points = v.points;
+            return accept(branch, max_radius);
+        }
+        refusal.get_or_insert_with(|| match v.violation {
+            Some((x, m, measured, claim)) => format!(
+                "the {}-term series with radius {:.3e} is off by {measured:.1e} in γ⁽{m}⁾ at \
+                 θ = {x:.6e}, against the closed form evaluated there (it claims at most \
+                 {claim:.1e}; radius of convergence {convergence_radius:.3e})",
+                branch.coeffs.len(),
+                branch.radius
+            ),
+            None => format!(
+                "the closed form is too ill-conditioned to verify the {}-term series with \
+                 radius {:.3e}: an accurate reference at only {} of the points it serves \
+                 (at least {MIN_POINTS} needed, or a radius within half the radius of \
+                 convergence {convergence_radius:.3e})",
+                branch.coeffs.len(),
+                branch.radius,
+                v.points
+            ),
         });
-    };
-    // The branch must agree with the closed form where it hands over: never silently not.
-    let tol = eps.sqrt();
+    }
+    Err(SeriesError::NoBranch {
+        center,
+        reason: refusal
+            .unwrap_or_else(|| "no truncation of the series is accurate at any radius".into()),
+    })
+}
+
+/// The verified `branch`, if it agrees with the closed form where it hands over: never
+/// silently not.
+fn accept(branch: SeriesBranch, max_radius: f64) -> Result<SeriesBranch, SeriesError> {
+    let tol = branch.eps.sqrt();
     let worst = branch.agreement.iter().fold(0.0f64, |a, &b| a.max(b));
     if !worst.partial_cmp(&tol).is_some_and(|o| o.is_le()) {
         return Err(SeriesError::NoBranch {
-            center,
+            center: branch.center,
             reason: format!(
                 "at the best radius {:.3e} the series and the closed form still disagree by \
-                 {worst:.1e} (relative, worst of γ…γ⁽{max_order}⁾; at most {tol:.1e} is \
+                 {worst:.1e} (relative, worst of γ…γ⁽{}⁾; at most {tol:.1e} is \
                  accepted){}",
                 branch.radius,
+                branch.max_order,
                 if branch.radius >= max_radius * 0.999 {
                     " — the radius is capped at half the distance to the next singular point"
                 } else {

@@ -17,11 +17,15 @@ use crate::graph::{Graph, Node, NodeId, SymbolId};
 use crate::program::Func;
 
 mod branch;
+mod growth;
+mod locate;
+mod verify;
 
 pub use branch::{
     breakdown_points, design_branch, BranchTarget, Breakdown, BreakdownKind, PointEval,
     SeriesBranch,
 };
+pub use growth::Growth;
 
 /// Why a series could not be formed at a point.
 #[derive(Clone, Debug, PartialEq)]
