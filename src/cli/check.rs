@@ -186,6 +186,11 @@ pub fn report_json(dev: &Loaded) -> Value {
             "max_order": b.max_order,
             "truncation": b.truncation,
             "agreement": b.agreement,
+            "convergence_radius_rad": b.convergence_radius,
+            "bound": b.bound,
+            "measured": b.measured,
+            "resolution": b.resolution,
+            "verified_points": b.verified_points,
         })
     };
     let branch = d.branch_at_zero().map(branch_json);
@@ -338,25 +343,42 @@ pub fn report_text(dev: &Loaded) -> String {
         );
     }
     for b in &d.kernel.branches {
-        let agree = b
-            .agreement
-            .iter()
-            .map(|a| format!("{a:.1e}"))
-            .collect::<Vec<_>>()
-            .join(", ");
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|a| format!("{a:.1e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         let (lo, hi) = d.kernel.interval;
         let handover = if b.center - b.radius <= lo && b.center + b.radius >= hi {
             "covers the range (no switch-over)".to_string()
         } else {
-            format!("agreement [{agree}]")
+            format!("agreement [{}]", list(&b.agreement))
         };
         let _ = writeln!(
             s,
-            "  {:<30}radius {:.3e} rad, {} terms, {handover}",
+            "  {:<30}radius {:.3e} rad of {:.3e} (convergence), {} terms, {handover}",
             format!("series branch at θ = {}", fmt_center(b.center)),
             b.radius,
+            b.convergence_radius,
             b.coeffs.len(),
         );
+        let verified = if b.verified_points >= 16 {
+            format!(
+                "verified at {} points: |series − closed form| ≤ [{}], the closed form's \
+                 rounding ≤ [{}]",
+                b.verified_points,
+                list(&b.measured),
+                list(&b.resolution)
+            )
+        } else {
+            format!(
+                "not verified (the closed form is ill-conditioned on the range: an accurate \
+                 reference at {} points); taken on its tail bound, radius ≤ ½ of convergence",
+                b.verified_points
+            )
+        };
+        let _ = writeln!(s, "  {:<30}claims ≤ [{}]; {verified}", "", list(&b.bound),);
     }
     let _ = writeln!(s, "\ncontroller");
     let _ = writeln!(s, "  {:<30}{}", "law", d.law);
