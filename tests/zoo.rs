@@ -42,7 +42,8 @@ fn worst(f: impl Fn(f64) -> [f64; 4]) -> [(f64, f64); 4] {
         let got = f(t);
         for m in 0..4 {
             let rel = ((got[m] - want[m]) / want[m]).abs();
-            if !(rel <= w[m].0) {
+            // A NaN error is the worst of all.
+            if rel.is_nan() || rel > w[m].0 {
                 w[m] = (rel, t);
             }
         }

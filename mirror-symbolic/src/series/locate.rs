@@ -32,10 +32,8 @@ pub fn nearest_singular_distance(
     for id in graph.topo_order(&[body]) {
         match graph.node(id).clone() {
             Node::Pow(b, n) if n < 0 => cands.push((b, true)),
-            Node::Powf(b, e) => {
-                if graph.as_const(e).is_none_or(|x| x.fract() != 0.0) {
-                    cands.push((b, false));
-                }
+            Node::Powf(b, e) if graph.as_const(e).is_none_or(|x| x.fract() != 0.0) => {
+                cands.push((b, false));
             }
             Node::Call(Func::Ln | Func::Log10 | Func::Sqrt, a) => cands.push((a, false)),
             Node::Call(Func::Ln1p, a) => {

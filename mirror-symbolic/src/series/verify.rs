@@ -153,7 +153,9 @@ fn check_point(
         out.measured[m] = out.measured[m].max(measured);
         out.resolution[m] = out.resolution[m].max(want_err / mag);
         let excess = (diff - want_err) / mag;
-        if !(excess <= claim) && out.violation.is_none_or(|v| measured / claim > v.2 / v.3) {
+        // NaN (an excess that is not a number) is a violation too.
+        let within = excess <= claim;
+        if !within && out.violation.is_none_or(|v| measured / claim > v.2 / v.3) {
             out.violation = Some((x, m, measured, claim));
         }
     }
