@@ -18,6 +18,8 @@ struct Case {
     /// which the error messages name.
     file: String,
     location: String,
+    /// The key the first error names (`-`: none), under `--json`.
+    key: String,
     message: String,
 }
 
@@ -27,8 +29,8 @@ fn corpus() -> Vec<Case> {
     text.lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(|l| {
-            let mut parts = l.splitn(3, " | ");
-            let (n, loc, msg) = (parts.next(), parts.next(), parts.next());
+            let mut parts = l.splitn(4, " | ");
+            let (n, loc, key, msg) = (parts.next(), parts.next(), parts.next(), parts.next());
             let name = n.expect("name").to_string();
             let path = dir.join(format!("{name}.toml"));
             assert!(path.exists(), "missing corpus file {}", path.display());
@@ -36,6 +38,7 @@ fn corpus() -> Vec<Case> {
                 file: format!("tests/bad-inputs/{name}.toml"),
                 name,
                 location: loc.expect("location").to_string(),
+                key: key.expect("key").to_string(),
                 message: msg.expect("message").to_string(),
             }
         })
@@ -49,6 +52,7 @@ fn special_files(tmp: &Path) -> Vec<Case> {
         name: name.to_string(),
         file: file.display().to_string(),
         location: "-".to_string(),
+        key: "-".to_string(),
         message: format!("cannot read device spec: {message}, not a regular file"),
     };
     let mut v = vec![case(
@@ -161,7 +165,12 @@ fn check_case(c: &Case, tmp: &Path) -> Vec<String> {
                 _ => "-".to_string(),
             };
             let msg = e["message"].as_str().unwrap_or("");
-            if e["file"] != c.file.as_str() || at != c.location || !msg.starts_with(&c.message) {
+            let key = e["key"].as_str().unwrap_or("-");
+            if e["file"] != c.file.as_str()
+                || at != c.location
+                || key != c.key
+                || !msg.starts_with(&c.message)
+            {
                 bad.push(format!(
                     "{what}: JSON errors[0] is {e}\nstdout: {}",
                     r.stdout
@@ -213,4 +222,172 @@ fn every_bad_input_is_rejected_by_every_command_within_limits() {
         failures.len(),
         failures.join("\n")
     );
+}
+
+/// The hostile command lines (issue 26): flags that would skip the spec's limits, limits that
+/// must hold before any work, parse errors under `--json`. Each: exit 2, one error line that
+/// names the culprit (the flag), no panic, under `--json` an error document and no NaN or
+/// null printed as a result.
+#[test]
+fn hostile_command_lines_are_refused_naming_the_flag() {
+    let grid: Vec<String> = vec!["0.5".to_string(); 64];
+    let grid = grid.join(",");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec![
+                "check",
+                "--observer",
+                "extended_state",
+                "--observer-bandwidth-hz",
+                "1e300",
+            ],
+            "--observer-bandwidth-hz must be finite, > 0 and at most 1e10 Hz",
+        ),
+        (
+            vec![
+                "generate",
+                "--observer",
+                "extended_state",
+                "--observer-bandwidth-hz",
+                "1e300",
+            ],
+            "--observer-bandwidth-hz must be finite, > 0 and at most 1e10 Hz",
+        ),
+        (
+            vec![
+                "robust",
+                "--samples",
+                "1",
+                "--noise-theta",
+                "1e300",
+                "--json",
+            ],
+            "--noise-theta: a noise σ on θ of 1e300 rad is not a sensor's",
+        ),
+        (
+            vec!["robust", "--samples", "1", "--noise-vap", "1e9"],
+            "--noise-vap: a noise σ on V_ap of 1e9 V is not a sensor's",
+        ),
+        (
+            vec!["simulate", "--period-ms", "1e-300"],
+            "--period-ms 1e-300 has an absurd magnitude",
+        ),
+        (
+            vec!["tune", "--kappa2-factors", &grid, "--kappa3-factors", &grid],
+            "the grids give up to 49170 candidates",
+        ),
+        (
+            vec![
+                "tune",
+                "--law",
+                "barrier_backstepping",
+                "--kappa2-factors",
+                "1e-25",
+                "--kappa3-factors",
+                "1",
+                "--sigmas",
+                "0.5",
+                "--samples",
+                "1",
+                "--sample-rate-hz",
+                "1e6",
+            ],
+            "the design refused every knob set of the grids (1 of them)",
+        ),
+        (
+            vec!["robust", "--samples", "abc", "--json"],
+            "invalid value 'abc' for '--samples",
+        ),
+        (
+            vec!["eval", "--json"],
+            "the following required arguments were not provided",
+        ),
+        (
+            vec!["simulate", "--scenario", "nope", "--json"],
+            "invalid value 'nope'",
+        ),
+        (vec!["bench", "--markdown", "--json"], "cannot be used with"),
+    ];
+    let mut bad = Vec::new();
+    for (args, needle) in &cases {
+        let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        let r = run_limited(&args);
+        let what = format!("`mirror {}`", args.join(" "));
+        let errors: Vec<&str> = r.stderr.lines().filter(|l| l.contains("error")).collect();
+        if r.timed_out || r.code != Some(2) {
+            bad.push(format!("{what}: exit {:?}\n{}", r.code, r.stderr));
+        }
+        if errors.first().is_none_or(|l| !l.contains(needle)) {
+            bad.push(format!(
+                "{what}: first error lacks {needle:?}:\n{}",
+                r.stderr
+            ));
+        }
+        if r.stderr.contains("panicked") {
+            bad.push(format!("{what}: panicked\n{}", r.stderr));
+        }
+        if args.iter().any(|a| a == "--json") {
+            let doc: serde_json::Value = serde_json::from_str(&r.stdout).unwrap_or_default();
+            let msg = doc["errors"][0]["message"].as_str().unwrap_or("");
+            if !msg.contains(needle) {
+                bad.push(format!(
+                    "{what}: JSON errors[0] lacks {needle:?}: {}",
+                    r.stdout
+                ));
+            }
+        }
+        if prints_nan(&r.stdout) || r.stdout.contains("null, null") {
+            bad.push(format!("{what}: a non-finite result:\n{}", r.stdout));
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "{} problems:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
+}
+
+/// Keys the design's law does not read (issue 26, class 3) are accepted with a warning that
+/// names the law that reads them; the run itself succeeds.
+#[test]
+fn keys_no_law_reads_are_warned_naming_the_reader() {
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("unread-keys");
+    std::fs::create_dir_all(&tmp).expect("tmp dir");
+    let rect = include_str!("../geometries/rectangular.toml");
+    let flat = include_str!("no-std/rectangular_flatness.toml");
+    let cases = [
+        (
+            "bandwidth_under_backstepping",
+            rect.replace("sigma = [0.5, 0.5]", "sigma = [0.5, 0.5]\nbandwidth_hz = 5000.0"),
+            "`controller.bandwidth_hz` is read only by the `flatness_feedback` law; the law in use, `barrier_backstepping`, ignores it",
+        ),
+        (
+            "c_under_flatness",
+            flat.replace("bandwidth_hz = 5000.0", "bandwidth_hz = 5000.0\nc = [1e5, 2e5, 6e5]"),
+            "`controller.c` is read only by the `barrier_backstepping` and `adaptive_barrier` laws; the law in use, `flatness_feedback`, ignores it",
+        ),
+        (
+            "uncertainty_under_backstepping",
+            format!("{rect}\n[uncertainty]\nk = 0.1\n"),
+            "[uncertainty] is read only by the `adaptive_barrier` law",
+        ),
+    ];
+    for (name, text, needle) in cases {
+        assert_ne!(text, rect, "{name}: the edit did not apply");
+        let path = tmp.join(format!("{name}.toml"));
+        std::fs::write(&path, &text).expect("write the case");
+        let r = run_limited(&["check".to_string(), path.display().to_string()]);
+        assert_eq!(r.code, Some(0), "{name}: {}", r.stderr);
+        let warning = r
+            .stderr
+            .lines()
+            .find(|l| l.contains(": warning: "))
+            .unwrap_or_else(|| panic!("{name}: no warning:\n{}", r.stderr));
+        assert!(warning.contains(needle), "{name}: {warning}");
+        assert!(
+            warning.starts_with(&path.display().to_string()),
+            "{name}: unlocated: {warning}"
+        );
+    }
 }

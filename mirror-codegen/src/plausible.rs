@@ -33,6 +33,25 @@ pub const MAX_RATE_TIMES_PERIOD: f64 = 0.6;
 /// Largest one-electrode holding voltage that is plausible for an electrostatic micro-mirror, V.
 const MAX_PLAUSIBLE_VOLTAGE: f64 = 1e5;
 
+/// Plausible stiffness of a torsional micro-mirror's hinges, N·m/rad: from a soft polysilicon
+/// beam (1e-12) to a millimetre scanner's bulk-silicon torsion bar (1e-3), with margin.
+const PLAUSIBLE_K: [f64; 2] = [1e-15, 1e-1];
+
+/// Plausible natural frequency, rad/s: from a slow thermal scanner (0.16 Hz) to a 160 MHz
+/// resonator, beyond any torsional mirror.
+const PLAUSIBLE_OMEGA_N: [f64; 2] = [1.0, 1e9];
+
+/// Largest plausible damping ratio: a squeeze-film damped plate at atmospheric pressure
+/// reaches ζ of a few tens.
+const MAX_PLAUSIBLE_ZETA: f64 = 1e3;
+
+/// Fastest plausible controller sample rate, Hz: no MCU or FPGA loop runs at 10 GHz.
+pub const MAX_PLAUSIBLE_SAMPLE_RATE: f64 = 1e10;
+
+/// Smallest margin between θ_max and the touch angle, relative to the touch angle: closer,
+/// the gap has all but closed and γ′…γ‴ (∝ 1/(θ_t − θ)^k) leave any useful range.
+const MIN_TOUCH_MARGIN: f64 = 1e-3;
+
 /// Largest error of u at a static state, relative to the larger of V_ap, V_B and 1 V.
 const STATIC_U_TOLERANCE: f64 = 1e-3;
 
@@ -130,6 +149,35 @@ pub(crate) fn law_non_finite(
     None
 }
 
+/// The `[measurement]` keys of the sensors' noise σ on θ, ω and V_ap.
+pub const NOISE_KEYS: [&str; 3] = ["noise_theta", "noise_omega", "noise_vap"];
+
+/// Why a sensor's noise σ (`which`: 0 θ, 1 ω, 2 V_ap) cannot be meant, against the largest
+/// plausible `bounds` ([`Design::noise_bounds`]); `None` when it is plausible or absent.
+pub fn noise_error(sigma: Option<f64>, which: usize, bounds: [f64; 3]) -> Option<String> {
+    let s = sigma?;
+    let (what, unit, scale) = [
+        ("θ", "rad", "the whole operating range θ_max − θ_min"),
+        (
+            "ω",
+            "rad/s",
+            "the range times ω_n, the fastest ω a swing across it reaches",
+        ),
+        (
+            "V_ap",
+            "V",
+            "the largest voltage the amplifier holds on the range (or V_B)",
+        ),
+    ][which];
+    (!(s.is_finite() && s >= 0.0 && s < bounds[which])).then(|| {
+        format!(
+            "a noise σ on {what} of {s:e} {unit} is not a sensor's: it must be finite, ≥ 0 and \
+             below {scale}, {:.3e} {unit}",
+            bounds[which]
+        )
+    })
+}
+
 /// Identifiers in an expression text (names, not numbers).
 fn identifiers(text: &str) -> Vec<&str> {
     text.split(|ch: char| !(ch.is_ascii_alphanumeric() || ch == '_'))
@@ -203,14 +251,153 @@ impl Design {
         }
     }
 
-    /// Values the schema accepts but no working device has (a unit slip, usually), each at
-    /// the key most likely at fault: a κ1 wider than the operating range, a geometry so far
-    /// off that holding θ_max needs an absurd voltage, a θ_min the bias cannot reach, and a
-    /// control law that is not finite at admissible states (gains or states that overflow
-    /// f64). Reported before the other failures, since they explain them.
-    pub fn plausibility_errors(&self) -> Vec<DesignError> {
+    /// The key `mechanics.<name>` the spec writes for a derived mechanical quantity.
+    fn mechanics_key(&self, name: &str) -> String {
+        let given = format!("mechanics.{name}");
+        if self.spec.locations.contains_key(&given) {
+            return given;
+        }
+        match name {
+            "zeta" => "mechanics.b".into(),
+            "omega_n" => "mechanics.j".into(),
+            _ => given,
+        }
+    }
+
+    /// The largest noise σ on θ, ω and V_ap a sensor of this device can have: the operating
+    /// range, the range times ω_n, and the largest of V_B and the static V_ap on the range.
+    pub fn noise_bounds(&self) -> [f64; 3] {
+        let p = &self.params;
+        let range = p.theta_max - p.theta_min;
+        let mut st = Evaluator::new(&self.static_vap2);
+        let n = 64;
+        let vmax = (0..=n)
+            .map(|i| st.eval_vec(&[p.theta_min + range * i as f64 / n as f64])[0])
+            .filter(|v2| v2.is_finite() && *v2 > 0.0)
+            .fold(p.v_bias.abs(), |m, v2| m.max(v2.sqrt()));
+        [range, range * p.omega_n, vmax]
+    }
+
+    /// Values the schema accepts that no working device has, each judged on its own (not
+    /// through what it does to the law), at its own key: a stiffness, natural frequency,
+    /// damping or sample rate outside any micro-mirror's, a zero bias, a θ_max at the touch
+    /// angle, a κ1 wider than the range, a bias beyond any amplifier. When any of these
+    /// fails, the derived checks (the law's arithmetic, the gain conditions, the statics)
+    /// fail because of it and would blame other keys, so only these are reported.
+    pub fn value_errors(&self) -> Vec<DesignError> {
         let mut v = Vec::new();
         let p = &self.params;
+        let window = |v: &mut Vec<DesignError>,
+                      key: &str,
+                      what: &str,
+                      x: f64,
+                      unit: &str,
+                      w: [f64; 2],
+                      why: &str| {
+            let unit = if unit.is_empty() {
+                String::new()
+            } else {
+                format!(" {unit}")
+            };
+            let side = if x < w[0] {
+                format!(
+                    "below the smallest plausible for a micro-mirror, {:e}{unit}",
+                    w[0]
+                )
+            } else if x > w[1] {
+                format!(
+                    "above the largest plausible for a micro-mirror, {:e}{unit}",
+                    w[1]
+                )
+            } else {
+                return;
+            };
+            v.push(self.error_at(
+                key,
+                format!("{what} = {x:e}{unit} is {side} ({why}); values are SI"),
+            ));
+        };
+        window(
+            &mut v,
+            "mechanics.k",
+            "k",
+            p.k,
+            "N·m/rad",
+            PLAUSIBLE_K,
+            "the range spans soft polysilicon hinges to a millimetre scanner's torsion bar",
+        );
+        window(
+            &mut v,
+            &self.mechanics_key("omega_n"),
+            "ω_n",
+            p.omega_n,
+            "rad/s",
+            PLAUSIBLE_OMEGA_N,
+            "the range spans a slow thermal scanner to a 160 MHz resonator",
+        );
+        window(
+            &mut v,
+            &self.mechanics_key("zeta"),
+            "ζ",
+            p.zeta,
+            "",
+            [0.0, MAX_PLAUSIBLE_ZETA],
+            "squeeze-film damping in air stays at a few tens",
+        );
+        if let Some(rate) = self.spec.controller.sample_rate_hz {
+            window(
+                &mut v,
+                "controller.sample_rate_hz",
+                "`sample_rate_hz`",
+                rate,
+                "Hz",
+                [0.0, MAX_PLAUSIBLE_SAMPLE_RATE],
+                "no MCU or FPGA loop runs faster",
+            );
+        }
+        let bounds = self.noise_bounds();
+        for (i, name) in NOISE_KEYS.iter().enumerate() {
+            if let Some(e) = noise_error(self.spec.measurement.noise[i], i, bounds) {
+                v.push(self.error_at(&format!("measurement.{name}"), e));
+            }
+        }
+        if let Some(hz) = self.spec.observer.as_ref().and_then(|o| o.bandwidth_hz) {
+            window(
+                &mut v,
+                "observer.bandwidth_hz",
+                "the observer's `bandwidth_hz`",
+                hz,
+                "Hz",
+                [0.0, MAX_PLAUSIBLE_SAMPLE_RATE],
+                "no sampled observer runs faster",
+            );
+        }
+        if p.bias_electrode && p.v_bias == 0.0 {
+            v.push(self.error_at(
+                &self.spec.bias_key(),
+                "V_B = 0: the fixed electrode pulls nothing, so the flat position θ = 0 is held \
+                 by V_ap = 0, where the drive gain g3 = ∂v̇_ap/∂V_sp vanishes (the laws divide \
+                 by it) and no θ < 0 can be held; give the bias electrode a voltage > 0"
+                    .to_string(),
+            ));
+        }
+        if let Some(t) = self.checks.touch_angle {
+            let margin = t - p.theta_max;
+            if margin >= 0.0 && margin < MIN_TOUCH_MARGIN * t {
+                v.push(self.error_at(
+                    "operation.theta_max",
+                    format!(
+                        "θ_max = {} rad is {margin:.3e} rad ({:.2e} of it) below the touch angle \
+                         θ_t = {t:.9e} rad ({:.4}°): the gap has all but closed there and γ′…γ‴ \
+                         grow like 1/(θ_t − θ)^k; keep θ_max at least {}% of θ_t below it",
+                        p.theta_max,
+                        margin / t,
+                        t.to_degrees(),
+                        MIN_TOUCH_MARGIN * 100.0
+                    ),
+                ));
+            }
+        }
         let range = p.theta_max - p.theta_min;
         if p.kappa[0] >= range {
             v.push(self.error_at(
@@ -236,6 +423,16 @@ impl Design {
                 ),
             ));
         }
+        v
+    }
+
+    /// Values that cannot be what was meant, judged through what they do (a unit slip,
+    /// usually), at the key most likely at fault: a geometry so far off that holding θ_max
+    /// needs an absurd voltage, a θ_min the bias cannot reach, and a control law that is
+    /// not finite at admissible states (gains or states that overflow f64). Reported with
+    /// the other failures, in file order.
+    pub fn plausibility_errors(&self) -> Vec<DesignError> {
+        let mut v = Vec::new();
         if let Some(e) = self.geometry_scale_error() {
             v.push(e);
         }
@@ -387,7 +584,12 @@ impl Design {
                      demand huge gains)",
                     g.c[0], g.c[1], g.c[2], g.sigma[0], g.sigma[1]
                 );
-            } else if g.c[2] >= g.c[0] && g.c[2] >= g.c[1] {
+            } else if g.c[2] >= g.c[0]
+                && g.c[2] >= g.c[1]
+                && !(PLAUSIBLE_OMEGA_N[0]..=PLAUSIBLE_OMEGA_N[1]).contains(&p.omega_n)
+            {
+                // Only an implausible ω_n makes J the culprit ([`Design::value_errors`]
+                // reports it first); otherwise the κ's drive (18)–(26).
                 key = inertia_key;
                 gain_hint = format!(
                     " (c3 from (26) ∝ C0|γ′|max/(4J) with J = k/ω_n² = {:e} kg·m², ω_n = {:e} rad/s)",
@@ -396,8 +598,9 @@ impl Design {
             } else {
                 key = "controller.kappa";
                 gain_hint = format!(
-                    " (c1, c2 from (18), (25) ∝ κ2²/κ1², κ3²/κ2² with κ = [{}, {}, {}])",
-                    p.kappa[0], p.kappa[1], p.kappa[2]
+                    " (c = [{:e}, {:e}, {:e}] from (18)–(26), which grow with the κ ratios \
+                     κ2²/κ1² and κ3²/κ2², κ = [{}, {}, {}])",
+                    g.c[0], g.c[1], g.c[2], p.kappa[0], p.kappa[1], p.kappa[2]
                 );
             }
         }
@@ -472,6 +675,7 @@ impl Design {
                 }
             }
         }
+        v.extend(self.unread_key_warnings());
         for h in &spec.helpers {
             if !used.contains(h.name.as_str()) {
                 v.push(DesignError {
@@ -484,6 +688,69 @@ impl Design {
                 });
             }
         }
+        v
+    }
+}
+
+impl Design {
+    /// Warnings for keys the spec gives that this design's law does not read: another law's
+    /// `[controller]` keys (naming the laws that read them) and an `[uncertainty]` table
+    /// that only the adaptive law reads. `kappa` and `k` are required of every spec, so
+    /// they are never reported.
+    fn unread_key_warnings(&self) -> Vec<DesignError> {
+        let spec = &self.spec;
+        let laws = crate::law::laws();
+        let this = laws.iter().find(|l| l.name() == spec.controller.law);
+        let reads = |l: &dyn crate::law::ControlLaw, key: &str| l.keys().contains(&key);
+        let mut v = Vec::new();
+        let mut seen = std::collections::BTreeSet::new();
+        for l in &laws {
+            for &key in l.keys() {
+                if matches!(key, "kappa" | "k") || this.is_some_and(|t| reads(t.as_ref(), key)) {
+                    continue;
+                }
+                let path = format!("controller.{key}");
+                let Some(loc) = spec.locations.get(&path) else {
+                    continue;
+                };
+                if !seen.insert(key) {
+                    continue;
+                }
+                let readers: Vec<String> = laws
+                    .iter()
+                    .filter(|o| reads(o.as_ref(), key))
+                    .map(|o| format!("`{}`", o.name()))
+                    .collect();
+                v.push(DesignError {
+                    key: path.clone(),
+                    message: format!(
+                        "`{path}` is read only by the {} law{}; the law in use, `{}`, ignores it",
+                        readers.join(" and "),
+                        if readers.len() > 1 { "s" } else { "" },
+                        spec.controller.law
+                    ),
+                    location: Some((loc.line, loc.column)),
+                });
+            }
+        }
+        if spec.uncertainty.given && spec.controller.law != "adaptive_barrier" {
+            let loc = spec
+                .locations
+                .iter()
+                .find(|(k, _)| k.starts_with("uncertainty."))
+                .map(|(_, l)| (l.line, l.column));
+            v.push(DesignError {
+                key: "uncertainty".into(),
+                message: format!(
+                    "[uncertainty] is read only by the `adaptive_barrier` law (its projection's \
+                     box); the law in use, `{}`, ignores it, and `robust` and `tune` take their \
+                     box from --k-tol, --c0-tol and the other --*-tol flags",
+                    spec.controller.law
+                ),
+                location: loc,
+            });
+        }
+        v.sort_by_key(|e| e.location);
         v
     }
 }

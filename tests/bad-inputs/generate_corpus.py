@@ -1,6 +1,6 @@
 # Generates the bad-input corpus from geometries/rectangular.toml; run from the repository root.
 # Each case is the paper's device with one defect. Expected errors are in EXPECTED.
-import re, os
+import math, re, os
 base = open('geometries/rectangular.toml').read()
 # strip comments for compact cases
 lines = [l for l in base.splitlines() if not l.strip().startswith('#')]
@@ -91,6 +91,18 @@ cases = {
  "measurement_unknown_state": base + '\n[measurement]\nstates = ["theta", "omgea", "vap"]\n',
  "measurement_omega_without_observer": base + '\n[measurement]\nstates = ["theta", "vap"]\n',
  "observer_unknown_kind": base + '\n[measurement]\nstates = ["theta", "vap"]\n\n[observer]\nkind = "extended"\n',
+ # The real culprit first (issue 26, class 1): one key's own value, before any derived check
+ # (the law's arithmetic, the gain conditions) blames another key.
+ "bias_zero": sub("v_bias = 200.0", "v_bias = 0.0"),
+ "stiffness_absurdly_small": sub("k = 3.9e-6", "k = 1e-30"),
+ "damping_ratio_absurd": sub("zeta = 0.2", "zeta = 1e20"),
+ "theta_max_one_ulp_below_touch": sub("theta_max_deg = 2.7", "theta_max = " + repr(math.nextafter(math.asin(12e-6 / 230e-6), 0.0))),
+ "sample_rate_absurd": sub("sigma = [0.5, 0.5]", "sigma = [0.5, 0.5]\nsample_rate_hz = 1e30"),
+ "uncertainty_box_absurd": sub("sigma = [0.5, 0.5]", 'sigma = [0.5, 0.5]\nlaw = "adaptive_barrier"') + "\n[uncertainty]\nc0 = [1e-30, 1e30]\n",
+ # Non-finite or absurd noise (class 2): refused at the key, not printed as null later.
+ "measurement_noise_absurd": base + '\n[measurement]\nstates = ["theta", "omega", "vap"]\nnoise_theta = 1.0\n',
+ "observer_bandwidth_absurd": base + '\n[measurement]\nstates = ["theta", "vap"]\n\n[observer]\nkind = "extended_state"\nbandwidth_hz = 1e300\n',
+ "observer_bandwidth_beyond_any_loop": base + '\n[measurement]\nstates = ["theta", "vap"]\n\n[observer]\nkind = "extended_state"\nbandwidth_hz = 1e20\n',
 }
 # Drive layouts ([[electrode]]): the paper's device written out as electrodes, with one defect.
 CAP = '[capacitance]\n' + G + '\nc0 = "eps * W * L / d"\nnormalize = false\n'
@@ -111,6 +123,10 @@ cases.update({
  "electrode_v_bias_with_layout": lsub("[operation]\n", "[operation]\nv_bias = 200.0\n"),
  "electrode_fixed_own_gamma": lsub('mirror_of = "positive"', 'gamma = "1.0 + theta"'),
  "electrode_no_amplifier": lsub('drive = "amplifier"', 'drive = "fixed"\nvoltage = 100.0'),
+ "electrode_fixed_voltage_zero": lsub("voltage = 200.0", "voltage = 0.0"),
+ "electrode_fixed_without_mirror_of": lsub('mirror_of = "positive"\n', ""),
+ # An identifier by the pattern, but a Rust keyword (issue 26, class 5).
+ "electrode_named_rust_keyword": lsub('name = "negative"', 'name = "type"'),
  # One-sided (no fixed electrode) with the paper's range: θ = 0 needs V_ap = 0, g3 = 0.
  "one_sided_range_includes_flat": layout.replace("\n" + FIX, ""),
 })

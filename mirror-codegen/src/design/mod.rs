@@ -320,6 +320,18 @@ fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>>
         _ => None,
     };
     if let Some(a) = &attached {
+        // ω_o^n overflows f64 long before any sensor is that fast: a constant the module
+        // would write as `INFINITY` is bad input, not a design.
+        if let Some(l) = a.gains.iter().find(|l| !l.is_finite()) {
+            return Err(vec![DesignError::at(
+                "observer.bandwidth_hz",
+                format!(
+                    "the observer's gains are not finite at ω_o = {:e} rad/s (a gain l = {l:e}): \
+                     the bandwidth is beyond f64 arithmetic",
+                    a.omega_o
+                ),
+            )]);
+        }
         out.conditions.0.push(a.condition.clone());
     }
     let ctrl_in = controller_inputs(&act, measured, reference, &out.states);
@@ -637,9 +649,30 @@ impl Design {
     }
 
     /// The failed design checks and gain conditions, each naming the spec key it concerns
-    /// and where that key is written.
+    /// and where that key is written. When a value is implausible on its own
+    /// ([`Design::value_errors`]), only those are returned, in file order: every other
+    /// failure follows from them and would name the wrong key. Otherwise the unit slips
+    /// found through their effect ([`Design::plausibility_errors`]) come first, since they
+    /// explain the rest, and the rest follow in file order (unlocated ones last).
     pub fn failure_errors(&self) -> Vec<DesignError> {
+        let by_position =
+            |v: &mut Vec<DesignError>| v.sort_by_key(|e| e.location.unwrap_or((usize::MAX, 0)));
+        let mut v = self.value_errors();
+        if !v.is_empty() {
+            by_position(&mut v);
+            return v;
+        }
         let mut v = self.plausibility_errors();
+        by_position(&mut v);
+        let mut rest = self.check_errors();
+        by_position(&mut rest);
+        v.extend(rest);
+        v
+    }
+
+    /// The failures of the design checks and gain conditions proper.
+    fn check_errors(&self) -> Vec<DesignError> {
+        let mut v = Vec::new();
         let mut push = |key: &str, message: String| {
             v.push(DesignError {
                 key: key.to_string(),

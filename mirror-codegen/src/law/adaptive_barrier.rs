@@ -154,6 +154,9 @@ impl Estimate {
     }
 }
 
+/// Largest factor between an absolute uncertainty bound and the nominal value.
+pub const MAX_BOX_FACTOR: f64 = 100.0;
+
 /// The physical intervals of k, C0, b, J from the spec's `[uncertainty]` table, with the
 /// key and message of the first bound that excludes its nominal value.
 pub fn parameter_box(spec: &DeviceSpec, p: &Params) -> Result<[[f64; 2]; 4], DesignError> {
@@ -170,6 +173,19 @@ pub fn parameter_box(spec: &DeviceSpec, p: &Params) -> Result<[[f64; 2]; 4], Des
                         &format!("uncertainty.{}", UNCERTAIN_PARAMS[i]),
                         format!(
                             "the box [{lo:e}, {hi:e}] of `{}` does not contain its nominal value {n:e}",
+                            UNCERTAIN_PARAMS[i]
+                        ),
+                    ));
+                }
+                if !(lo > 0.0 && lo * MAX_BOX_FACTOR >= n && hi <= n * MAX_BOX_FACTOR) {
+                    return Err(DesignError::at(
+                        &format!("uncertainty.{}", UNCERTAIN_PARAMS[i]),
+                        format!(
+                            "the box [{lo:e}, {hi:e}] of `{}` reaches beyond a factor \
+                             {MAX_BOX_FACTOR} either side of its nominal value {n:e}: an \
+                             uncertainty box is a tolerance (a relative bound < 1 reaches \
+                             down to nominal/100 at 0.99), not a search range, and the \
+                             adaptive law's estimates need a positive lower bound",
                             UNCERTAIN_PARAMS[i]
                         ),
                     ));

@@ -139,10 +139,17 @@ impl Cx<'_> {
         self.unknown_keys(&t, ELECTRODE_KEYS);
         let name = match self.string_key(&t, "name")? {
             Some((s, span)) if !is_identifier(&s) => {
+                let why = if super::is_rust_keyword(&s) {
+                    "is a Rust keyword, which the generated code cannot use as a name; \
+                     pick another (e.g. `{s}_electrode`)"
+                        .replace("{s}", &s)
+                } else {
+                    "is not an identifier ([A-Za-z_][A-Za-z0-9_]*, not a Rust keyword)".into()
+                };
                 self.err(
                     &t.key_path("name"),
                     span,
-                    format!("electrode name `{s}` is not an identifier ([A-Za-z_][A-Za-z0-9_]*)"),
+                    format!("electrode name `{s}` {why}"),
                 );
                 return None;
             }
@@ -198,6 +205,15 @@ impl Cx<'_> {
                     format!(
                         "give either `gamma` or `mirror_of` in [[electrode]] `{name}`, not both"
                     ),
+                );
+                return None;
+            }
+            (None, None) if matches!(drive, Drive::Fixed(_)) => {
+                self.missing(
+                    &t,
+                    "mirror_of",
+                    "the amplifier electrode whose γ this fixed electrode mirrors, γ(−θ): e.g. \
+                     `mirror_of = \"positive\"` (a fixed electrode cannot have its own `gamma` yet)",
                 );
                 return None;
             }
