@@ -42,12 +42,13 @@ pub const MAX_BENCH_TERMS: usize = 512;
 
 /// Checks one run: its duration (`duration_from` names where it comes from, e.g.
 /// `--duration-ms`), its trace samples at `output_interval_s` (0: one per step, bounded by
-/// [`MAX_STEPS`]) and its control periods at `rate_hz`.
+/// [`MAX_STEPS`]) and its control periods at `rate_hz` (with where the rate comes from:
+/// `--sample-rate-hz`, or the spec's `controller.sample_rate_hz`).
 pub fn check_run(
     duration_s: f64,
     duration_from: &str,
     output_interval_s: Option<f64>,
-    rate_hz: Option<f64>,
+    rate_hz: Option<(f64, &str)>,
 ) -> Result<(), String> {
     let ms = duration_s * 1e3;
     if !(duration_s.is_finite() && duration_s <= MAX_DURATION_S) {
@@ -66,11 +67,11 @@ pub fn check_run(
             ));
         }
     }
-    if let Some(f) = rate_hz {
+    if let Some((f, rate_from)) = rate_hz {
         let n = duration_s * f;
         if n > MAX_CONTROL_PERIODS {
             return Err(format!(
-                "--sample-rate-hz {f:e} gives {n:.3e} control periods over {ms} ms; the limit is {MAX_CONTROL_PERIODS:e} (each period is at least one integration step)"
+                "{rate_from} {f:e} gives {n:.3e} control periods over {ms} ms; the limit is {MAX_CONTROL_PERIODS:e} (each period is at least one integration step)"
             ));
         }
     }
@@ -92,7 +93,13 @@ mod tests {
 
     #[test]
     fn each_limit_names_its_flag() {
-        assert!(check_run(0.02, "--duration-ms", Some(1e-5), Some(1e6)).is_ok());
+        assert!(check_run(
+            0.02,
+            "--duration-ms",
+            Some(1e-5),
+            Some((1e6, "--sample-rate-hz"))
+        )
+        .is_ok());
         let e = check_run(1e6, "--duration-ms", None, None).unwrap_err();
         assert!(
             e.starts_with("--duration-ms") && e.contains("1000 ms"),
@@ -100,7 +107,7 @@ mod tests {
         );
         let e = check_run(0.02, "x", Some(1e-306), None).unwrap_err();
         assert!(e.starts_with("--output-us") && e.contains("1e6"), "{e}");
-        let e = check_run(0.02, "x", None, Some(1e300)).unwrap_err();
+        let e = check_run(0.02, "x", None, Some((1e300, "--sample-rate-hz"))).unwrap_err();
         assert!(
             e.starts_with("--sample-rate-hz") && e.contains("2e6"),
             "{e}"

@@ -23,6 +23,14 @@ fn main() {
         }
         default_hook(info);
     }));
+    // Past the file-size limit (`ulimit -f`) a write fails with EFBIG and is reported like
+    // any failed write (exit 2, the temporary file removed), instead of SIGXFSZ ending
+    // the process.
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to SIG_IGN, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     let code = cli::run();
     // What is still buffered (a last line without a newline) must reach stdout too.
     if let Err(e) = std::io::Write::flush(&mut std::io::stdout()) {

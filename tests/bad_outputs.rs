@@ -349,3 +349,50 @@ fn two_outputs_of_one_run_must_differ() {
     assert_refused(&o, &["--plot and --static-plot name the same file"]);
     assert!(!d.join("out.svg").exists() && !d.join("a.svg").exists());
 }
+
+/// A write past the file-size limit (`ulimit -f`, SIGXFSZ) is a failed write like any other:
+/// exit 2, one located error, and no temporary file left beside the target.
+#[cfg(unix)]
+#[test]
+fn a_file_size_limit_leaves_no_temporary_file() {
+    let dir = scratch("fsize");
+    let script = format!(
+        "ulimit -f 8 && exec '{}' generate spec.toml -o out.rs",
+        env!("CARGO_BIN_EXE_mirror")
+    );
+    let o = Command::new("sh")
+        .args(["-c", &script])
+        .current_dir(&dir)
+        .stdin(Stdio::null())
+        .output()
+        .expect("sh runs");
+    assert_refused(&o, &["out.rs: error: cannot write", "File too large"]);
+    assert_eq!(leftovers(&dir), Vec::<String>::new());
+    assert!(!dir.join("out.rs").exists());
+}
+
+/// Long runs check their outputs before the work: a folder given as `bench --emit-naive`
+/// or `robust --csv`, or a path in a missing folder, is refused before anything runs (no
+/// report on stdout, no note or progress on stderr: the one line is the refusal).
+#[test]
+fn outputs_are_refused_before_the_work() {
+    let dir = scratch("early");
+    std::fs::create_dir_all(dir.join("sub")).expect("sub folder");
+    for (args, needle) in [
+        (
+            &["bench", "--emit-naive", "sub"][..],
+            "sub: error: is a directory",
+        ),
+        (&["robust", "--csv", "sub"], "sub: error: is a directory"),
+        (&["simulate", "--csv", "sub"], "sub: error: is a directory"),
+        (
+            &["tune", "--out", "missing/out.toml"],
+            "missing/out.toml: error: cannot write: the folder missing does not exist",
+        ),
+    ] {
+        let o = mirror_in(&dir, args);
+        assert_refused(&o, &[needle]);
+        assert_eq!(stderr(&o).lines().count(), 1, "{args:?}: {}", stderr(&o));
+        assert!(o.stdout.is_empty(), "{args:?} printed a report");
+    }
+}

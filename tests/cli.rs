@@ -691,8 +691,14 @@ fn bench_readme_flags_are_checked_before_measuring() {
         assert_eq!(o.status.code(), Some(2), "mirror {args:?}: {err}");
         assert!(err.contains(needle), "mirror {args:?}: {err}");
         assert!(!err.contains("panicked"), "mirror {args:?}: {err}");
+        // Under --json the refusal is an error document; otherwise nothing is printed.
+        let json = args.contains(&"--json");
         assert!(
-            o.stdout.is_empty(),
+            if json {
+                limited::is_empty_or_error_json(&stdout(&o)) && !o.stdout.is_empty()
+            } else {
+                o.stdout.is_empty()
+            },
             "mirror {args:?}: printed {}",
             stdout(&o)
         );

@@ -7,8 +7,8 @@
 //! - **a regular file, or nothing yet**: the data goes into a new temporary file in the
 //!   target's folder, created exclusively (`O_EXCL`) under a random name `.mirror-XXXXXX.tmp`
 //!   (so a planted file or link at a guessable name is never followed), flushed and synced,
-//!   then renamed over the target. A failure, or SIGINT, SIGTERM, SIGHUP or SIGQUIT during
-//!   the write (held until it is done), leaves the old file as it was and no temporary file;
+//!   then renamed over the target. A failure, or SIGINT, SIGTERM, SIGHUP, SIGQUIT or SIGXFSZ
+//!   (the file-size limit) during the write (held until it is done), leaves the old file as it was and no temporary file;
 //!   only SIGKILL or a crash can leave a `.mirror-*.tmp` behind. A replaced file keeps its
 //!   permission bits; a new one gets `0o666` less the umask.
 //! - **a symbolic link**: the file it points at (through any chain of links, dangling or not)
@@ -240,9 +240,11 @@ fn kind_name(meta: &fs::Metadata) -> &'static str {
 
 /// Holding the termination signals while a temporary file exists.
 mod signals {
-    /// While alive, SIGINT, SIGTERM, SIGHUP and SIGQUIT are blocked for the calling thread;
-    /// dropping it restores the previous mask, and a signal that arrived meanwhile is then
-    /// delivered (and ends the process, by default, with nothing left behind).
+    /// While alive, SIGINT, SIGTERM, SIGHUP, SIGQUIT and SIGXFSZ are blocked for the calling
+    /// thread; dropping it restores the previous mask, and a signal that arrived meanwhile is
+    /// then delivered (and ends the process, by default, with nothing left behind). A write
+    /// past the file-size limit (`ulimit -f`) fails with EFBIG while SIGXFSZ is blocked, so
+    /// the temporary file is removed before the signal is delivered.
     #[cfg(unix)]
     pub struct Hold(Option<libc::sigset_t>);
 
@@ -255,7 +257,13 @@ mod signals {
             let mut set: libc::sigset_t = std::mem::zeroed();
             let mut old: libc::sigset_t = std::mem::zeroed();
             libc::sigemptyset(&mut set);
-            for s in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT] {
+            for s in [
+                libc::SIGINT,
+                libc::SIGTERM,
+                libc::SIGHUP,
+                libc::SIGQUIT,
+                libc::SIGXFSZ,
+            ] {
                 libc::sigaddset(&mut set, s);
             }
             if libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old) == 0 {

@@ -53,11 +53,14 @@ pub fn analysis(dev: &Loaded, sweep: &BiasSweep, progress: bool) -> Analysis {
 
 /// Runs `mirror analyze`.
 pub fn run(args: &AnalyzeArgs) -> Result<i32, CliError> {
-    super::distinct_outputs(&[
-        ("--plot", args.plot.as_deref()),
-        ("--static-plot", args.static_plot.as_deref()),
-        ("--csv", args.csv.as_deref()),
-    ])?;
+    super::check_outputs(
+        &[
+            ("--plot", args.plot.as_deref()),
+            ("--static-plot", args.static_plot.as_deref()),
+            ("--csv", args.csv.as_deref()),
+        ],
+        &args.device.inputs(),
+    )?;
     if !(args.bias_from.is_finite() && args.bias_to.is_finite()) {
         return Err(CliError::input(
             "error: --bias-from/--bias-to must be finite",

@@ -59,7 +59,8 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
     if args.scan_only {
         return scan_only(args);
     }
-    // Read and check the file to update before measuring anything.
+    // Check the output and read the file to update before measuring anything.
+    super::check_outputs(&[("--emit-naive", args.emit_naive.as_deref())], &[])?;
     let readme = match &args.update_readme {
         Some(path) => {
             if args.no_paper_process || args.no_monte_carlo || args.max_terms != 64 {

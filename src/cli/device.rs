@@ -247,9 +247,11 @@ pub fn load_source(args: &DeviceArgs) -> Result<SourceSpec, CliError> {
                 ))
             })?;
         if let Some(hz) = args.observer_bandwidth_hz {
-            if !(hz.is_finite() && hz > 0.0) {
+            let max = mirror::codegen::plausible::MAX_PLAUSIBLE_SAMPLE_RATE;
+            if !(hz.is_finite() && hz > 0.0 && hz <= max) {
                 return Err(CliError::input(format!(
-                    "error: --observer-bandwidth-hz must be finite and > 0, found {hz}"
+                    "error: --observer-bandwidth-hz must be finite, > 0 and at most {max:e} Hz \
+                     (no sampled observer runs faster), found {hz:e}"
                 )));
             }
         }

@@ -99,8 +99,8 @@ impl CliError {
 pub const EXIT_CODES: &str = "\
 Exit codes (every command):
   0    success: the design's checks pass; simulate and paper runs held every constraint; robust reached --require-ok; tune found a design meeting --require-tracking and --max-z1
-  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; tune with no design meeting its requirement at any rate; an infeasible pre-charge; an output file that cannot be written
-  2    bad input: a spec that cannot be read or is invalid, a design whose checks fail (check prints its report first), a bad option or command line
+  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; tune with no design meeting its requirement at any rate; an infeasible pre-charge
+  2    bad input: a spec that cannot be read or is invalid, a design whose checks fail (check prints its report first), a bad option or command line, an output file that cannot be written (refused before the run when its path is a directory, the input or in a missing folder)
   141  stdout was closed early (e.g. `mirror check | head`)";
 
 /// mirror: checked backstepping–barrier controllers for electrostatic torsional micro-mirrors.
@@ -179,7 +179,10 @@ impl DeviceArgs {
 /// Refuses (exit 2) two outputs of one run that name the same file (`--csv f --plot f`),
 /// which would otherwise overwrite each other; `(flag, path)` pairs, absent outputs skipped,
 /// and devices and FIFOs (written through) allowed twice.
-pub fn distinct_outputs(outputs: &[(&str, Option<&Path>)]) -> Result<(), CliError> {
+pub fn check_outputs(outputs: &[(&str, Option<&Path>)], inputs: &[&Path]) -> Result<(), CliError> {
+    for p in outputs.iter().filter_map(|(_, p)| *p) {
+        refuse_early(p, inputs)?;
+    }
     // The same file: equal once the folder is resolved (the file itself may not exist yet).
     let resolved = |p: &Path| {
         let dir = p
@@ -222,14 +225,51 @@ pub fn show_progress(json: bool) -> bool {
 /// A progress callback `(done, total)` that rewrites one stderr line `what: done/total`
 /// (ended at the last step) when `on`, and does nothing otherwise.
 pub fn progress_printer(what: &str, on: bool) -> impl Fn(usize, usize) + Sync + '_ {
+    let start = std::time::Instant::now();
+    let warned = std::sync::atomic::AtomicBool::new(false);
     move |done, total| {
+        let elapsed = start.elapsed().as_secs_f64();
+        // The estimate from the units done so far (they are alike: Monte Carlo samples,
+        // candidates), once there is a second's worth of them.
+        let eta = (done > 0 && elapsed >= 1.0)
+            .then(|| elapsed / done as f64 * total.saturating_sub(done) as f64);
+        if let Some(eta) = eta.filter(|t| *t > LONG_RUN_S) {
+            if !warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                let mut e = std::io::stderr().lock();
+                let _ = writeln!(
+                    e,
+                    "{}note: {what}: about {} to go ({done} of {total} done in {}); fewer \
+                     samples or candidates shorten it",
+                    if on { "\n" } else { "" },
+                    human_duration(eta),
+                    human_duration(elapsed)
+                );
+            }
+        }
         if on {
             let mut e = std::io::stderr().lock();
-            let _ = write!(e, "\r{what}: {done}/{total}");
+            let eta = eta.map_or(String::new(), |t| {
+                format!(", {} to go   ", human_duration(t))
+            });
+            let _ = write!(e, "\r{what}: {done}/{total}{eta}");
             if done == total {
                 let _ = writeln!(e);
             }
         }
+    }
+}
+
+/// A run estimated to take longer than this (s) says so, once, even without a terminal.
+const LONG_RUN_S: f64 = 600.0;
+
+/// `d` seconds as `42 s`, `12 min` or `3.5 h`.
+fn human_duration(d: f64) -> String {
+    if d < 120.0 {
+        format!("{d:.0} s")
+    } else if d < 7200.0 {
+        format!("{:.0} min", d / 60.0)
+    } else {
+        format!("{:.1} h", d / 3600.0)
     }
 }
 
@@ -308,10 +348,34 @@ fn negative_numbers(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
 
 /// Parses the arguments, runs the command and returns the exit code.
 pub fn run() -> i32 {
-    let cli = match Cli::try_parse_from(negative_numbers(std::env::args_os().collect())) {
+    let args = negative_numbers(std::env::args_os().collect());
+    // `--json` as a word of the command line (before a `--`): a parse error is a JSON
+    // document on stdout too, as every other error is.
+    let wants_json = args
+        .iter()
+        .skip(1)
+        .take_while(|a| *a != "--")
+        .any(|a| a == "--json");
+    let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
             let code = e.exit_code();
+            if wants_json && e.use_stderr() {
+                // The message: the lines before the blank line that precedes the usage.
+                let text = e.render().to_string();
+                let first: Vec<&str> = text
+                    .lines()
+                    .take_while(|l| !l.trim().is_empty())
+                    .map(str::trim)
+                    .collect();
+                let first = first.join(" ");
+                let line = if first.starts_with("error: ") {
+                    first
+                } else {
+                    format!("error: {first}")
+                };
+                print_json(&serde_json::json!({ "errors": error_records(&[line]) }));
+            }
             // Help and version go to stdout, which may fail like any other output.
             if let Err(io) = e.print() {
                 if !e.use_stderr() {
@@ -474,4 +538,60 @@ pub fn print_json(v: &serde_json::Value) {
         "{}",
         serde_json::to_string_pretty(v).expect("JSON values serialise")
     );
+}
+
+/// Refuses, before a long run, an output that the write would refuse at its end: a folder,
+/// a path in a folder that does not exist, or the input spec itself (the writer checks
+/// again when it writes).
+pub(crate) fn refuse_early(
+    path: &std::path::Path,
+    inputs: &[&std::path::Path],
+) -> Result<(), CliError> {
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    if !parent.is_dir() {
+        return Err(CliError::input(format!(
+            "{}: error: cannot write: the folder {} does not exist",
+            path.display(),
+            parent.display()
+        )));
+    }
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    if meta.is_dir() {
+        return Err(CliError::input(format!(
+            "{}: error: is a directory, not a file",
+            path.display()
+        )));
+    }
+    for input in inputs {
+        if same_file(path, input) {
+            return Err(CliError::input(format!(
+                "{}: error: is the input {}; refusing to overwrite it (choose another output file)",
+                path.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one file (device and inode on Unix, so hard links count).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let c = |p: &std::path::Path| std::fs::canonicalize(p).ok();
+        c(a).is_some() && c(a) == c(b)
+    }
 }

@@ -45,13 +45,20 @@ pub struct ReferenceArgs {
 
 /// A finite, positive option value, or a one-line error naming the option.
 pub fn positive(name: &str, v: f64) -> Result<f64, CliError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(CliError::input(format!(
+    if !(v.is_finite() && v > 0.0) {
+        return Err(CliError::input(format!(
             "error: {name} must be finite and > 0, got {v}"
-        )))
+        )));
     }
+    // The spec's rule for every number, on the small side (each option has its own upper
+    // limit): below 1e-30 a magnitude is a unit slip, and its reciprocal (a rate, the
+    // reference's derivatives) overflows the law's arithmetic.
+    if v < 1e-30 {
+        return Err(CliError::input(format!(
+            "error: {name} {v:e} has an absurd magnitude (accepted: ≥ 1e-30)"
+        )));
+    }
+    Ok(v)
 }
 
 /// The paper's scan amplitude and set-point, in degrees.

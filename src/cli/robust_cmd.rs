@@ -168,6 +168,29 @@ fn settings(
     Ok(s)
 }
 
+/// Refuses a noise σ no sensor of `design` can have (see [`mirror::codegen::plausible::noise_error`]),
+/// naming the flag that set it, or the spec's key.
+pub(super) fn noise_plausible(
+    design: &mirror::codegen::Design,
+    noise: [f64; 3],
+    flags: [Option<f64>; 3],
+    label: &str,
+) -> Result<(), CliError> {
+    use mirror::codegen::plausible::{noise_error, NOISE_KEYS};
+    let bounds = design.noise_bounds();
+    for i in 0..3 {
+        if let Some(e) = noise_error(Some(noise[i]), i, bounds) {
+            let source = if flags[i].is_some() {
+                format!("--{}", NOISE_KEYS[i].replace('_', "-"))
+            } else {
+                format!("`measurement.{}`", NOISE_KEYS[i])
+            };
+            return Err(CliError::input(format!("{label}: error: {source}: {e}")));
+        }
+    }
+    Ok(())
+}
+
 /// Runs `mirror robust`.
 pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     if !(a.require_ok.is_finite() && (0.0..=1.0).contains(&a.require_ok)) {
@@ -176,6 +199,7 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             a.require_ok
         )));
     }
+    super::check_outputs(&[("--csv", a.csv.as_deref())], &a.device.inputs())?;
     let mut src = load_source(&a.device)?;
     let range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
     let mut s = settings(a, range, &src.label, src.spec.measurement.noise)?;
@@ -196,6 +220,12 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
             failures.iter().map(|e| e.diagnostic(&src.label)).collect(),
         ));
     }
+    noise_plausible(
+        &design,
+        s.noise,
+        [a.noise_theta, a.noise_omega, a.noise_vap],
+        &src.label,
+    )?;
     super::device::print_warnings(&src.label, &design);
     if (s.tol[5] > 0.0 || s.scale[5] != 1.0) && !robust::has_gap(&design.spec) {
         return Err(CliError::input(format!(

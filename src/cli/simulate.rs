@@ -94,22 +94,49 @@ pub fn result_json(r: &SimResult, gains: [f64; 3], scenario: &Scenario, backend:
     })
 }
 
-fn sim_error(e: SimError) -> CliError {
+/// The error for `e`, with the culprit for an infeasible pre-charge: a reference whose
+/// derivatives at t = 0 are not finite (a period or move time too short for f64) is bad
+/// input; otherwise the bias cannot hold the reference's start.
+fn sim_error(e: SimError, sc: &Scenario) -> CliError {
+    use mirror::runtime::Reference;
     match e {
         SimError::InvalidOptions(_) => CliError::input(format!("error: {e}")),
-        SimError::PrechargeInfeasible { .. } => CliError::failed(vec![
-            format!("error: {e}"),
-            "  the bias cannot hold the reference's start; try `--start rest`".into(),
-        ]),
+        SimError::PrechargeInfeasible { alpha2 } => {
+            let r = sc.reference.eval(0.0);
+            let flag = match sc.reference {
+                mirror::paper::ScenarioReference::Scan(_) => "--period-ms",
+                mirror::paper::ScenarioReference::Setpoint(_) => "--move-ms",
+            };
+            if !alpha2.is_finite() || r.iter().any(|v| !v.is_finite() || v.abs() > 1e300) {
+                CliError::input(format!(
+                    "error: {e}: the reference ({}) at t = 0 has y_d, ẏ_d, ÿ_d, y_d‴ = \
+                     [{:e}, {:e}, {:e}, {:e}], beyond f64 arithmetic; {flag} is far too short \
+                     for any mirror",
+                    sc.description, r[0], r[1], r[2], r[3]
+                ))
+            } else {
+                CliError::failed(vec![
+                    format!("error: {e}"),
+                    format!(
+                        "  the bias cannot hold the reference's start (y_d, ẏ_d, ÿ_d = [{:e}, \
+                         {:e}, {:e}] at t = 0); try `--start rest`, or a longer {flag}",
+                        r[0], r[1], r[2]
+                    ),
+                ])
+            }
+        }
     }
 }
 
 /// Runs `mirror simulate`.
 pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
-    super::distinct_outputs(&[
-        ("--csv", args.csv.as_deref()),
-        ("--plot", args.plot.as_deref()),
-    ])?;
+    super::check_outputs(
+        &[
+            ("--csv", args.csv.as_deref()),
+            ("--plot", args.plot.as_deref()),
+        ],
+        &args.device.inputs(),
+    )?;
     let mut opts = RunOptions::new([0.0, 0.0]);
     opts.integrator = args.integrator.get();
     opts.start = match args.start {
@@ -144,23 +171,36 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     } else {
         "the reference (--period-ms, or --setpoints-deg with --move-ms and --hold-ms)"
     };
-    mirror::limits::check_run(
-        opts.duration.unwrap_or(sc.duration),
-        from,
-        Some(opts.output_interval),
-        opts.sample_rate_hz,
-    )
-    .map_err(|e| CliError::input(format!("error: {e}")))?;
+    let rate_from = if args.sample_rate_hz.is_some() {
+        "--sample-rate-hz"
+    } else {
+        "the spec's `controller.sample_rate_hz` ="
+    };
+    let limits = || {
+        mirror::limits::check_run(
+            opts.duration.unwrap_or(sc.duration),
+            from,
+            Some(opts.output_interval),
+            opts.sample_rate_hz.map(|r| (r, rate_from)),
+        )
+        .map_err(|e| CliError::input(format!("error: {e}")))
+    };
+    // The options' limits before any work; a rate the spec declares is judged with the
+    // design first (an implausible one is reported at its key), then the run's limits.
+    if args.sample_rate_hz.is_some() {
+        limits()?;
+    }
     let dev = load_from(src)?;
+    limits()?;
 
-    if let Some(v) =
-        paper::check_initial(&dev, &sc, opts.start, opts.theta_range).map_err(sim_error)?
+    if let Some(v) = paper::check_initial(&dev, &sc, opts.start, opts.theta_range)
+        .map_err(|e| sim_error(e, &sc))?
     {
         for l in v.explain() {
             eprintln!("{l}");
         }
     }
-    let (result, trace) = paper::run_scenario(&dev, &sc, &opts).map_err(sim_error)?;
+    let (result, trace) = paper::run_scenario(&dev, &sc, &opts).map_err(|e| sim_error(e, &sc))?;
     if let Some(p) = &args.csv {
         write_output(p, trace.to_csv_string().as_bytes(), &args.device.inputs())?;
     }

@@ -11,7 +11,7 @@ use mirror::tune::{self, Outcome, Requirement, Space, TuneSettings, TUNABLE_LAWS
 
 use super::device::load_source;
 use super::reference::{ReferenceArgs, ScenarioKind};
-use super::{distinct_outputs, print_json, write_output, CliError, DeviceArgs};
+use super::{check_outputs, print_json, write_output, CliError, DeviceArgs};
 
 /// Arguments of `mirror tune`.
 #[derive(Args, Debug)]
@@ -217,10 +217,10 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
         observer_bandwidth_hz: None,
     };
     let inputs = dev.inputs();
-    distinct_outputs(&[("--plot", a.plot.as_deref()), ("--out", a.out.as_deref())])?;
-    for p in [a.out.as_deref(), a.plot.as_deref()].into_iter().flatten() {
-        refuse_early(p, &inputs)?;
-    }
+    check_outputs(
+        &[("--plot", a.plot.as_deref()), ("--out", a.out.as_deref())],
+        &inputs,
+    )?;
     let src = load_source(&dev)?;
     let text = match (&a.file, src.builtin) {
         (Some(p), _) => read_spec_file(p).map_err(|e| {
@@ -247,6 +247,12 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
     super::device::print_warnings(&src.label, &base);
     let range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
     let s = settings(a, range, &src.label, src.spec.measurement.noise)?;
+    super::robust_cmd::noise_plausible(
+        &base,
+        s.robust.noise,
+        [a.noise_theta, None, a.noise_vap],
+        &src.label,
+    )?;
     let source = tune::Source {
         text,
         spec: src.spec,
@@ -280,47 +286,6 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
         .after_json(a.json));
     }
     Ok(0)
-}
-
-/// Refuses, before the search, an output that the write would refuse at its end: a folder,
-/// or the input spec itself (the writer checks again when it writes).
-fn refuse_early(path: &std::path::Path, inputs: &[&std::path::Path]) -> Result<(), CliError> {
-    let Ok(meta) = std::fs::metadata(path) else {
-        return Ok(());
-    };
-    if meta.is_dir() {
-        return Err(CliError::input(format!(
-            "{}: error: is a directory, not a file",
-            path.display()
-        )));
-    }
-    for input in inputs {
-        if same_file(path, input) {
-            return Err(CliError::input(format!(
-                "{}: error: is the input {}; refusing to overwrite it (choose another output file)",
-                path.display(),
-                input.display()
-            )));
-        }
-    }
-    Ok(())
-}
-
-/// Whether two paths name one file (device and inode on Unix, so hard links count).
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt as _;
-        match (std::fs::metadata(a), std::fs::metadata(b)) {
-            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
-            _ => false,
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let c = |p: &std::path::Path| std::fs::canonicalize(p).ok();
-        c(a).is_some() && c(a) == c(b)
-    }
 }
 
 /// `mirror robust` arguments that reproduce a row on the written design (whose

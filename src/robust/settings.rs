@@ -101,7 +101,16 @@ impl Settings {
             self.scenario.duration,
             "the reference (--period-ms, or --setpoints-deg with --move-ms and --hold-ms)",
             None,
-            self.effective_rate_hz(),
+            self.effective_rate_hz().map(|r| {
+                let from = if self.rate_from_spec {
+                    "the spec's `controller.sample_rate_hz` ="
+                } else if self.sample_rate_hz.is_some() {
+                    "--sample-rate-hz"
+                } else {
+                    "the noise default rate"
+                };
+                (r, from)
+            }),
         )
     }
 

@@ -337,6 +337,14 @@ pub fn run(
 ) -> Result<Outcome, String> {
     settings.validate()?;
     let (all, rejected) = candidates(source, &settings.space);
+    if let (true, Some(first)) = (all.is_empty(), rejected.first()) {
+        return Err(format!(
+            "the design refused every knob set of the grids ({} of them); the first, {}: {}",
+            rejected.len(),
+            first.what,
+            first.why
+        ));
+    }
     if all.len() > MAX_CANDIDATES {
         return Err(format!(
             "the grids give {} candidates, more than the limit of {MAX_CANDIDATES}; use fewer values",

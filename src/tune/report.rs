@@ -65,6 +65,7 @@ impl FrontierRow {
                 "no candidate could be built: {}",
                 self.errors[0].why
             )),
+            None if self.too_fast == 0 => Some("no candidate to try at this rate".to_string()),
             None => Some(format!(
                 "every candidate ({}) is too fast for this rate (fastest rate × period above --max-rate-period)",
                 self.too_fast

@@ -194,7 +194,75 @@ impl Space {
                 f64::INFINITY,
             )?;
         }
+        // Before any candidate is derived: the grids' product bounds the candidates (knob
+        // sets with equal gains merge later, so the count can only shrink).
+        let n = self.grid_size();
+        if n > super::MAX_CANDIDATES {
+            return Err(format!(
+                "the grids give up to {n} candidates ({}), more than the limit of {}; use fewer values",
+                self.grid_formula(),
+                super::MAX_CANDIDATES
+            ));
+        }
         Ok(())
+    }
+
+    /// The number of candidates the grids describe, before knob sets with equal gains are
+    /// merged: (barrier knobs + flatness knobs) × feedback variants, saturating.
+    pub fn grid_size(&self) -> usize {
+        let mut knobs = 0usize;
+        for law in &self.laws {
+            knobs = knobs.saturating_add(if *law == TUNABLE_LAWS[0] {
+                self.kappa2_factors
+                    .len()
+                    .saturating_mul(self.kappa3_factors.len())
+                    .saturating_mul(self.sigmas.len())
+                    .saturating_mul(self.sigmas.len())
+            } else {
+                self.bandwidths_hz.len()
+            });
+        }
+        let feedbacks = self
+            .observers
+            .iter()
+            .map(|o| {
+                if o.is_some() {
+                    self.observer_multiples.len()
+                } else {
+                    1
+                }
+            })
+            .fold(0usize, usize::saturating_add);
+        knobs.saturating_mul(feedbacks)
+    }
+
+    /// How [`Space::grid_size`] is made, for the message that refuses it.
+    fn grid_formula(&self) -> String {
+        let mut parts = Vec::new();
+        for law in &self.laws {
+            if *law == TUNABLE_LAWS[0] {
+                parts.push(format!(
+                    "{} κ2 × {} κ3 × {}² σ",
+                    self.kappa2_factors.len(),
+                    self.kappa3_factors.len(),
+                    self.sigmas.len()
+                ));
+            } else {
+                parts.push(format!("{} bandwidths", self.bandwidths_hz.len()));
+            }
+        }
+        let feedbacks = self
+            .observers
+            .iter()
+            .map(|o| {
+                if o.is_some() {
+                    self.observer_multiples.len()
+                } else {
+                    1
+                }
+            })
+            .sum::<usize>();
+        format!("({}) × {feedbacks} feedback variants", parts.join(" + "))
     }
 }
 
