@@ -7,7 +7,8 @@
 //! When `rsvg-convert` (librsvg2-bin) or ImageMagick with its own SVG renderer (MSVG) are
 //! installed, each figure is also rendered to PNG: of the SVG's size, mostly white but not
 //! blank, and (with ImageMagick) as bright under both renderers. A missing tool skips its part
-//! with a printed note; CI does not install them.
+//! with a printed note, except under `MIRROR_REQUIRE_RENDERERS`, which `.ci/run` sets after
+//! installing both (Debian's `librsvg2-bin` and `imagemagick`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -174,10 +175,21 @@ fn figures_are_portable_svg_and_render_alike() {
 
     let rsvg = works("rsvg-convert", &["--version"], "rsvg-convert");
     let im = imagemagick();
+    // CI installs both and sets MIRROR_REQUIRE_RENDERERS (see .ci/run): there a missing
+    // renderer fails the test instead of skipping its part.
+    let required = std::env::var_os("MIRROR_REQUIRE_RENDERERS").is_some();
     if !rsvg {
+        assert!(
+            !required,
+            "MIRROR_REQUIRE_RENDERERS: rsvg-convert is not installed"
+        );
         println!("note: rsvg-convert (librsvg2-bin) is not installed; its renderings are skipped");
     }
     if im.is_none() {
+        assert!(
+            !required,
+            "MIRROR_REQUIRE_RENDERERS: ImageMagick with MSVG is not installed"
+        );
         println!("note: ImageMagick with MSVG is not installed; its renderings are skipped");
     }
     for p in &svgs {
