@@ -56,7 +56,9 @@ pub use lower::{
     fuse_calls, lower, share_reciprocals, KernelBranches, KernelPart, LowerError, LowerOptions,
 };
 pub use parse::{parse_expr, parse_str, ExprError, Scope};
-pub use program::{Block, Func, Guard, Let, NamedConst, Op, OpCounts, Operand, Program, Variant};
+pub use program::{
+    Block, Func, Guard, Let, NamedConst, Op, OpCounts, Operand, Program, Variant, VerifyError,
+};
 pub use series::{
     breakdown_points, design_branch, taylor, BranchTarget, Breakdown, BreakdownKind, Series,
     SeriesBranch, SeriesError,

@@ -10,6 +10,10 @@
 
 use std::collections::BTreeMap;
 
+mod text;
+
+pub use text::VerifyError;
+
 /// Unary functions of the expression language (and the accuracy-keeping forms lowering uses).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Func {

@@ -2,8 +2,6 @@
 
 use std::collections::HashMap;
 
-use super::fuse::fuse_calls;
-use super::recip::share_reciprocals;
 use super::{LowerError, LowerOptions};
 use crate::graph::{Graph, Node, NodeId, SymbolId};
 use crate::program::{Block, Func, Let, Op, Operand};
@@ -48,7 +46,9 @@ struct Builder<'g, 'i> {
     cse: bool,
 }
 
-pub(super) fn lower_block(
+/// The `build` pass: value numbering of the graph's nodes reachable from `roots` into lets
+/// (with CSE of binary operations when `opts.cse`), one output per root.
+pub(super) fn build_block(
     graph: &mut Graph,
     roots: &[NodeId],
     inputs: &HashMap<SymbolId, u32>,
@@ -69,16 +69,10 @@ pub(super) fn lower_block(
     for &r in roots {
         outputs.push(b.node(r)?);
     }
-    let block = Block {
+    Ok(Block {
         lets: b.lets,
         outputs,
         fused_calls: 0,
-    };
-    let block = if opts.fuse { fuse_calls(&block) } else { block };
-    Ok(if opts.reciprocals {
-        share_reciprocals(&block)
-    } else {
-        block
     })
 }
 

@@ -18,11 +18,62 @@ pub use recip::share_reciprocals;
 use std::collections::HashMap;
 
 use crate::graph::{FnId, Graph, Node, NodeId, SymbolId};
-use crate::program::{Func, NamedConst, Program};
+use crate::program::{Block, Func, NamedConst, Program};
 use crate::series::SeriesBranch;
 
-use builder::lower_block;
+use builder::build_block;
 use series::series_variants;
+
+/// Lowers the graph nodes `roots` into one block through the pipeline, in order, each pass
+/// followed by the verifier ([`Program::verify`]) in debug builds:
+///
+/// 1. `build` ([`build_block`]): value numbering into lets, CSE when `opts.cse`;
+/// 2. `fuse` ([`fuse_calls`], when `opts.fuse`): sin and cos of one argument as one
+///    `sin_cos`, tan as their quotient, log10 from a live ln;
+/// 3. `share_reciprocals` ([`share_reciprocals`], when `opts.reciprocals`): quotients by
+///    one run-time divisor as products with its reciprocal, then the dead-let sweep.
+pub(super) fn lower_block(
+    graph: &mut Graph,
+    roots: &[NodeId],
+    inputs: &HashMap<SymbolId, u32>,
+    named: &mut Vec<SymbolId>,
+    opts: &LowerOptions,
+) -> Result<Block, LowerError> {
+    let mut block = build_block(graph, roots, inputs, named, opts)?;
+    verify_pass("build", &block, inputs.len(), named.len());
+    if opts.fuse {
+        block = fuse_calls(&block);
+        verify_pass("fuse", &block, inputs.len(), named.len());
+    }
+    if opts.reciprocals {
+        block = share_reciprocals(&block);
+        verify_pass("share_reciprocals", &block, inputs.len(), named.len());
+    }
+    Ok(block)
+}
+
+/// In debug builds, panics naming `pass` when the block it produced breaks the IR's
+/// invariants (a bug in the pass, never a property of the input).
+fn verify_pass(pass: &str, block: &Block, n_inputs: usize, n_named: usize) {
+    if !cfg!(debug_assertions) {
+        return;
+    }
+    let shell = Program {
+        inputs: (0..n_inputs).map(|i| format!("i{i}")).collect(),
+        outputs: (0..block.outputs.len()).map(|i| format!("o{i}")).collect(),
+        variants: Vec::new(),
+        fallback: block.clone(),
+        constants: (0..n_named)
+            .map(|i| NamedConst {
+                name: format!("n{i}"),
+                value: 0.0,
+            })
+            .collect(),
+    };
+    if let Err(e) = shell.verify() {
+        panic!("the lowering pass `{pass}` broke the IR: {e}");
+    }
+}
 
 /// Why lowering failed.
 #[derive(Clone, Debug, PartialEq)]
@@ -138,13 +189,19 @@ pub fn lower(
             value: graph.named_value(s).unwrap_or(f64::NAN),
         })
         .collect();
-    Ok(Program {
+    let program = Program {
         inputs: inputs.iter().map(|i| i.0.clone()).collect(),
         outputs: outputs.iter().map(|o| o.0.clone()).collect(),
         variants,
         fallback,
         constants,
-    })
+    };
+    if cfg!(debug_assertions) {
+        if let Err(e) = program.verify() {
+            panic!("the lowered program breaks the IR: {e}");
+        }
+    }
+    Ok(program)
 }
 
 /// Every input and output name is an identifier, and no input name repeats.

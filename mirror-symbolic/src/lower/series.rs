@@ -2,7 +2,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use super::builder::lower_block;
+use super::lower_block;
 use super::{prepare, KernelBranches, LowerError, LowerOptions};
 use crate::graph::{FnId, Graph, Node, NodeId, SymbolId};
 use crate::program::{Guard, Variant};
