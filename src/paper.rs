@@ -27,12 +27,12 @@ pub const PAPER_SCAN_AMPLITUDE: f64 = 2.5 * std::f64::consts::PI / 180.0;
 /// Default observer sample interval of the paper runs and of `mirror simulate`, in s (10 µs).
 pub const DEFAULT_OUTPUT_INTERVAL: f64 = 1e-5;
 
-/// The reference of a scenario: a sine scan (31) or holds and quintic moves (32).
+/// The reference of a scenario: a sine scan (31) or holds and degree-9 moves (32).
 #[derive(Clone, Debug, PartialEq)]
 pub enum ScenarioReference {
     /// The sine scan (31).
     Scan(Scan),
-    /// Holds and quintic moves (32).
+    /// Holds and degree-9 moves (32).
     Setpoint(Box<Setpoint<SETPOINT_CAPACITY>>),
 }
 
@@ -74,7 +74,7 @@ impl Scenario {
         }
     }
 
-    /// Set-points (paper-corrections §14): from 0 hold `hold`, then for each target a quintic move of
+    /// Set-points (paper-corrections §14): from 0 hold `hold`, then for each target a degree-9 move of
     /// `move_time` and a hold of `hold` (all in s, targets in rad).
     pub fn setpoints(
         name: impl Into<String>,

@@ -74,7 +74,7 @@ pub use law::{
     gradient_len, LoopController, LoopGradient, LoopRow, Real, Sampled, SampledStateless, Stateful,
     StatefulController, Static, MAX_CONTROLLER_STATES,
 };
-pub use reference::{quintic, Scan, Setpoint, SetpointError};
+pub use reference::{blend9, Scan, Setpoint, SetpointError};
 pub use sim::{
     initial_loop, initial_state, inside_barrier, simulate, simulate_loop, BarrierPolicy,
     Integrator, Metrics, Mode, NoObserver, Observer, Range, Sample, SampledMethod, SimError,

@@ -1,7 +1,7 @@
 //! Reference trajectories `y_d(t)` with derivatives up to `y_d‴`.
 //!
 //! [`Scan`] is the sine scan (31) of the paper; [`Setpoint`] is a sequence of holds and
-//! quintic moves (32), allocation-free with a fixed capacity. Any closure
+//! degree-9 moves (32), allocation-free with a fixed capacity. Any closure
 //! `Fn(f64) -> [f64; 4]` is a [`Reference`] too.
 
 use crate::traits::Reference;
@@ -43,12 +43,14 @@ impl Reference for Scan {
     }
 }
 
-/// The quintic blend (32) from `y_i` at `t_i` to `y_f` at `t_f`, with exact derivatives.
+/// The degree-9 blend (32) from `y_i` at `t_i` to `y_f` at `t_f`, with exact derivatives: its
+/// velocity, acceleration, jerk and snap vanish at both ends (the paper's τ⁵·Σ a_i τ^i, often
+/// miscalled a quintic; its peak velocity is 315/128·Δy/Δt, not a quintic's 15/8·Δy/Δt).
 ///
 /// `y = y_i + (y_f − y_i)·τ⁵·(126 − 420τ + 540τ² − 315τ³ + 70τ⁴)`, `τ = (t − t_i)/(t_f − t_i)`;
 /// τ is clamped to [0, 1], so outside the move the value holds and the derivatives are zero.
 /// Requires `t_f > t_i`.
-pub fn quintic(y_i: f64, y_f: f64, t_i: f64, t_f: f64, t: f64) -> [f64; 4] {
+pub fn blend9(y_i: f64, y_f: f64, t_i: f64, t_f: f64, t: f64) -> [f64; 4] {
     let dt = t_f - t_i;
     let tau = ((t - t_i) / dt).clamp(0.0, 1.0);
     let dy = y_f - y_i;
@@ -70,7 +72,7 @@ pub fn quintic(y_i: f64, y_f: f64, t_i: f64, t_f: f64, t: f64) -> [f64; 4] {
     ]
 }
 
-/// One piece of a [`Setpoint`] reference: a hold (`y_start == y_end`) or a quintic move.
+/// One piece of a [`Setpoint`] reference: a hold (`y_start == y_end`) or a degree-9 move.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
     /// Start time, in s.
@@ -113,7 +115,7 @@ pub const DEFAULT_HOLD: f64 = 2e-3;
 /// Default move time of the Fig. 7 time line (paper-corrections §14), in s.
 pub const DEFAULT_MOVE: f64 = 5e-3;
 
-/// Set-point reference: holds and quintic moves, starting at t = 0, with at most `N` segments.
+/// Set-point reference: holds and degree-9 moves, starting at t = 0, with at most `N` segments.
 ///
 /// Before t = 0 it holds the start value; after the last segment it holds the last value.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -183,7 +185,7 @@ impl<const N: usize> Setpoint<N> {
         self.push(duration, y)
     }
 
-    /// Appends a quintic move (32) to `target` (rad) taking `duration` s (> 0).
+    /// Appends a degree-9 move (32) to `target` (rad) taking `duration` s (> 0).
     pub fn move_to(&mut self, target: f64, duration: f64) -> Result<&mut Self, SetpointError> {
         if !(duration.is_finite() && duration > 0.0) {
             return Err(SetpointError::BadDuration);
@@ -245,7 +247,7 @@ impl<const N: usize> Reference for Setpoint<N> {
                 if s.y_start == s.y_end || s.t_end <= s.t_start {
                     return [s.y_end, 0.0, 0.0, 0.0];
                 }
-                return quintic(s.y_start, s.y_end, s.t_start, s.t_end, t);
+                return blend9(s.y_start, s.y_end, s.t_start, s.t_end, t);
             }
         }
         [self.final_value(), 0.0, 0.0, 0.0]
@@ -257,27 +259,40 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quintic_boundaries() {
-        let a = quintic(1.0, 3.0, 0.5, 1.5, 0.5);
-        let b = quintic(1.0, 3.0, 0.5, 1.5, 1.5);
+    fn blend9_peak_velocity_is_315_over_128() {
+        // The degree-9 blend's peak ω is at τ = ½: 630·τ⁴(1 − τ)⁴ = 315/128, not 15/8.
+        let [_, v, a, _] = blend9(0.0, 1.0, 0.0, 1.0, 0.5);
+        assert!((v - 315.0 / 128.0).abs() < 1e-15, "{v}");
+        assert!(a.abs() < 1e-12, "{a}");
+        let [_, v1, a1, j1] = blend9(0.0, 1.0, 0.0, 1.0, 1e-3);
+        assert!(
+            v1.abs() < 1e-9 && a1.abs() < 1e-5 && j1.abs() < 1e-2,
+            "{v1} {a1} {j1}"
+        );
+    }
+
+    #[test]
+    fn blend9_boundaries() {
+        let a = blend9(1.0, 3.0, 0.5, 1.5, 0.5);
+        let b = blend9(1.0, 3.0, 0.5, 1.5, 1.5);
         assert_eq!(a, [1.0, 0.0, 0.0, 0.0]);
         assert!((b[0] - 3.0).abs() < 1e-14);
         for v in &b[1..] {
             assert!(v.abs() < 1e-9, "{b:?}");
         }
-        let m = quintic(1.0, 3.0, 0.5, 1.5, 1.0);
+        let m = blend9(1.0, 3.0, 0.5, 1.5, 1.0);
         assert!((m[0] - 2.0).abs() < 1e-14);
     }
 
     #[test]
-    fn quintic_derivatives_match_differences() {
+    fn blend9_derivatives_match_differences() {
         let (ti, tf) = (0.002, 0.007);
         for k in 1..10 {
             let t = ti + (tf - ti) * k as f64 / 10.0;
             let h = 1e-7;
-            let p = quintic(0.0, 0.04, ti, tf, t + h);
-            let m = quintic(0.0, 0.04, ti, tf, t - h);
-            let c = quintic(0.0, 0.04, ti, tf, t);
+            let p = blend9(0.0, 0.04, ti, tf, t + h);
+            let m = blend9(0.0, 0.04, ti, tf, t - h);
+            let c = blend9(0.0, 0.04, ti, tf, t);
             for i in 0..3 {
                 let fd = (p[i] - m[i]) / (2.0 * h);
                 let scale = c[i + 1]

@@ -10,7 +10,7 @@ use super::CliError;
 pub enum ScenarioKind {
     /// Sine scan (31) from 0 to A and back each period.
     Scan,
-    /// Holds and quintic moves (32) through the set-points (paper-corrections §14).
+    /// Holds and degree-9 moves (32) through the set-points (paper-corrections §14).
     Setpoint,
 }
 
@@ -145,7 +145,7 @@ impl ReferenceArgs {
                     mirror::limits::MAX_SETPOINTS,
                 )
                 .map_err(|e| CliError::input(format!("error: {e}")))?;
-                // Quintic moves between set-points do not overshoot them.
+                // The degree-9 moves between set-points do not overshoot them.
                 for &d in &setpoints {
                     inside("--setpoints-deg", d)?;
                 }

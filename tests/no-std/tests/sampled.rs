@@ -7,7 +7,7 @@ use mirror_runtime::integrate::rk4_step;
 use mirror_runtime::nalgebra::SVector;
 use mirror_runtime::{Plant, Reference, SampledStateless, Setpoint, StatefulController};
 
-/// The paper's set-point time line 0 → 0.5° → 0 (quintic moves, holds), sampled at 1 MHz, the
+/// The paper's set-point time line 0 → 0.5° → 0 (degree-9 moves, holds), sampled at 1 MHz, the
 /// plant integrated by RK4 between samples with u held: the law keeps |θ − y_d| < κ1.
 #[test]
 fn the_paper_law_tracks_a_set_point_as_firmware_would_run_it() {
