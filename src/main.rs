@@ -21,6 +21,15 @@ fn main() {
             eprintln!("error: cannot write to stdout: {why}");
             std::process::exit(2);
         }
+        // stderr closed early (`mirror check bad.toml 2>&1 | head -1`): nothing can be
+        // reported any more; end as for a closed stdout, or as a failed write.
+        if let Some(why) = msg.strip_prefix("failed printing to stderr: ") {
+            std::process::exit(if why.starts_with("Broken pipe") {
+                141
+            } else {
+                2
+            });
+        }
         default_hook(info);
     }));
     // Past the file-size limit (`ulimit -f`) a write fails with EFBIG and is reported like

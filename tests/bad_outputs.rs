@@ -324,6 +324,29 @@ fn a_closed_stdout_ends_quietly() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A closed stderr (`mirror check bad.toml 2>&1 | head -1`) while errors are reported ends the
+/// run like a closed stdout (141), not with a panic (101).
+#[cfg(unix)]
+#[test]
+fn a_closed_stderr_ends_quietly() {
+    let dir = scratch("closed-stderr");
+    let bad = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/bad-inputs/bias_zero.toml"
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mirror"))
+        .args(["check", bad])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("runs");
+    drop(child.stderr.take());
+    let o = child.wait_with_output().expect("ends");
+    assert_eq!(o.status.code(), Some(141));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Two outputs of one run naming the same file (by any spelling) are refused before the run.
 #[test]
 fn two_outputs_of_one_run_must_differ() {
