@@ -130,6 +130,56 @@ fn non_finite_control_stops_the_run_with_a_reason() {
     assert!(r.t_final < 0.02);
 }
 
+/// A controller whose error z3 sits at its barrier once θ passes `at`, and whose u is not
+/// finite past `nan_after` (as a barrier law's terms grow without bound at |z3| = κ3).
+struct AtBarrier<C> {
+    inner: C,
+    at: f64,
+    nan_after: f64,
+}
+
+impl<C: Controller> Controller for AtBarrier<C> {
+    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
+        let mut o = self.inner.control(x, yd);
+        if x[0] > self.at {
+            o.z[2] = self.inner.kappa()[2];
+        }
+        if x[0] > self.nan_after {
+            o.u = f64::NAN;
+        }
+        o
+    }
+    fn kappa(&self) -> [f64; 3] {
+        self.inner.kappa()
+    }
+}
+
+#[test]
+fn a_stop_at_a_barrier_is_named_as_one() {
+    let dev = builtin::rectangular::Device;
+    let ctrl = AtBarrier {
+        inner: dev,
+        at: 0.009,
+        nan_after: 0.01,
+    };
+    let r = simulate(
+        &dev,
+        &ctrl,
+        &Scan::new(2.5f64.to_radians(), 0.02),
+        &SimOptions::new(0.02),
+        &mut NoObserver,
+    )
+    .expect("runs");
+    assert_eq!(
+        r.stop_reason,
+        StopReason::BarrierReached,
+        "{:?}",
+        r.stop_reason
+    );
+    assert_eq!(r.metrics.last_z_over_kappa[2], 1.0);
+    assert!(r.t_final < 0.02);
+}
+
 /// A plant whose dynamics blow up: the run ends (budget or underflow), it does not hang.
 struct Exploding;
 

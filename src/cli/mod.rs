@@ -99,7 +99,7 @@ impl CliError {
 pub const EXIT_CODES: &str = "\
 Exit codes (every command):
   0    success: the design's checks pass; simulate and paper runs held every constraint; robust reached --require-ok; tune found a design meeting --require-tracking and --max-z1
-  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; tune with no design meeting its requirement at any rate; an infeasible pre-charge
+  1    a run failed its constraints: simulate or paper with a barrier bound broken (z_i reaching κ_i), θ outside [θ_min, θ_max] or an early stop (barrier_reached, non_finite, theta_out_of_range, ...); robust with fraction ok below --require-ok; tune with no design meeting its requirement at any rate; an infeasible pre-charge
   2    bad input: a spec that cannot be read or is invalid, a design whose checks fail (check prints its report first), a bad option or command line, an output file that cannot be written (refused before the run when its path is a directory, the input or in a missing folder)
   141  stdout was closed early (e.g. `mirror check | head`)";
 

@@ -241,7 +241,8 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     if result.stop_reason != StopReason::Completed {
         eprintln!(
             "warning: the run stopped early at t = {:.6e} s: {}",
-            result.t_final, result.stop_reason
+            result.t_final,
+            stop_text(&result)
         );
     }
     if let Some(rate) = opts.sample_rate_hz {
@@ -282,6 +283,27 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     }
 }
 
+/// Why the run stopped, in words: for a stop at a barrier, which barrier and how close
+/// (`barrier z3 reached: |z3|/κ3 = 0.9993`), else the stop reason's name.
+pub fn stop_text(r: &SimResult) -> String {
+    let last = r.metrics.last_z_over_kappa;
+    match r.stop_reason {
+        StopReason::BarrierReached => {
+            let i = (0..3)
+                .max_by(|&a, &b| last[a].total_cmp(&last[b]))
+                .unwrap_or(0);
+            format!(
+                "barrier z{} reached: |z{}|/κ{} = {:.4} when the integrator could not go on",
+                i + 1,
+                i + 1,
+                i + 1,
+                last[i]
+            )
+        }
+        other => other.as_str().to_string(),
+    }
+}
+
 /// The constraints a run broke (empty when it completed with |z_i| < κ_i throughout and θ
 /// inside the operating range).
 pub fn broken_constraints(r: &SimResult, theta_range: [f64; 2]) -> Vec<String> {
@@ -290,7 +312,8 @@ pub fn broken_constraints(r: &SimResult, theta_range: [f64; 2]) -> Vec<String> {
     if r.stop_reason != StopReason::Completed {
         v.push(format!(
             "stopped early at t = {:.6e} s ({})",
-            r.t_final, r.stop_reason
+            r.t_final,
+            stop_text(r)
         ));
     }
     if m.barrier_violated {
@@ -321,7 +344,7 @@ fn print_text(r: &SimResult, sc: &Scenario, backend: &str, duration: f64) {
             "  STOPPED EARLY        at t = {:.4} ms of {:.4} ms: {} (the trace and plot end there)",
             r.t_final * 1e3,
             duration * 1e3,
-            r.stop_reason
+            stop_text(r)
         );
     }
     outln!(

@@ -201,6 +201,10 @@ impl SimOptions {
     }
 }
 
+/// The fraction of its barrier κ_i at which an error counts as having reached it when the
+/// integrator stops ([`StopReason::BarrierReached`]).
+pub const BARRIER_REACHED: f64 = 0.99;
+
 /// Why a run ended; [`StopReason::as_str`] gives a stable snake_case name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "std", derive(serde::Serialize))]
@@ -216,6 +220,11 @@ pub enum StopReason {
     NonFinite,
     /// The integrator needed a step below `h_min`.
     StepSizeUnderflow,
+    /// The integrator could not go on (a step below `h_min`, or a non-finite value) while
+    /// an error was at its barrier, |z_i| ≥ [`BARRIER_REACHED`]·κ_i
+    /// ([`Metrics::last_z_over_kappa`] says which): the barrier law's terms grow without
+    /// bound there, so the stop is the barrier's, not the integrator's.
+    BarrierReached,
     /// The step budget was used up.
     StepBudgetExhausted,
 }
@@ -229,6 +238,7 @@ impl StopReason {
             StopReason::ThetaOutOfRange => "theta_out_of_range",
             StopReason::NonFinite => "non_finite",
             StopReason::StepSizeUnderflow => "step_size_underflow",
+            StopReason::BarrierReached => "barrier_reached",
             StopReason::StepBudgetExhausted => "step_budget_exhausted",
         }
     }
@@ -359,6 +369,8 @@ pub struct Metrics {
     pub max_abs_z: [f64; 3],
     /// max |z_i| / κ_i over the run (< 1 means inside the barrier domain).
     pub max_z_over_kappa: [f64; 3],
+    /// |z_i| / κ_i at the last checked time.
+    pub last_z_over_kappa: [f64; 3],
     /// Whether |z_i| ≥ κ_i happened at any checked time (including t = 0).
     pub barrier_violated: bool,
     /// First time a barrier bound was violated, in s.
@@ -396,6 +408,7 @@ impl Metrics {
             u: Range::EMPTY,
             max_abs_z: [0.0; 3],
             max_z_over_kappa: [0.0; 3],
+            last_z_over_kappa: [0.0; 3],
             barrier_violated: false,
             first_violation_t: None,
             stats: Stats::default(),

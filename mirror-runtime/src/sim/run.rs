@@ -95,6 +95,7 @@ impl<L: LoopController + ?Sized, R: Reference + ?Sized, O: Observer> Run<'_, L, 
         for (i, zi) in z.iter().enumerate() {
             self.m.max_abs_z[i] = self.m.max_abs_z[i].max(zi.abs());
             self.m.max_z_over_kappa[i] = self.m.max_z_over_kappa[i].max(zi.abs() / self.kappa[i]);
+            self.m.last_z_over_kappa[i] = zi.abs() / self.kappa[i];
         }
         if !inside_barrier(z, &self.kappa) && !self.m.barrier_violated {
             self.m.barrier_violated = true;
@@ -226,7 +227,7 @@ where
                 let (x, xc) = split(&y, &[]);
                 stop = run.monitor(info.t_new, &x, xc, None);
             }
-            Err(e) => stop = Some(stop_of(e)),
+            Err(e) => stop = Some(stop_of(e, &run.m)),
         }
     }
     run.m.stats = s.stats();
@@ -292,8 +293,17 @@ where
     finite.then_some(Jacobian { dy, dt: ft })
 }
 
-fn stop_of(e: IntegrateError) -> StopReason {
+/// Why the integrator's error `e` ends the run with metrics `m` so far: at a barrier
+/// ([`StopReason::BarrierReached`]) when an error was within [`BARRIER_REACHED`] of its
+/// κ at the last checked time.
+fn stop_of(e: IntegrateError, m: &Metrics) -> StopReason {
+    let at_barrier = m.last_z_over_kappa.iter().any(|r| *r >= BARRIER_REACHED);
     match e {
+        IntegrateError::StepSizeUnderflow { .. } | IntegrateError::NonFinite { .. }
+            if at_barrier =>
+        {
+            StopReason::BarrierReached
+        }
         IntegrateError::StepSizeUnderflow { .. } => StopReason::StepSizeUnderflow,
         IntegrateError::StepBudgetExhausted { .. } => StopReason::StepBudgetExhausted,
         IntegrateError::NonFinite { .. } => StopReason::NonFinite,
@@ -558,7 +568,7 @@ where
                                     run.emit_grid(info.t_new, &xn, held, Some(u), |s| dp.dense(s));
                                     stop = run.monitor(info.t_new, &xn, held, Some(u));
                                 }
-                                Err(e) => stop = Some(stop_of(e)),
+                                Err(e) => stop = Some(stop_of(e, &run.m)),
                             }
                         }
                         t = dp.t();
