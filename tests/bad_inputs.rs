@@ -349,7 +349,8 @@ fn hostile_command_lines_are_refused_naming_the_flag() {
 }
 
 /// Keys the design's law does not read (issue 26, class 3) are accepted with a warning that
-/// names the law that reads them; the run itself succeeds.
+/// names the law that reads them, and so are a bias past the critical bias and a κ1 that
+/// reaches the touch angle; the run itself succeeds.
 #[test]
 fn keys_no_law_reads_are_warned_naming_the_reader() {
     let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("unread-keys");
@@ -371,6 +372,19 @@ fn keys_no_law_reads_are_warned_naming_the_reader() {
             "uncertainty_under_backstepping",
             format!("{rect}\n[uncertainty]\nk = 0.1\n"),
             "[uncertainty] is read only by the `adaptive_barrier` law",
+        ),
+        // The physics a designer should hear about (issue 25): past the critical bias, and a
+        // tracking bound that reaches the electrode.
+        (
+            "past_the_critical_bias",
+            rect.replace("v_bias = 200.0 ", "v_bias = 600.0 "),
+            "V_B = 600 V is past the critical bias 4.3353e2 V",
+        ),
+        (
+            "kappa1_reaches_the_touch_angle",
+            rect.replace("theta_max_deg = 2.7", "theta_max_deg = 2.8")
+                .replace("kappa = [0.0035,", "kappa = [0.0034,"),
+            "θ_max + κ1 = 5.226922e-2 rad reaches the touch angle 5.219761e-2 rad",
         ),
     ];
     for (name, text, needle) in cases {

@@ -676,6 +676,7 @@ impl Design {
             }
         }
         v.extend(self.unread_key_warnings());
+        v.extend(self.physics_warnings());
         for h in &spec.helpers {
             if !used.contains(h.name.as_str()) {
                 v.push(DesignError {
@@ -693,6 +694,51 @@ impl Design {
 }
 
 impl Design {
+    /// Warnings about the device's physics that a designer should know but that the laws
+    /// handle: a bias past the critical bias (the flat position open-loop unstable, held by
+    /// the loop alone) and a tracking bound κ1 that reaches past the touch angle.
+    fn physics_warnings(&self) -> Vec<DesignError> {
+        let p = &self.params;
+        let mut v = Vec::new();
+        let at = |key: &str| self.spec.location(key).map(|l| (l.line, l.column));
+        // At rest with V_ap = V_B both electrodes pull alike; the net torque's slope at
+        // θ = 0 is C0·V_B²·γ″(0), so the spring's k_eff = k − C0·V_B²·γ″(0).
+        let g2 = Evaluator::new(&self.family).eval_vec(&[0.0])[2];
+        if p.bias_electrode && g2 > 0.0 && g2.is_finite() {
+            let critical = (p.k / (p.c0 * g2)).sqrt();
+            if p.v_bias > critical {
+                let key = self.spec.bias_key();
+                v.push(DesignError {
+                    key: key.clone(),
+                    message: format!(
+                        "V_B = {} V is past the critical bias {critical:.4e} V (k_eff = k − \
+                         C0·V_B²·γ″(0) = {:.3e} N·m/rad < 0): the flat position is open-loop \
+                         unstable and held by the loop alone",
+                        p.v_bias,
+                        p.k - p.c0 * p.v_bias * p.v_bias * g2
+                    ),
+                    location: at(&key),
+                });
+            }
+        }
+        if let Some(t) = self.checks.touch_angle {
+            if p.theta_max + p.kappa[0] >= t {
+                v.push(DesignError {
+                    key: "controller.kappa".into(),
+                    message: format!(
+                        "θ_max + κ1 = {:.6e} rad reaches the touch angle {t:.6e} rad: the \
+                         tracking bound |θ − y_d| < κ1 allows θ to reach the electrode at a \
+                         reference near θ_max; a κ1 below {:.3e} rad keeps it clear",
+                        p.theta_max + p.kappa[0],
+                        t - p.theta_max
+                    ),
+                    location: at("controller.kappa"),
+                });
+            }
+        }
+        v
+    }
+
     /// Warnings for keys the spec gives that this design's law does not read: another law's
     /// `[controller]` keys (naming the laws that read them) and an `[uncertainty]` table
     /// that only the adaptive law reads. `kappa` and `k` are required of every spec, so
