@@ -664,8 +664,10 @@ mod tests {
             .lines()
             .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         {
-            let mut parts = line.splitn(3, " | ");
-            let (name, loc, msg) = (
+            // `name | line:col | key | message`; the key is the CLI's `--json` field.
+            let mut parts = line.splitn(4, " | ");
+            let (name, loc, key, msg) = (
+                parts.next().unwrap_or(""),
                 parts.next().unwrap_or(""),
                 parts.next().unwrap_or(""),
                 parts.next().unwrap_or(""),
@@ -682,6 +684,10 @@ mod tests {
                 err.starts_with(&want),
                 "{name}:\n  {err}\nexpected to start with\n  {want}"
             );
+            if key != "-" {
+                let named = format!("(key `{key}`)");
+                assert!(err.contains(&named), "{name}: {err} does not name {named}");
+            }
             n += 1;
         }
         assert!(n >= 40);
