@@ -217,6 +217,12 @@ impl Study<'_> {
         };
         let vb = p.v_bias;
         let vsp_range = [m.u.min + vb, m.u.max + vb];
+        // A run that stopped before its first checked time still started somewhere: its θ
+        // range and errors include the initial state, never an empty range (±inf, printed
+        // as null) or a max |z|/κ of 0.
+        let z0: [f64; 3] = std::array::from_fn(|i| (r.z0[i] / r.kappa[i]).abs());
+        let max_z_over_kappa: [f64; 3] = std::array::from_fn(|i| m.max_z_over_kappa[i].max(z0[i]));
+        let theta_range = [m.theta.min.min(r.x0[0]), m.theta.max.max(r.x0[0])];
         SampleRow {
             index,
             factors,
@@ -226,9 +232,9 @@ impl Study<'_> {
             stop_reason: r.stop_reason.as_str().into(),
             error: None,
             t_final: r.t_final,
-            max_z_over_kappa: m.max_z_over_kappa,
+            max_z_over_kappa,
             first_violation_t: m.first_violation_t,
-            theta_range: [m.theta.min, m.theta.max],
+            theta_range,
             max_abs_error: m.max_abs_error,
             steady_state_error: steady,
             saturated: vsp_range[0] < -vmax || vsp_range[1] > vmax,
