@@ -804,6 +804,6 @@ impl Design {
 impl DesignError {
     /// `path:line:col: warning: message (key `k`)`.
     pub fn render_warning(&self, path: &str) -> String {
-        self.render(path).replacen(": error: ", ": warning: ", 1)
+        self.render_as(path, "warning")
     }
 }

@@ -39,12 +39,17 @@ impl DesignError {
 
     /// `path:line:col: error: message (key `k`)`.
     pub fn render(&self, path: &str) -> String {
+        self.render_as(path, "error")
+    }
+
+    /// `path:line:col: {severity}: message (key `k`)` (`error` or `warning`).
+    pub(crate) fn render_as(&self, path: &str, severity: &str) -> String {
         match self.location {
             Some((l, c)) => format!(
-                "{path}:{l}:{c}: error: {} (key `{}`)",
+                "{path}:{l}:{c}: {severity}: {} (key `{}`)",
                 self.message, self.key
             ),
-            None => format!("{path}: error: {} (key `{}`)", self.message, self.key),
+            None => format!("{path}: {severity}: {} (key `{}`)", self.message, self.key),
         }
     }
 }
