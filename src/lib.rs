@@ -19,6 +19,7 @@ pub mod analyze;
 pub mod bench;
 pub mod builtin;
 pub mod limits;
+pub mod linearize;
 pub mod paper;
 pub mod robust;
 pub mod tune;

@@ -96,6 +96,7 @@ fn commands(file: &str, out: &Path) -> Vec<Vec<String>> {
             "--json",
         ],
         vec!["analyze", file, "--bias-steps", "2", "--json"],
+        vec!["linearize", file, "--points", "2", "--json"],
         vec!["robust", file, "--samples", "1", "--json"],
         vec![
             "tune",

@@ -8,9 +8,19 @@ use std::path::Path;
 use std::process::Command;
 
 /// Every subcommand, in the order of `mirror --help`.
-const COMMANDS: [&str; 11] = [
-    "check", "eval", "simulate", "paper", "analyze", "explain", "generate", "robust", "tune",
-    "bench", "laws",
+const COMMANDS: [&str; 12] = [
+    "check",
+    "eval",
+    "simulate",
+    "paper",
+    "analyze",
+    "linearize",
+    "explain",
+    "generate",
+    "robust",
+    "tune",
+    "bench",
+    "laws",
 ];
 
 fn help(args: &[&str]) -> String {
@@ -65,14 +75,17 @@ fn the_cli_reference_is_the_binarys_help() {
             want.lines().nth(line)
         );
     }
-    // Every command the binary lists is in the page.
+    // The page's commands are exactly the ones the binary lists, in its order.
     let top = help(&["--help"]);
-    for c in COMMANDS {
-        assert!(
-            top.contains(&format!("  {c} ")),
-            "`mirror --help` lacks {c}"
-        );
-    }
+    let listed: Vec<&str> = top
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .collect();
+    assert_eq!(listed, COMMANDS, "`mirror --help` lists other commands");
 }
 
 /// The relative links `[text](target)` of a Markdown text (no URLs, no in-page anchors).

@@ -24,6 +24,7 @@ mod device;
 mod eval;
 mod explain;
 mod generate;
+mod linearize_cmd;
 mod paper_cmd;
 mod reference;
 mod robust_cmd;
@@ -290,6 +291,10 @@ enum Command {
     /// Static analyses: pull-in, static curve, dynamic range of u vs bias (Fig. 5).
     #[command(after_help = EXIT_CODES)]
     Analyze(analyze_cmd::AnalyzeArgs),
+    /// Linearise the plant, the law and the closed loop at static points over the range;
+    /// their poles.
+    #[command(after_help = EXIT_CODES)]
+    Linearize(linearize_cmd::LinearizeArgs),
     /// The derivation in named steps, as formulas in the paper's terms: γ, torques, plant,
     /// strict-feedback form, the law's steps, the gains with their conditions.
     #[command(after_help = EXIT_CODES)]
@@ -393,6 +398,7 @@ pub fn run() -> i32 {
         Some(Command::Simulate(a)) => simulate::run(&a),
         Some(Command::Paper(a)) => paper_cmd::run(&a),
         Some(Command::Analyze(a)) => analyze_cmd::run(&a),
+        Some(Command::Linearize(a)) => linearize_cmd::run(&a),
         Some(Command::Generate(a)) => generate::run(&a),
         Some(Command::Explain(a)) => explain::run(&a),
         Some(Command::Robust(a)) => robust_cmd::run(&a),
@@ -438,6 +444,7 @@ impl Command {
             Command::Eval(a) => a.json,
             Command::Simulate(a) => a.json,
             Command::Analyze(a) => a.json,
+            Command::Linearize(a) => a.json,
             Command::Robust(a) => a.json,
             Command::Tune(a) => a.json,
             Command::Bench(a) => a.json,

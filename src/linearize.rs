@@ -1,0 +1,213 @@
+//! Linearisation at static operating points: the plant's A and B, the law's gain, and the
+//! closed loop's matrix, all from the exact derivative programs (`Plant::jacobian`,
+//! `LoopController::gradient`), never finite differences; their poles by nalgebra's Schur
+//! decomposition.
+//!
+//! At an operating point θ* the reference is held (y_d = θ*, its derivatives 0), ω = 0 and
+//! V_ap is the static voltage V_ap* that holds θ*. The plant's input is V_sp (the amplifier
+//! command), its state x = [θ, ω, V_ap]; a law with internal states x_c (an observer, the
+//! adaptive estimates) is linearised at the x_c* where ẋ_c = 0, found by Newton's method from
+//! its initial state.
+
+use mirror_codegen::Design;
+use mirror_runtime::{LoopController, LoopGradient, Plant, MAX_CONTROLLER_STATES};
+use mirror_symbolic::Evaluator;
+use nalgebra::{Complex, DMatrix};
+use serde_json::{json, Value};
+
+/// The linearised plant, law and closed loop at one operating point.
+#[derive(Clone, Debug)]
+pub struct Linearization {
+    /// θ*, rad.
+    pub theta: f64,
+    /// The static V_ap* that holds θ*, V.
+    pub vap: f64,
+    /// The amplifier command there, V_sp* = u* + V_B, V.
+    pub vsp: f64,
+    /// The law's internal state x_c* (empty for a static law).
+    pub xc: Vec<f64>,
+    /// ∂ẋ/∂x of the plant (3 × 3).
+    pub a: DMatrix<f64>,
+    /// ∂ẋ/∂V_sp of the plant (3 × 1).
+    pub b: DMatrix<f64>,
+    /// The closed loop's ∂/∂[x, x_c] with the reference held ((3 + n_c) square).
+    pub a_cl: DMatrix<f64>,
+    /// Eigenvalues of `a`, sorted by real part then imaginary part.
+    pub open_loop_poles: Vec<Complex<f64>>,
+    /// Eigenvalues of `a_cl`, sorted alike.
+    pub closed_loop_poles: Vec<Complex<f64>>,
+}
+
+/// Eigenvalues of a square matrix, sorted by real part, then imaginary part. The matrix is
+/// balanced first (Parlett–Reinsch: a diagonal similarity that evens row and column norms),
+/// since the loop's states differ by orders of magnitude (θ in rad, V_ap in V) and its
+/// gains reach 1e5 1/s, which makes the unbalanced eigenvalues lose digits.
+pub fn poles(m: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    let mut b = m.clone();
+    let _ = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
+    let mut p: Vec<Complex<f64>> = b.complex_eigenvalues().iter().copied().collect();
+    p.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+    p
+}
+
+/// The law's partials at `(xc, x, yd)`, or why there are none.
+fn gradient<L: LoopController + ?Sized>(
+    ctrl: &L,
+    xc: &[f64],
+    x: &[f64; 3],
+    yd: &[f64; 4],
+) -> Result<LoopGradient, String> {
+    let mut g = LoopGradient::default();
+    if !ctrl.gradient(xc, x, yd, &mut g) {
+        return Err("the law has no exact gradient program".into());
+    }
+    Ok(g)
+}
+
+/// x_c* with ẋ_c(x_c*, x, yd) = 0, by Newton's method on the law's exact ∂ẋ_c/∂x_c from
+/// its initial state (at most 50 steps; an error when it does not converge).
+fn controller_equilibrium<L: LoopController + ?Sized>(
+    ctrl: &L,
+    x: &[f64; 3],
+    yd: &[f64; 4],
+) -> Result<Vec<f64>, String> {
+    let n = ctrl.states();
+    let mut xc = vec![0.0; n];
+    ctrl.initial_state(&mut xc);
+    if n == 0 {
+        return Ok(xc);
+    }
+    let mut f = vec![0.0; n];
+    for _ in 0..50 {
+        ctrl.state_derivative(&xc, x, yd, &mut f);
+        let scale: f64 = (0..n)
+            .map(|i| ctrl.state_scale(i))
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        if f.iter().all(|v| v.abs() <= 1e-12 * scale) {
+            return Ok(xc);
+        }
+        let g = gradient(ctrl, &xc, x, yd)?;
+        let jac = DMatrix::from_fn(n, n, |i, j| g.dxc[i].dxc[j]);
+        let step = jac
+            .lu()
+            .solve(&DMatrix::from_fn(n, 1, |i, _| -f[i]))
+            .ok_or("the law's ∂ẋ_c/∂x_c is singular at the operating point")?;
+        for i in 0..n {
+            xc[i] += step[i];
+        }
+    }
+    Err("no equilibrium of the law's internal states within 50 Newton steps".into())
+}
+
+/// Linearises `plant` under `ctrl` at θ* = `theta` with V_ap* = `vap` (the static voltage
+/// holding it), the reference held at θ*.
+pub fn linearize<P: Plant + ?Sized, L: LoopController + ?Sized>(
+    plant: &P,
+    ctrl: &L,
+    theta: f64,
+    vap: f64,
+) -> Result<Linearization, String> {
+    let x = [theta, 0.0, vap];
+    let yd = [theta, 0.0, 0.0, 0.0];
+    let xc = controller_equilibrium(ctrl, &x, &yd)?;
+    let g = gradient(ctrl, &xc, &x, &yd)?;
+    let vsp = g.u + plant.bias();
+    let pj = plant
+        .jacobian(&x, vsp)
+        .ok_or("the plant has no exact Jacobian program")?;
+    let n = 3 + xc.len();
+    debug_assert!(xc.len() <= MAX_CONTROLLER_STATES);
+    let a = DMatrix::from_fn(3, 3, |i, j| pj[i][j]);
+    let b = DMatrix::from_fn(3, 1, |i, _| pj[i][3]);
+    // ẋ = f(x, u(x_c, x) + V_B), ẋ_c = h(x_c, x), the reference held.
+    let a_cl = DMatrix::from_fn(n, n, |i, j| match (i < 3, j < 3) {
+        (true, true) => pj[i][j] + pj[i][3] * g.du.dx[j],
+        (true, false) => pj[i][3] * g.du.dxc[j - 3],
+        (false, true) => g.dxc[i - 3].dx[j],
+        (false, false) => g.dxc[i - 3].dxc[j - 3],
+    });
+    if let Some(k) = a_cl.iter().position(|v| !v.is_finite()) {
+        // Column-major: entry k is row k % n of column k / n.
+        let (i, j) = (k % n, k / n);
+        let name = |i: usize| -> String {
+            if i < 3 {
+                ["θ", "ω", "V_ap"][i].to_string()
+            } else {
+                ctrl.state_name(i - 3).to_string()
+            }
+        };
+        return Err(format!(
+            "the closed loop's Jacobian is not finite at θ = {theta:e} rad: the derivative of \
+             {}'s rate by {} is {}",
+            name(i),
+            name(j),
+            a_cl[(i, j)]
+        ));
+    }
+    Ok(Linearization {
+        theta,
+        vap,
+        vsp,
+        xc,
+        open_loop_poles: poles(&a),
+        closed_loop_poles: poles(&a_cl),
+        a,
+        b,
+        a_cl,
+    })
+}
+
+/// `n` operating points (θ*, V_ap*) evenly over the design's range where the static V_ap
+/// exists (angles the bias cannot hold are skipped), θ = 0 among them when it is in range.
+pub fn operating_points(design: &Design, n: usize) -> Vec<(f64, f64)> {
+    let p = &design.params;
+    let mut st = Evaluator::new(&design.static_vap2);
+    let mut thetas: Vec<f64> = (0..n.max(1))
+        .map(|i| {
+            if n <= 1 {
+                0.5 * (p.theta_min + p.theta_max)
+            } else {
+                p.theta_min + (p.theta_max - p.theta_min) * i as f64 / (n - 1) as f64
+            }
+        })
+        .collect();
+    if p.theta_min <= 0.0 && p.theta_max >= 0.0 && !thetas.contains(&0.0) {
+        thetas.push(0.0);
+        thetas.sort_by(f64::total_cmp);
+    }
+    thetas
+        .into_iter()
+        .filter_map(|t| {
+            let v2 = st.eval_vec(&[t])[0];
+            (v2.is_finite() && v2 > 0.0).then(|| (t, v2.sqrt()))
+        })
+        .collect()
+}
+
+fn complex_json(c: &Complex<f64>) -> Value {
+    json!([c.re, c.im])
+}
+
+impl Linearization {
+    /// The linearisation as JSON: the point, A, B, the closed loop, and the poles as
+    /// `[re, im]` pairs.
+    pub fn to_json(&self) -> Value {
+        let rows = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+            (0..m.nrows())
+                .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+                .collect()
+        };
+        json!({
+            "theta_rad": self.theta,
+            "vap_v": self.vap,
+            "vsp_v": self.vsp,
+            "controller_state": self.xc,
+            "a": rows(&self.a),
+            "b": rows(&self.b),
+            "a_closed_loop": rows(&self.a_cl),
+            "open_loop_poles": self.open_loop_poles.iter().map(complex_json).collect::<Vec<_>>(),
+            "closed_loop_poles": self.closed_loop_poles.iter().map(complex_json).collect::<Vec<_>>(),
+        })
+    }
+}

@@ -1,0 +1,166 @@
+//! The linearisation (`mirror::linearize`) against the model written by hand at θ* = 0, and
+//! against finite differences of the nonlinear plant and law elsewhere.
+
+use mirror::linearize::{linearize, operating_points, poles};
+use mirror_codegen::{derive, parse_spec, Design, InterpretedDevice};
+use mirror_runtime::{LoopController, Plant};
+use mirror_symbolic::Evaluator;
+use nalgebra::DMatrix;
+
+fn design(name: &str) -> Design {
+    let src = mirror::builtin::source(name).expect("a built-in");
+    derive(&parse_spec(src).expect("parses")).expect("derives")
+}
+
+/// The rectangular plant at rest written by hand from the model: θ̇ = ω; J ω̇ = −kθ − bω +
+/// ½C0(γ′(θ)V_ap² − γ′(−θ)V_B²); (Cp + C0γ)V̇_ap = (V_sp − V_ap)/R − C0γ′(θ)ω V_ap. At θ = 0,
+/// ω = 0, V_ap = V_sp = V_B: the spring softened by C0γ″(0)V_B², the electrostatic gain
+/// C0γ′(0)V_B of V_ap on the torque, the same coupling of ω into the amplifier, and the RC
+/// pole 1/(R(Cp + C0γ(0))).
+#[test]
+fn open_loop_poles_at_rest_are_the_hand_written_model() {
+    for name in ["rectangular", "parallel_plate", "partial_electrode"] {
+        let d = design(name);
+        let p = &d.params;
+        let g = Evaluator::new(&d.family).eval_vec(&[0.0]);
+        let (vb, c) = (p.v_bias, p.cp + p.c0 * g[0]);
+        let a = DMatrix::from_row_slice(
+            3,
+            3,
+            &[
+                0.0,
+                1.0,
+                0.0,
+                (-p.k + p.c0 * g[2] * vb * vb) / p.j,
+                -p.b / p.j,
+                p.c0 * g[1] * vb / p.j,
+                0.0,
+                -p.c0 * g[1] * vb / c,
+                -1.0 / (p.r * c),
+            ],
+        );
+        let dev = InterpretedDevice::new(&d);
+        let lin = linearize(&dev, &dev, 0.0, vb).expect("linearises");
+        let want = poles(&a);
+        for (got, want) in lin.open_loop_poles.iter().zip(&want) {
+            let rel = (got - want).norm() / want.norm();
+            assert!(
+                rel < 1e-9,
+                "{name}: pole {got} against {want} (rel {rel:.1e})"
+            );
+        }
+        // The hand-written B: only V̇_ap feels V_sp, through 1/(R(Cp + C0γ)).
+        assert!(
+            (lin.b[2] - 1.0 / (p.r * c)).abs() < 1e-12 * lin.b[2].abs(),
+            "{name}"
+        );
+        assert_eq!((lin.b[0], lin.b[1]), (0.0, 0.0), "{name}");
+        // The paper's law holds the flat position: every closed-loop pole is stable.
+        assert!(
+            lin.closed_loop_poles.iter().all(|z| z.re < 0.0),
+            "{name}: {:?}",
+            lin.closed_loop_poles
+        );
+    }
+}
+
+/// Central differences of f at x in each coordinate, relative step `h`.
+fn fd(f: &dyn Fn(&[f64]) -> Vec<f64>, x: &[f64], h: f64) -> DMatrix<f64> {
+    let n = f(x).len();
+    DMatrix::from_fn(n, x.len(), |i, j| {
+        let step = h * x[j].abs().max(1e-3);
+        let (mut a, mut b) = (x.to_vec(), x.to_vec());
+        a[j] += step;
+        b[j] -= step;
+        (f(&a)[i] - f(&b)[i]) / (2.0 * step)
+    })
+}
+
+#[test]
+fn plant_and_closed_loop_match_finite_differences_off_rest() {
+    let d = design("rectangular");
+    let dev = InterpretedDevice::new(&d);
+    let points = operating_points(&d, 7);
+    assert!(points.len() >= 7, "{points:?}");
+    let mut checked = 0;
+    for &(theta, vap) in points.iter().filter(|(t, _)| *t != 0.0).take(3) {
+        let lin = linearize(&dev, &dev, theta, vap).expect("linearises");
+        let vsp = lin.vsp;
+        let plant = |x: &[f64]| dev.rhs(&[x[0], x[1], x[2]], vsp).to_vec();
+        let a_fd = fd(&plant, &[theta, 0.0, vap], 1e-6);
+        let yd = [theta, 0.0, 0.0, 0.0];
+        let closed = |x: &[f64]| {
+            let s = [x[0], x[1], x[2]];
+            let u = dev.control(&[], &s, &yd).u;
+            dev.rhs(&s, u + dev.bias()).to_vec()
+        };
+        let acl_fd = fd(&closed, &[theta, 0.0, vap], 1e-6);
+        for (what, exact, approx) in [("A", &lin.a, &a_fd), ("A_cl", &lin.a_cl, &acl_fd)] {
+            for i in 0..3 {
+                let scale = (0..3).map(|j| exact[(i, j)].abs()).fold(0.0, f64::max);
+                for j in 0..3 {
+                    let e = (exact[(i, j)] - approx[(i, j)]).abs();
+                    assert!(
+                        e <= 1e-6 * scale,
+                        "{what}[{i}][{j}] at θ = {theta:e}: {} against {} (FD)",
+                        exact[(i, j)],
+                        approx[(i, j)]
+                    );
+                }
+            }
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 3);
+}
+
+#[test]
+fn an_observer_law_is_linearised_at_its_equilibrium() {
+    let src = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/no-std/rectangular_observer.toml"
+    ))
+    .expect("the observer spec");
+    let d = derive(&parse_spec(&src).expect("parses")).expect("derives");
+    let dev = InterpretedDevice::new(&d);
+    let (theta, vap) = operating_points(&d, 3)[1];
+    let lin = linearize(&dev, &dev, theta, vap).expect("linearises");
+    assert_eq!(lin.xc.len(), dev.states());
+    assert_eq!(lin.a_cl.nrows(), 3 + dev.states());
+    // At the equilibrium the estimates are the state: θ̂ = θ*, ω̂ = 0.
+    assert!(
+        (lin.xc[0] - theta).abs() < 1e-9 * theta.abs().max(1e-3),
+        "{:?}",
+        lin.xc
+    );
+    assert!(lin.xc[1].abs() < 1e-6, "{:?}", lin.xc);
+    assert!(
+        lin.closed_loop_poles.iter().all(|z| z.re < 0.0),
+        "{:?}",
+        lin.closed_loop_poles
+    );
+}
+
+/// The paper's law makes the error dynamics ż_i = −c_i z_i plus couplings that are
+/// triangular at a held reference, so its closed loop linearises to the poles −c1, −c2, −c3
+/// at every operating point, past pull-in too, where the open loop has an unstable pole.
+#[test]
+fn the_backstepping_loop_has_its_gains_as_poles_everywhere() {
+    let d = design("rectangular");
+    let dev = InterpretedDevice::new(&d);
+    let mut c = d.gains.c.to_vec();
+    c.sort_by(|a, b| b.total_cmp(a));
+    let mut unstable_open = 0;
+    for (theta, vap) in operating_points(&d, 13) {
+        let lin = linearize(&dev, &dev, theta, vap).expect("linearises");
+        for (z, ci) in lin.closed_loop_poles.iter().zip(&c) {
+            assert!(
+                (z.re + ci).abs() < 1e-9 * ci && z.im.abs() < 1e-9 * ci,
+                "θ* = {theta:e}: pole {z} against −{ci:e}"
+            );
+        }
+        unstable_open += usize::from(lin.open_loop_poles.iter().any(|z| z.re > 0.0));
+    }
+    // Past the pull-in angle (1.31°) the open loop has a pole in the right half-plane.
+    assert!(unstable_open >= 5, "{unstable_open}");
+}
