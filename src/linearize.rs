@@ -32,6 +32,14 @@ pub struct Linearization {
     pub b: DMatrix<f64>,
     /// The closed loop's ∂/∂[x, x_c] with the reference held ((3 + n_c) square).
     pub a_cl: DMatrix<f64>,
+    /// ∂u/∂x (1 × 3): the law's gain on the true plant state (0 for what is not measured).
+    pub k_x: DMatrix<f64>,
+    /// ∂u/∂x_c (1 × n_c).
+    pub k_c: DMatrix<f64>,
+    /// ∂ẋ_c/∂x (n_c × 3).
+    pub h_x: DMatrix<f64>,
+    /// ∂ẋ_c/∂x_c (n_c × n_c).
+    pub h_c: DMatrix<f64>,
     /// Eigenvalues of `a`, sorted by real part then imaginary part.
     pub open_loop_poles: Vec<Complex<f64>>,
     /// Eigenvalues of `a_cl`, sorted alike.
@@ -43,6 +51,10 @@ pub struct Linearization {
 /// since the loop's states differ by orders of magnitude (θ in rad, V_ap in V) and its
 /// gains reach 1e5 1/s, which makes the unbalanced eigenvalues lose digits.
 pub fn poles(m: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    // nalgebra's Schur decomposition does not take an empty matrix (a law without states).
+    if m.nrows() == 0 {
+        return Vec::new();
+    }
     let mut b = m.clone();
     let _ = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
     let mut p: Vec<Complex<f64>> = b.complex_eigenvalues().iter().copied().collect();
@@ -145,7 +157,12 @@ pub fn linearize<P: Plant + ?Sized, L: LoopController + ?Sized>(
             a_cl[(i, j)]
         ));
     }
+    let nc = n - 3;
     Ok(Linearization {
+        k_x: DMatrix::from_fn(1, 3, |_, j| g.du.dx[j]),
+        k_c: DMatrix::from_fn(1, nc, |_, j| g.du.dxc[j]),
+        h_x: DMatrix::from_fn(nc, 3, |i, j| g.dxc[i].dx[j]),
+        h_c: DMatrix::from_fn(nc, nc, |i, j| g.dxc[i].dxc[j]),
         theta,
         vap,
         vsp,
@@ -209,5 +226,131 @@ impl Linearization {
             "open_loop_poles": self.open_loop_poles.iter().map(complex_json).collect::<Vec<_>>(),
             "closed_loop_poles": self.closed_loop_poles.iter().map(complex_json).collect::<Vec<_>>(),
         })
+    }
+}
+
+/// (sI − M)⁻¹·R for a complex s, or `None` when sI − M is singular there.
+fn resolvent(m: &DMatrix<f64>, r: &DMatrix<f64>, s: Complex<f64>) -> Option<DMatrix<Complex<f64>>> {
+    let n = m.nrows();
+    let zero = Complex::new(0.0, 0.0);
+    let lhs = DMatrix::from_fn(n, n, |i, j| {
+        let diagonal = if i == j { s } else { zero };
+        diagonal - Complex::new(m[(i, j)], 0.0)
+    });
+    let rhs = r.map(|v| Complex::new(v, 0.0));
+    lhs.lu().solve(&rhs)
+}
+
+impl Linearization {
+    /// The loop broken at the plant input, L(s) = −C(s)·P(s), with P(s) = (sI − A)⁻¹B the
+    /// plant from V_sp to its state and C(s) = K_x + K_c(sI − H_c)⁻¹H_x the law from the
+    /// state to u: the return difference 1 + L(s) vanishes at the closed loop's poles.
+    pub fn loop_gain(&self, s: Complex<f64>) -> Complex<f64> {
+        let Some(p) = resolvent(&self.a, &self.b, s) else {
+            return Complex::new(f64::INFINITY, 0.0);
+        };
+        let kx = self.k_x.map(|v| Complex::new(v, 0.0));
+        let mut c = kx;
+        if self.h_c.nrows() > 0 {
+            match resolvent(&self.h_c, &self.h_x, s) {
+                Some(r) => c += self.k_c.map(|v| Complex::new(v, 0.0)) * r,
+                None => return Complex::new(f64::INFINITY, 0.0),
+            }
+        }
+        -(c * p)[(0, 0)]
+    }
+}
+
+/// Stability margins of a loop gain L(jω) on a log-frequency grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Margins {
+    /// Gain margin, as a factor (> 1: the loop gain may grow by it), at the phase crossover;
+    /// `None` when the phase never crosses −180° on the grid.
+    pub gain_margin: Option<f64>,
+    /// The phase crossover frequency, rad/s.
+    pub phase_crossover: Option<f64>,
+    /// Phase margin, degrees, at the gain crossover |L| = 1; `None` when |L| never crosses 1.
+    pub phase_margin_deg: Option<f64>,
+    /// The gain crossover frequency, rad/s.
+    pub gain_crossover: Option<f64>,
+    /// Delay margin: the pure delay the loop takes at the gain crossover, PM/ω_c, s.
+    pub delay_margin: Option<f64>,
+    /// Peak sensitivity max |1/(1 + L)|.
+    pub ms: f64,
+    /// Peak complementary sensitivity max |L/(1 + L)|.
+    pub mt: f64,
+    /// The grid: (ω, L(jω)).
+    pub response: Vec<(f64, Complex<f64>)>,
+}
+
+/// The margins of `lin`'s loop on `n` log-spaced frequencies from `w_lo` to `w_hi` (rad/s);
+/// crossovers are located between grid points by bisection on L itself.
+pub fn margins(lin: &Linearization, w_lo: f64, w_hi: f64, n: usize) -> Margins {
+    let l = |w: f64| lin.loop_gain(Complex::new(0.0, w));
+    let n = n.max(2);
+    let grid: Vec<f64> = (0..n)
+        .map(|i| w_lo * (w_hi / w_lo).powf(i as f64 / (n - 1) as f64))
+        .collect();
+    let response: Vec<(f64, Complex<f64>)> = grid.iter().map(|&w| (w, l(w))).collect();
+    let (mut ms, mut mt) = (0.0f64, 0.0f64);
+    for (_, v) in &response {
+        let one = Complex::new(1.0, 0.0) + v;
+        ms = ms.max(1.0 / one.norm());
+        mt = mt.max((v / one).norm());
+    }
+    // The first crossing on the grid of a sign change of `f`, refined by bisection.
+    let crossing = |f: &dyn Fn(f64) -> f64| -> Option<f64> {
+        for w in grid.windows(2) {
+            let (a, b) = (f(w[0]), f(w[1]));
+            if a.is_finite() && b.is_finite() && (a == 0.0 || a.signum() != b.signum()) {
+                let (mut lo, mut hi, mut flo) = (w[0], w[1], a);
+                for _ in 0..60 {
+                    let mid = (lo * hi).sqrt();
+                    let fm = f(mid);
+                    if fm.signum() == flo.signum() {
+                        lo = mid;
+                        flo = fm;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                return Some((lo * hi).sqrt());
+            }
+        }
+        None
+    };
+    let wc = crossing(&|w| l(w).norm().ln());
+    // Phase crossover: L(jω) on the negative real axis (imaginary part changes sign while
+    // the real part is negative).
+    let wp = crossing(&|w| {
+        let v = l(w);
+        if v.re < 0.0 {
+            v.im
+        } else {
+            f64::NAN
+        }
+    });
+    let pm = wc.map(|w| {
+        let v = l(w);
+        // 180° + ∠L, in (−180°, 180°].
+        let ang = v.im.atan2(v.re).to_degrees();
+        if ang > 0.0 {
+            ang - 180.0
+        } else {
+            ang + 180.0
+        }
+    });
+    Margins {
+        gain_margin: wp.map(|w| 1.0 / l(w).norm()),
+        phase_crossover: wp,
+        phase_margin_deg: pm,
+        gain_crossover: wc,
+        delay_margin: pm
+            .zip(wc)
+            .filter(|(p, _)| *p > 0.0)
+            .map(|(p, w)| p.to_radians() / w),
+        ms,
+        mt,
+        response,
     }
 }

@@ -164,3 +164,65 @@ fn the_backstepping_loop_has_its_gains_as_poles_everywhere() {
     // Past the pull-in angle (1.31°) the open loop has a pole in the right half-plane.
     assert!(unstable_open >= 5, "{unstable_open}");
 }
+
+/// The loop broken at the plant input: its return difference 1 + L(s) vanishes at the
+/// closed loop's poles (the two are computed independently: L from A, B and the law's
+/// partials, the poles from the closed loop's matrix), for a static law and an observer law.
+#[test]
+fn the_return_difference_vanishes_at_the_closed_loop_poles() {
+    let observer = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/no-std/rectangular_observer.toml"
+    ))
+    .expect("the observer spec");
+    for d in [
+        design("rectangular"),
+        derive(&parse_spec(&observer).unwrap()).unwrap(),
+    ] {
+        let dev = InterpretedDevice::new(&d);
+        for (theta, vap) in operating_points(&d, 4) {
+            let lin = linearize(&dev, &dev, theta, vap).expect("linearises");
+            // A closed-loop pole that is also a pole of the plant or of the law's own state
+            // block (a mode the loop does not move: an observer's, say) makes L infinite
+            // rather than −1; the others are roots of 1 + L.
+            let own: Vec<_> = poles(&lin.a).into_iter().chain(poles(&lin.h_c)).collect();
+            let mut roots = 0;
+            for z in &lin.closed_loop_poles {
+                if own.iter().any(|p| (p - z).norm() < 1e-6 * z.norm()) {
+                    continue;
+                }
+                roots += 1;
+                let l = lin.loop_gain(*z);
+                let one = (nalgebra::Complex::new(1.0, 0.0) + l).norm();
+                assert!(
+                    one < 1e-6 * l.norm().max(1.0),
+                    "{}: θ* = {theta:e}: |1 + L| = {one:e} at the pole {z} (|L| = {:e})",
+                    d.spec.name,
+                    l.norm()
+                );
+            }
+            assert!(roots >= 3, "{}: only {roots} poles checked", d.spec.name);
+        }
+    }
+}
+
+#[test]
+fn margins_of_the_paper_law_at_rest() {
+    let d = design("rectangular");
+    let dev = InterpretedDevice::new(&d);
+    let lin = linearize(&dev, &dev, 0.0, d.params.v_bias).expect("linearises");
+    let m = mirror::linearize::margins(&lin, 1e1, 1e9, 2000);
+    let wc = m.gain_crossover.expect("a gain crossover");
+    let pm = m.phase_margin_deg.expect("a phase margin");
+    assert!(pm > 0.0 && pm < 180.0, "{pm}");
+    // At the crossover |L| = 1 to the bisection's precision.
+    assert!((lin.loop_gain(nalgebra::Complex::new(0.0, wc)).norm() - 1.0).abs() < 1e-9);
+    let dm = m.delay_margin.expect("a delay margin");
+    assert!((dm - pm.to_radians() / wc).abs() < 1e-15 * dm.max(1.0));
+    assert!(
+        m.ms.is_finite() && m.ms > 0.0 && m.mt.is_finite(),
+        "Ms {} Mt {}",
+        m.ms,
+        m.mt
+    );
+}

@@ -2,7 +2,7 @@
 //! points over the range, with their poles.
 
 use clap::Args;
-use mirror::linearize::{linearize, operating_points, Linearization};
+use mirror::linearize::{linearize, operating_points, Linearization, Margins};
 use nalgebra::Complex;
 use serde_json::json;
 
@@ -17,9 +17,21 @@ pub struct LinearizeArgs {
     /// Number of operating points, evenly over [θ_min, θ_max] (θ = 0 added when in range).
     #[arg(long, value_name = "N", default_value_t = 7)]
     points: usize,
-    /// Print the linearisations as JSON (A, B, the closed loop's matrix, the poles).
+    /// Print the linearisations as JSON (A, B, the closed loop's matrix, the poles, the
+    /// margins).
     #[arg(long)]
     pub(super) json: bool,
+    /// Write the loop's frequency response at every point as CSV (`theta_rad,omega_rad_s,
+    /// magnitude,phase_deg` of L(jω), the loop broken at the plant input).
+    #[arg(long, value_name = "FILE.csv")]
+    bode: Option<std::path::PathBuf>,
+}
+
+/// The frequency grid of the margins: 1 to 1e9 rad/s, 40 points a decade.
+const GRID: (f64, f64, usize) = (1.0, 1e9, 361);
+
+fn opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    x.map_or("none".to_string(), f)
 }
 
 /// The most operating points one run takes.
@@ -56,6 +68,7 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
     if a.points == 0 {
         return Err(CliError::input("error: --points must be at least 1"));
     }
+    super::check_outputs(&[("--bode", a.bode.as_deref())], &a.device.inputs())?;
     let dev = load(&a.device)?;
     let points = operating_points(&dev.design, a.points);
     if points.is_empty() {
@@ -69,12 +82,47 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
         .map(|&(t, v)| linearize(&dev, &dev, t, v))
         .collect::<Result<_, _>>()
         .map_err(|e| CliError::input(format!("{}: error: {e}", dev.label)))?;
+    let margins: Vec<Margins> = lins
+        .iter()
+        .map(|l| mirror::linearize::margins(l, GRID.0, GRID.1, GRID.2))
+        .collect();
+    if let Some(p) = &a.bode {
+        let mut csv = String::from("theta_rad,omega_rad_s,magnitude,phase_deg\n");
+        for (l, m) in lins.iter().zip(&margins) {
+            for (w, v) in &m.response {
+                csv.push_str(&format!(
+                    "{},{w},{},{}\n",
+                    l.theta,
+                    v.norm(),
+                    v.im.atan2(v.re).to_degrees()
+                ));
+            }
+        }
+        super::write_output(p, csv.as_bytes(), &a.device.inputs())?;
+    }
     if a.json {
+        let points: Vec<_> = lins
+            .iter()
+            .zip(&margins)
+            .map(|(l, m)| {
+                let mut v = l.to_json();
+                v["margins"] = json!({
+                    "gain_margin": m.gain_margin,
+                    "phase_crossover_rad_s": m.phase_crossover,
+                    "phase_margin_deg": m.phase_margin_deg,
+                    "gain_crossover_rad_s": m.gain_crossover,
+                    "delay_margin_s": m.delay_margin,
+                    "peak_sensitivity": m.ms,
+                    "peak_complementary_sensitivity": m.mt,
+                });
+                v
+            })
+            .collect();
         print_json(&json!({
             "device": dev.design.spec.name,
             "law": dev.design.law,
             "backend": dev.backend_name(),
-            "points": lins.iter().map(Linearization::to_json).collect::<Vec<_>>(),
+            "points": points,
         }));
         return Ok(0);
     }
@@ -85,7 +133,7 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
         dev.backend_name()
     );
     outln!("  poles in 1/s; input V_sp, state [θ, ω, V_ap] and the law's internal states");
-    for l in &lins {
+    for (l, m) in lins.iter().zip(&margins) {
         let unstable = l.closed_loop_poles.iter().filter(|z| z.re >= 0.0).count();
         outln!(
             "  θ* = {:+.4}°  V_ap* = {:.3} V  V_sp* = {:.3} V",
@@ -102,6 +150,19 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
             } else {
                 String::new()
             }
+        );
+        outln!(
+            "    loop at u     phase margin {} at {}, gain margin {}, delay margin {}, Ms {:.3}, Mt {:.3}",
+            opt(m.phase_margin_deg, |p| format!("{p:.1}°")),
+            opt(m.gain_crossover, |w| format!("{w:.3e} rad/s")),
+            opt(m.gain_margin, |g| format!(
+                "×{g:.3e} ({}) at {:.3e} rad/s",
+                if g < 1.0 { "the loop gain may fall that far" } else { "the loop gain may grow that far" },
+                m.phase_crossover.unwrap_or(f64::NAN)
+            )),
+            opt(m.delay_margin, |d| format!("{d:.3e} s")),
+            m.ms,
+            m.mt
         );
     }
     Ok(0)
