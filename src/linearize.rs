@@ -101,10 +101,15 @@ fn controller_equilibrium<L: LoopController + ?Sized>(
         }
         let g = gradient(ctrl, &xc, x, yd)?;
         let jac = DMatrix::from_fn(n, n, |i, j| g.dxc[i].dxc[j]);
-        let step = jac
-            .lu()
-            .solve(&DMatrix::from_fn(n, 1, |i, _| -f[i]))
-            .ok_or("the law's ∂ẋ_c/∂x_c is singular at the operating point")?;
+        let Some(step) = jac.lu().solve(&DMatrix::from_fn(n, 1, |i, _| -f[i])) else {
+            // A continuum of equilibria (adaptive estimates stand still where the errors
+            // vanish, whatever their value): take this state when its rates are negligible,
+            // below 1e-6 of each state's scale per second.
+            if (0..n).all(|i| f[i].abs() <= 1e-6 * ctrl.state_scale(i)) {
+                return Ok(xc);
+            }
+            return Err("the law's ∂ẋ_c/∂x_c is singular at the operating point".into());
+        };
         for i in 0..n {
             xc[i] += step[i];
         }
@@ -264,14 +269,16 @@ impl Linearization {
 /// Stability margins of a loop gain L(jω) on a log-frequency grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Margins {
-    /// Gain margin, as a factor (> 1: the loop gain may grow by it), at the phase crossover;
-    /// `None` when the phase never crosses −180° on the grid.
+    /// Gain margin, as a factor (> 1: the loop gain may grow by it, < 1: fall to it), at
+    /// the phase crossover where |L| is nearest 1; `None` when the phase never crosses −180°
+    /// on the grid.
     pub gain_margin: Option<f64>,
-    /// The phase crossover frequency, rad/s.
+    /// That phase crossover's frequency, rad/s.
     pub phase_crossover: Option<f64>,
-    /// Phase margin, degrees, at the gain crossover |L| = 1; `None` when |L| never crosses 1.
+    /// Phase margin, degrees: the smallest over the gain crossovers |L| = 1; `None` when |L|
+    /// never crosses 1 on the grid.
     pub phase_margin_deg: Option<f64>,
-    /// The gain crossover frequency, rad/s.
+    /// The gain crossover frequency of the phase margin, rad/s.
     pub gain_crossover: Option<f64>,
     /// Delay margin: the pure delay the loop takes at the gain crossover, PM/ω_c, s.
     pub delay_margin: Option<f64>,
@@ -298,8 +305,9 @@ pub fn margins(lin: &Linearization, w_lo: f64, w_hi: f64, n: usize) -> Margins {
         ms = ms.max(1.0 / one.norm());
         mt = mt.max((v / one).norm());
     }
-    // The first crossing on the grid of a sign change of `f`, refined by bisection.
-    let crossing = |f: &dyn Fn(f64) -> f64| -> Option<f64> {
+    // Every crossing on the grid of a sign change of `f`, each refined by bisection.
+    let crossings = |f: &dyn Fn(f64) -> f64| -> Vec<f64> {
+        let mut out = Vec::new();
         for w in grid.windows(2) {
             let (a, b) = (f(w[0]), f(w[1]));
             if a.is_finite() && b.is_finite() && (a == 0.0 || a.signum() != b.signum()) {
@@ -314,32 +322,38 @@ pub fn margins(lin: &Linearization, w_lo: f64, w_hi: f64, n: usize) -> Margins {
                         hi = mid;
                     }
                 }
-                return Some((lo * hi).sqrt());
+                out.push((lo * hi).sqrt());
             }
         }
-        None
+        out
     };
-    let wc = crossing(&|w| l(w).norm().ln());
-    // Phase crossover: L(jω) on the negative real axis (imaginary part changes sign while
-    // the real part is negative).
-    let wp = crossing(&|w| {
+    // 180° + ∠L(jω), in (−180°, 180°].
+    let pm_at = |w: f64| {
         let v = l(w);
-        if v.re < 0.0 {
-            v.im
-        } else {
-            f64::NAN
-        }
-    });
-    let pm = wc.map(|w| {
-        let v = l(w);
-        // 180° + ∠L, in (−180°, 180°].
         let ang = v.im.atan2(v.re).to_degrees();
         if ang > 0.0 {
             ang - 180.0
         } else {
             ang + 180.0
         }
-    });
+    };
+    // The phase margin is the smallest over every gain crossover |L| = 1.
+    let wc = crossings(&|w| l(w).norm().ln())
+        .into_iter()
+        .min_by(|a, b| pm_at(*a).total_cmp(&pm_at(*b)));
+    let pm = wc.map(pm_at);
+    // Phase crossovers: L(jω) on the negative real axis (the imaginary part changes sign
+    // while the real part is negative); the gain margin is the one nearest |L| = 1.
+    let wp = crossings(&|w| {
+        let v = l(w);
+        if v.re < 0.0 {
+            v.im
+        } else {
+            f64::NAN
+        }
+    })
+    .into_iter()
+    .min_by(|a, b| l(*a).norm().ln().abs().total_cmp(&l(*b).norm().ln().abs()));
     Margins {
         gain_margin: wp.map(|w| 1.0 / l(w).norm()),
         phase_crossover: wp,

@@ -226,3 +226,45 @@ fn margins_of_the_paper_law_at_rest() {
         m.mt
     );
 }
+
+/// The adaptive law's estimates stand still wherever the errors vanish: at rest its closed
+/// loop is near the paper's −c1, −c2, −c3 (within 1e-4) with one pole at 0 per estimate. The derivative of the
+/// projection's |r| at r = 0 is a finite subgradient, so the gradient program is finite there.
+#[test]
+fn the_adaptive_law_is_linearised_with_its_estimates_at_rest() {
+    let src = mirror::builtin::source("rectangular")
+        .expect("a built-in")
+        .replace(
+            "sigma = [0.5, 0.5]",
+            "sigma = [0.5, 0.5]\nlaw = \"adaptive_barrier\"",
+        );
+    let d = derive(&parse_spec(&src).expect("parses")).expect("derives");
+    let dev = InterpretedDevice::new(&d);
+    let lin = linearize(&dev, &dev, 0.0, d.params.v_bias).expect("linearises");
+    let n_est = dev.states();
+    assert_eq!(n_est, 6);
+    let big = lin
+        .closed_loop_poles
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max);
+    let zeros = lin
+        .closed_loop_poles
+        .iter()
+        .filter(|z| z.norm() <= 1e-9 * big)
+        .count();
+    assert_eq!(zeros, n_est, "{:?}", lin.closed_loop_poles);
+    let mut c = d.gains.c.to_vec();
+    c.sort_by(|a, b| b.total_cmp(a));
+    let moving: Vec<_> = lin
+        .closed_loop_poles
+        .iter()
+        .filter(|z| z.norm() > 1e-9 * big)
+        .collect();
+    for (z, ci) in moving.iter().zip(&c) {
+        assert!(
+            (z.re + ci).abs() < 1e-4 * ci && z.im == 0.0,
+            "{z} against −{ci:e}"
+        );
+    }
+}

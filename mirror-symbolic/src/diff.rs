@@ -262,8 +262,13 @@ impl Graph {
                 self.scale(0.5, inv)
             }
             Func::Abs => {
+                // sign(a) as a/(|a| + m), m the smallest normal f32: exactly ±1 for
+                // |a| > 1e-22 in f64 (and for every normal |a| in f32), and 0 at a = 0, a
+                // subgradient of the kink where a/|a| would be 0/0.
                 let ab = self.call(Func::Abs, a);
-                let inv = self.powi(ab, -1);
+                let tiny = self.constant(f64::from(f32::MIN_POSITIVE));
+                let den = self.add(ab, tiny);
+                let inv = self.powi(den, -1);
                 self.mul(a, inv)
             }
         }

@@ -134,7 +134,20 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
     );
     outln!("  poles in 1/s; input V_sp, state [θ, ω, V_ap] and the law's internal states");
     for (l, m) in lins.iter().zip(&margins) {
-        let unstable = l.closed_loop_poles.iter().filter(|z| z.re >= 0.0).count();
+        // Poles within 1e-9 of the largest on the imaginary axis are marginal (an adaptive
+        // estimate's integrator), not unstable.
+        let big = l
+            .closed_loop_poles
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max);
+        let marginal = |z: &&Complex<f64>| z.re.abs() <= 1e-9 * big;
+        let unstable = l
+            .closed_loop_poles
+            .iter()
+            .filter(|z| z.re > 0.0 && !marginal(z))
+            .count();
+        let zero = l.closed_loop_poles.iter().filter(marginal).count();
         outln!(
             "  θ* = {:+.4}°  V_ap* = {:.3} V  V_sp* = {:.3} V",
             l.theta.to_degrees(),
@@ -145,10 +158,11 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
         outln!(
             "    closed loop   {}{}",
             pole_list(&l.closed_loop_poles),
-            if unstable > 0 {
-                format!("  ({unstable} UNSTABLE)")
-            } else {
-                String::new()
+            match (unstable, zero) {
+                (0, 0) => String::new(),
+                (0, z) => format!("  ({z} marginal, on the imaginary axis)"),
+                (u, 0) => format!("  ({u} UNSTABLE)"),
+                (u, z) => format!("  ({u} UNSTABLE, {z} marginal)"),
             }
         );
         outln!(
