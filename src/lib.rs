@@ -15,6 +15,7 @@
 //! assert_eq!(run.stop_reason, StopReason::Completed);
 //! assert!((run.x_final[0] - target).abs() < 1e-5, "θ(2 ms) = {}", run.x_final[0]);
 //! ```
+#![warn(clippy::too_many_lines)]
 pub mod analyze;
 pub mod bench;
 pub mod builtin;

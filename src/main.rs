@@ -1,5 +1,6 @@
 //! The `mirror` command-line tool: design checks, γ evaluation, closed-loop simulations and
 //! the paper's figures for electrostatic torsional micro-mirrors.
+#![warn(clippy::too_many_lines)]
 mod cli;
 
 fn main() {

@@ -31,6 +31,7 @@
 //! assert!(errors[0].message.contains("did you mean `omega_n`?"));
 //! ```
 #![deny(missing_docs)]
+#![warn(clippy::too_many_lines)]
 
 pub mod actuator;
 pub mod builder;

@@ -35,6 +35,7 @@
 //! tokens), turned into the spec's tree (`mirror_codegen::spec::tree`, each key and value
 //! spanned by its token) and validated by the one schema (`mirror_codegen::spec::spec_from_tree`);
 //! every error is reported at the token it concerns, combined with `syn::Error::combine`.
+#![warn(clippy::too_many_lines)]
 
 use proc_macro::TokenStream;
 use proc_macro2::{Span, TokenStream as TokenStream2};

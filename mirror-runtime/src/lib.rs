@@ -49,6 +49,7 @@
 //! ```
 #![cfg_attr(not(any(feature = "std", test)), no_std)]
 #![deny(missing_docs)]
+#![warn(clippy::too_many_lines)]
 
 /// Re-export of `libm`, the math that generated `no_std` code calls.
 pub use libm;

@@ -328,6 +328,10 @@ fn legend_corner(
 
 /// Draws `panel` into `area` (any plotters backend), with axes, labels and a legend when
 /// some series has a label.
+#[expect(
+    clippy::too_many_lines,
+    reason = "over the 150-line rule; to be split along its seams"
+)]
 pub fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,

@@ -390,6 +390,10 @@ impl<'p> Cx<'p> {
 
     /// The statements computing register `dst` by `op`; `read` holds the registers the block
     /// reads (an unread half of a `sin_cos` binds `_`).
+    #[expect(
+        clippy::too_many_lines,
+        reason = "over the 150-line rule; to be split along its seams"
+    )]
     fn let_stmts(&self, dst: u32, op: &Op, read: &BTreeSet<u32>, out: &mut Vec<TokenStream>) {
         let d = self.reg(dst);
         let rhs = match op {

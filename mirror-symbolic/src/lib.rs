@@ -34,6 +34,7 @@
 //! assert!(rust.contains("sin_cos"), "{rust}");
 //! ```
 #![deny(missing_docs)]
+#![warn(clippy::too_many_lines)]
 
 pub mod diff;
 pub mod doc;

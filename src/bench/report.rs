@@ -117,6 +117,10 @@ impl BenchReport {
     }
 
     /// The report as a readable table.
+    #[expect(
+        clippy::too_many_lines,
+        reason = "over the 150-line rule; to be split along its seams"
+    )]
     pub fn to_table(&self) -> String {
         let mut s = String::new();
         let nv = &self.naive;

@@ -252,6 +252,10 @@ fn yes(b: bool) -> &'static str {
 }
 
 /// The human-readable report.
+#[expect(
+    clippy::too_many_lines,
+    reason = "over the 150-line rule; to be split along its seams"
+)]
 pub fn report_text(dev: &Loaded) -> String {
     use std::fmt::Write as _;
     let d = &dev.design;

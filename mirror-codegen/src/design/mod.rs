@@ -258,6 +258,10 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
     })
 }
 
+#[expect(
+    clippy::too_many_lines,
+    reason = "over the 150-line rule; to be split along its seams"
+)]
 fn derive_inner(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     let mut g = Graph::new();
     let (gamma_body, c0, _scope) =

@@ -423,6 +423,10 @@ fn advance_controller<L: LoopController + ?Sized>(
     crate::law::rk4_advance(xc, dt, |s, d| ctrl.state_derivative(s, x, yd, d));
 }
 
+#[expect(
+    clippy::too_many_lines,
+    reason = "over the 150-line rule; to be split along its seams"
+)]
 fn core<const N: usize, P, L, R, O>(
     plant: &P,
     ctrl: &L,

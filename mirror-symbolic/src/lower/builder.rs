@@ -150,6 +150,10 @@ impl Builder<'_, '_> {
         Ok(o)
     }
 
+    #[expect(
+        clippy::too_many_lines,
+        reason = "over the 150-line rule; to be split along its seams"
+    )]
     fn node_uncached(&mut self, id: NodeId) -> Result<Operand, LowerError> {
         Ok(match self.graph.node(id).clone() {
             Node::Const(b) => Operand::Const(f64::from_bits(b)),
