@@ -184,31 +184,7 @@ pub fn breakdown_points(
             if i + 1 < xs.len() {
                 let w = vals[i + 1][ci];
                 if v.is_finite() && w.is_finite() && w != 0.0 && (v < 0.0) != (w < 0.0) {
-                    // Bisect to adjacent floats.
-                    let (mut a, mut b, mut fa) = (xs[i], xs[i + 1], v);
-                    for _ in 0..200 {
-                        let m = 0.5 * (a + b);
-                        if m <= a || m >= b {
-                            break;
-                        }
-                        let fm = pe.eval(m)[ci];
-                        if fm == 0.0 {
-                            a = m;
-                            b = m;
-                            break;
-                        }
-                        if (fm < 0.0) == (fa < 0.0) {
-                            a = m;
-                            fa = fm;
-                        } else {
-                            b = m;
-                        }
-                    }
-                    let x = if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() {
-                        a
-                    } else {
-                        b
-                    };
+                    let x = bisect(&mut pe, ci, xs[i], xs[i + 1], v);
                     found.push((x, kind));
                 }
             }
@@ -553,4 +529,30 @@ fn accept(branch: SeriesBranch, max_radius: f64) -> Result<SeriesBranch, SeriesE
         });
     }
     Ok(branch)
+}
+
+/// The float in `[a, b]` nearest a sign change of candidate `ci` of `pe` (bisection to
+/// adjacent floats; `fa` is its value at `a`): where it is exactly 0, or the end nearer 0.
+pub(super) fn bisect(pe: &mut PointEval, ci: usize, mut a: f64, mut b: f64, mut fa: f64) -> f64 {
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if m <= a || m >= b {
+            break;
+        }
+        let fm = pe.eval(m)[ci];
+        if fm == 0.0 {
+            return m;
+        }
+        if (fm < 0.0) == (fa < 0.0) {
+            a = m;
+            fa = fm;
+        } else {
+            b = m;
+        }
+    }
+    if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() {
+        a
+    } else {
+        b
+    }
 }

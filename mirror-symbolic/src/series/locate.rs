@@ -10,7 +10,7 @@
 //! complex-conjugate pair of zeros; a quadratic model of the argument there estimates their
 //! distance.
 
-use super::branch::PointEval;
+use super::branch::{bisect, PointEval};
 use super::taylor;
 use crate::graph::{Graph, Node, NodeId, SymbolId};
 use crate::program::Func;
@@ -125,31 +125,6 @@ pub fn nearest_singular_distance(
         }
     }
     nearest
-}
-
-/// The float in `[a, b]` nearest a sign change of candidate `ci` (bisection).
-fn bisect(pe: &mut PointEval, ci: usize, mut a: f64, mut b: f64, mut fa: f64) -> f64 {
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if m <= a || m >= b {
-            break;
-        }
-        let fm = pe.eval(m)[ci];
-        if fm == 0.0 {
-            return m;
-        }
-        if (fm < 0.0) == (fa < 0.0) {
-            a = m;
-            fa = fm;
-        } else {
-            b = m;
-        }
-    }
-    if pe.eval(a)[ci].abs() <= pe.eval(b)[ci].abs() {
-        a
-    } else {
-        b
-    }
 }
 
 #[cfg(test)]

@@ -39,6 +39,17 @@ pub struct Verification {
 }
 
 impl Verification {
+    /// Nothing verified yet, for derivatives up to `orders − 1`.
+    fn empty(orders: usize) -> Self {
+        Verification {
+            bound: vec![0.0; orders],
+            measured: vec![0.0; orders],
+            resolution: vec![0.0; orders],
+            points: 0,
+            violation: None,
+        }
+    }
+
     /// Whether the branch holds its claim at enough points.
     pub fn holds(&self) -> bool {
         self.violation.is_none() && self.points >= MIN_POINTS
@@ -60,15 +71,19 @@ pub fn verify(
     (lo, hi): (f64, f64),
     max_order: usize,
 ) -> Verification {
-    let scale = (hi - lo).abs().max(1e-300);
     let orders = max_order + 1;
-    let mut out = Verification {
-        bound: vec![0.0; orders],
-        measured: vec![0.0; orders],
-        resolution: vec![0.0; orders],
-        points: 0,
-        violation: None,
+    let subject = Subject {
+        graph,
+        body,
+        var,
+        full,
+        growth,
+        terms,
+        center,
+        scale: (hi - lo).abs().max(1e-300),
+        orders,
     };
+    let mut out = Verification::empty(orders);
     let sides: Vec<(f64, f64)> = [(1.0, hi - center), (-1.0, center - lo)]
         .into_iter()
         .map(|(s, room)| (s, radius.min(room)))
@@ -79,20 +94,12 @@ pub fn verify(
     }
     // First 16 points a side over [¼, 1)·extent; more, closer in, when too few are usable.
     for (per_side, from) in [(16usize, 0.25), (48, 0.02)] {
-        out = Verification {
-            bound: vec![0.0; orders],
-            measured: vec![0.0; orders],
-            resolution: vec![0.0; orders],
-            points: 0,
-            violation: None,
-        };
+        out = Verification::empty(orders);
         for &(sign, ext) in &sides {
             for i in 0..per_side {
                 let f = from + (0.999 - from) * i as f64 / (per_side - 1) as f64;
                 let h = sign * ext * f;
-                check_point(
-                    graph, body, var, full, growth, terms, center, h, scale, &mut out, orders,
-                );
+                subject.check_point(h, &mut out);
             }
         }
         if out.points >= MIN_POINTS || out.violation.is_some() {
@@ -102,61 +109,76 @@ pub fn verify(
     out
 }
 
-/// Verifies the branch at `center + h` into `out` (skipped when the reference is not accurate
-/// enough there).
-#[allow(clippy::too_many_arguments)]
-fn check_point(
-    graph: &Graph,
+/// One branch under verification: the closed form `body` in `var`, the first `terms`
+/// coefficients of `full` about `center`, the tail `growth` bounds, derivatives below
+/// `orders`, and the interval's width `scale` (the reference's step scale).
+struct Subject<'a> {
+    graph: &'a Graph,
     body: NodeId,
     var: SymbolId,
-    full: &Series,
-    growth: &Growth,
+    full: &'a Series,
+    growth: &'a Growth,
     terms: usize,
     center: f64,
-    h: f64,
     scale: f64,
-    out: &mut Verification,
     orders: usize,
-) {
-    let x = center + h;
-    let reference = taylor(graph, body, var, x, orders, scale)
-        .ok()
-        .filter(|r| r.valid >= orders);
-    let mut rows = Vec::with_capacity(orders);
-    let mut usable = reference.is_some();
-    for m in 0..orders {
-        let fact: f64 = (1..=m).map(|j| j as f64).product();
-        let (want, want_err) = reference
-            .as_ref()
-            .map_or((f64::NAN, f64::NAN), |r| (r.c[m] * fact, r.e[m] * fact));
-        // The branch's m-th derivative, its term magnitude and its coefficients' rounding.
-        let (mut val, mut mag, mut cerr) = (0.0, 0.0, 0.0);
-        for k in (m..terms).rev() {
-            let w: f64 = (0..m).map(|j| (k - j) as f64).product();
-            val = val * h + full.c[k] * w;
-            mag = mag * h.abs() + (full.c[k] * w).abs();
-            cerr = cerr * h.abs() + full.e[k] * w;
+}
+
+impl Subject<'_> {
+    /// Verifies the branch at `center + h` into `out` (skipped when the reference is not
+    /// accurate enough there).
+    fn check_point(&self, h: f64, out: &mut Verification) {
+        let Subject {
+            graph,
+            body,
+            var,
+            full,
+            growth,
+            terms,
+            center,
+            scale,
+            orders,
+        } = *self;
+        let x = center + h;
+        let reference = taylor(graph, body, var, x, orders, scale)
+            .ok()
+            .filter(|r| r.valid >= orders);
+        let mut rows = Vec::with_capacity(orders);
+        let mut usable = reference.is_some();
+        for m in 0..orders {
+            let fact: f64 = (1..=m).map(|j| j as f64).product();
+            let (want, want_err) = reference
+                .as_ref()
+                .map_or((f64::NAN, f64::NAN), |r| (r.c[m] * fact, r.e[m] * fact));
+            // The branch's m-th derivative, its term magnitude and its coefficients' rounding.
+            let (mut val, mut mag, mut cerr) = (0.0, 0.0, 0.0);
+            for k in (m..terms).rev() {
+                let w: f64 = (0..m).map(|j| (k - j) as f64).product();
+                val = val * h + full.c[k] * w;
+                mag = mag * h.abs() + (full.c[k] * w).abs();
+                cerr = cerr * h.abs() + full.e[k] * w;
+            }
+            let mag = mag.max(f64::MIN_POSITIVE);
+            let claim = (growth.tail(full, terms, m, h) + cerr) / mag + 2.0 * terms as f64 * U;
+            out.bound[m] = out.bound[m].max(claim);
+            usable &= want.is_finite() && want_err <= REFERENCE_TOLERANCE * mag;
+            rows.push((val, want, want_err, mag, claim));
         }
-        let mag = mag.max(f64::MIN_POSITIVE);
-        let claim = (growth.tail(full, terms, m, h) + cerr) / mag + 2.0 * terms as f64 * U;
-        out.bound[m] = out.bound[m].max(claim);
-        usable &= want.is_finite() && want_err <= REFERENCE_TOLERANCE * mag;
-        rows.push((val, want, want_err, mag, claim));
-    }
-    if !usable {
-        return;
-    }
-    out.points += 1;
-    for (m, (val, want, want_err, mag, claim)) in rows.into_iter().enumerate() {
-        let diff = (val - want).abs();
-        let measured = diff / mag;
-        out.measured[m] = out.measured[m].max(measured);
-        out.resolution[m] = out.resolution[m].max(want_err / mag);
-        let excess = (diff - want_err) / mag;
-        // NaN (an excess that is not a number) is a violation too.
-        let within = excess <= claim;
-        if !within && out.violation.is_none_or(|v| measured / claim > v.2 / v.3) {
-            out.violation = Some((x, m, measured, claim));
+        if !usable {
+            return;
+        }
+        out.points += 1;
+        for (m, (val, want, want_err, mag, claim)) in rows.into_iter().enumerate() {
+            let diff = (val - want).abs();
+            let measured = diff / mag;
+            out.measured[m] = out.measured[m].max(measured);
+            out.resolution[m] = out.resolution[m].max(want_err / mag);
+            let excess = (diff - want_err) / mag;
+            // NaN (an excess that is not a number) is a violation too.
+            let within = excess <= claim;
+            if !within && out.violation.is_none_or(|v| measured / claim > v.2 / v.3) {
+                out.violation = Some((x, m, measured, claim));
+            }
         }
     }
 }
