@@ -222,17 +222,8 @@ impl Space {
                 self.bandwidths_hz.len()
             });
         }
-        let feedbacks = self
-            .observers
-            .iter()
-            .map(|o| {
-                if o.is_some() {
-                    self.observer_multiples.len()
-                } else {
-                    1
-                }
-            })
-            .fold(0usize, usize::saturating_add);
+        // Each grid is at most 64 values, so the feedback variants are few to list.
+        let feedbacks = self.feedbacks().len();
         knobs.saturating_mul(feedbacks)
     }
 
@@ -251,17 +242,7 @@ impl Space {
                 parts.push(format!("{} bandwidths", self.bandwidths_hz.len()));
             }
         }
-        let feedbacks = self
-            .observers
-            .iter()
-            .map(|o| {
-                if o.is_some() {
-                    self.observer_multiples.len()
-                } else {
-                    1
-                }
-            })
-            .sum::<usize>();
+        let feedbacks = self.feedbacks().len();
         format!("({}) × {feedbacks} feedback variants", parts.join(" + "))
     }
 }
