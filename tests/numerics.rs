@@ -81,10 +81,13 @@ fn gamma_family_alpha2_and_u_are_finite_on_a_dense_admissible_grid() {
     }
 }
 
-/// A controller that breaks after a while: NaN, or a huge gain that destabilises the loop.
+/// A controller that breaks after a while: u is NaN once θ passes `nan_after`, and its
+/// error z3 sits at its barrier once θ passes `barrier_after` (as a barrier law's terms grow
+/// without bound at |z3| = κ3).
 struct Broken<C> {
     inner: C,
     nan_after: f64,
+    barrier_after: f64,
     calls: std::cell::Cell<u64>,
 }
 
@@ -92,56 +95,7 @@ impl<C: Controller> Controller for Broken<C> {
     fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
         self.calls.set(self.calls.get() + 1);
         let mut o = self.inner.control(x, yd);
-        if x[0] > self.nan_after {
-            o.u = f64::NAN;
-        }
-        o
-    }
-    fn kappa(&self) -> [f64; 3] {
-        self.inner.kappa()
-    }
-}
-
-#[test]
-fn non_finite_control_stops_the_run_with_a_reason() {
-    let dev = builtin::rectangular::Device;
-    let ctrl = Broken {
-        inner: dev,
-        nan_after: 0.01,
-        calls: Default::default(),
-    };
-    let r = simulate(
-        &dev,
-        &ctrl,
-        &Scan::new(2.5f64.to_radians(), 0.02),
-        &SimOptions::new(0.02),
-        &mut NoObserver,
-    )
-    .expect("runs");
-    assert_ne!(r.stop_reason, StopReason::Completed);
-    assert!(
-        matches!(
-            r.stop_reason,
-            StopReason::NonFinite | StopReason::StepSizeUnderflow
-        ),
-        "{:?}",
-        r.stop_reason
-    );
-    assert!(r.t_final < 0.02);
-}
-
-/// A controller whose error z3 sits at its barrier once θ passes `at`, and whose u is not
-/// finite past `nan_after` (as a barrier law's terms grow without bound at |z3| = κ3).
-struct AtBarrier<C> {
-    inner: C,
-    at: f64,
-    nan_after: f64,
-}
-
-impl<C: Controller> Controller for AtBarrier<C> {
-    fn control(&self, x: &[f64; 3], yd: &[f64; 4]) -> ControlOutput {
-        let mut o = self.inner.control(x, yd);
-        if x[0] > self.at {
+        if x[0] > self.barrier_after {
             o.z[2] = self.inner.kappa()[2];
         }
         if x[0] > self.nan_after {
@@ -154,22 +108,44 @@ impl<C: Controller> Controller for AtBarrier<C> {
     }
 }
 
-#[test]
-fn a_stop_at_a_barrier_is_named_as_one() {
+/// The paper's 20 ms scan on the rectangular mirror under its law broken at θ = 0.01 rad (u
+/// NaN), with z3 at its barrier from θ = `barrier_after`.
+fn broken_scan(barrier_after: f64) -> mirror_runtime::SimResult {
     let dev = builtin::rectangular::Device;
-    let ctrl = AtBarrier {
+    let ctrl = Broken {
         inner: dev,
-        at: 0.009,
         nan_after: 0.01,
+        barrier_after,
+        calls: Default::default(),
     };
-    let r = simulate(
+    simulate(
         &dev,
         &ctrl,
         &Scan::new(2.5f64.to_radians(), 0.02),
         &SimOptions::new(0.02),
         &mut NoObserver,
     )
-    .expect("runs");
+    .expect("runs")
+}
+
+#[test]
+fn non_finite_control_stops_the_run_with_a_reason() {
+    let r = broken_scan(f64::INFINITY);
+    assert_ne!(r.stop_reason, StopReason::Completed);
+    assert!(
+        matches!(
+            r.stop_reason,
+            StopReason::NonFinite | StopReason::StepSizeUnderflow
+        ),
+        "{:?}",
+        r.stop_reason
+    );
+    assert!(r.t_final < 0.02);
+}
+
+#[test]
+fn a_stop_at_a_barrier_is_named_as_one() {
+    let r = broken_scan(0.009);
     assert_eq!(
         r.stop_reason,
         StopReason::BarrierReached,
