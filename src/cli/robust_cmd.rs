@@ -168,24 +168,20 @@ fn settings(
     Ok(s)
 }
 
-/// Refuses a noise σ no sensor of `design` can have (see [`mirror::codegen::plausible::noise_error`]),
-/// naming the flag that set it, or the spec's key.
+/// Refuses a noise σ given by a flag that no sensor of `design` can have (see
+/// [`mirror::codegen::plausible::noise_error`]), naming the flag; the spec's own
+/// `[measurement]` values were judged with the design.
 pub(super) fn noise_plausible(
     design: &mirror::codegen::Design,
-    noise: [f64; 3],
     flags: [Option<f64>; 3],
     label: &str,
 ) -> Result<(), CliError> {
     use mirror::codegen::plausible::{noise_error, NOISE_KEYS};
     let bounds = design.noise_bounds();
-    for i in 0..3 {
-        if let Some(e) = noise_error(Some(noise[i]), i, bounds) {
-            let source = if flags[i].is_some() {
-                format!("--{}", NOISE_KEYS[i].replace('_', "-"))
-            } else {
-                format!("`measurement.{}`", NOISE_KEYS[i])
-            };
-            return Err(CliError::input(format!("{label}: error: {source}: {e}")));
+    for (i, flag) in flags.into_iter().enumerate() {
+        if let Some(e) = noise_error(flag, i, bounds) {
+            let name = NOISE_KEYS[i].replace('_', "-");
+            return Err(CliError::input(format!("{label}: error: --{name}: {e}")));
         }
     }
     Ok(())
@@ -222,7 +218,6 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     }
     noise_plausible(
         &design,
-        s.noise,
         [a.noise_theta, a.noise_omega, a.noise_vap],
         &src.label,
     )?;

@@ -187,11 +187,14 @@ pub fn run(args: &SimulateArgs) -> Result<i32, CliError> {
     };
     // The options' limits before any work; a rate the spec declares is judged with the
     // design first (an implausible one is reported at its key), then the run's limits.
-    if args.sample_rate_hz.is_some() {
+    let from_flag = args.sample_rate_hz.is_some();
+    if from_flag {
         limits()?;
     }
     let dev = load_from(src)?;
-    limits()?;
+    if !from_flag {
+        limits()?;
+    }
 
     if let Some(v) = paper::check_initial(&dev, &sc, opts.start, opts.theta_range)
         .map_err(|e| sim_error(e, &sc))?

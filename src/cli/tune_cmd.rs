@@ -247,12 +247,7 @@ pub fn run(a: &TuneArgs) -> Result<i32, CliError> {
     super::device::print_warnings(&src.label, &base);
     let range = [src.spec.operation.theta_min, src.spec.operation.theta_max];
     let s = settings(a, range, &src.label, src.spec.measurement.noise)?;
-    super::robust_cmd::noise_plausible(
-        &base,
-        s.robust.noise,
-        [a.noise_theta, None, a.noise_vap],
-        &src.label,
-    )?;
+    super::robust_cmd::noise_plausible(&base, [a.noise_theta, None, a.noise_vap], &src.label)?;
     let source = tune::Source {
         text,
         spec: src.spec,
