@@ -1,7 +1,9 @@
 //! mirror: backstepping–barrier controllers for electrostatic torsional micro-mirrors.
 //!
-//! The library behind the `mirror` CLI: the built-in devices compiled in ([`builtin`]), and
-//! the analyses, paper figures, robustness runs and benchmarks the commands print. The paper's
+//! The library behind the `mirror` CLI: the built-in devices compiled in ([`builtin`]) and
+//! the benchmarks ([`mod@bench`]). The analyses the commands print (statics, linearisation,
+//! the paper's figures, robustness, tuning) live in the `mirror-analysis` crate, re-exported
+//! here under their old paths; a crate of your own depends on `mirror-analysis` for them. The paper's
 //! mirror, moved from rest to 0.5° in 1 ms by its generated controller:
 //!
 //! ```
@@ -16,14 +18,12 @@
 //! assert!((run.x_final[0] - target).abs() < 1e-5, "θ(2 ms) = {}", run.x_final[0]);
 //! ```
 #![warn(clippy::too_many_lines)]
-pub mod analyze;
 pub mod bench;
 pub mod builtin;
-pub mod limits;
-pub mod linearize;
-pub mod paper;
-pub mod robust;
-pub mod tune;
+
+pub use mirror_analysis::{analyze, limits, linearize, paper, robust, tune};
+
+pub use mirror_analysis as analysis;
 
 pub use mirror_codegen as codegen;
 pub use mirror_runtime as runtime;
