@@ -10,14 +10,14 @@ it compiles mirror's generated controller (from `mirror generate`) and the CSE-f
 table: both sides in one run, on the same states, their timings interleaved round by round.
 Counts instructions per call with valgrind --tool=callgrind (deterministic) and the
 transcendental calls per evaluation (CasADi: the libm calls in its straight-line C; mirror:
-`mirror check --json`'s op counts). Prints the results as JSON on stderr, and the README's
+`mirror check --json`'s op counts). Prints the results as JSON on stderr, and docs/performance.md's
 `casadi` block (scripts/templates/casadi.md filled) with --markdown, or rewrites that block
-in place with --update-readme README.md.
+in place with --update-readme docs/performance.md.
 
 Not part of CI. Needs: pip install casadi; gcc; rustc; valgrind (for the instruction
 columns); a release build of mirror.
 Usage: python3 scripts/bench_casadi.py [--mirror target/release/mirror] [--out FILE.json]
-       [--markdown] [--update-readme README.md]
+       [--markdown] [--update-readme docs/performance.md]
 """
 
 import argparse
@@ -252,8 +252,8 @@ def main():
     ap.add_argument("--out", default=None)
     ap.add_argument("--passes", type=int, default=PASSES)
     ap.add_argument("--rounds", type=int, default=ROUNDS)
-    ap.add_argument("--markdown", action="store_true", help="print the README block")
-    ap.add_argument("--update-readme", metavar="README.md", help="rewrite the README's `casadi` block")
+    ap.add_argument("--markdown", action="store_true", help="print the performance page's block")
+    ap.add_argument("--update-readme", metavar="docs/performance.md", help="rewrite the `casadi` block of docs/performance.md")
     args = ap.parse_args()
     mirror = os.path.abspath(args.mirror)
     load = bench_markdown.load_text()

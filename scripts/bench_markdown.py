@@ -1,9 +1,9 @@
-"""README blocks for the bench scripts: the same markers and the same rewrite rule as
+"""Performance-page blocks for the bench scripts: the same markers and the same rewrite rule as
 `mirror bench --markdown` / `--update-readme` (src/bench/markdown.rs).
 
 A block is the lines between `<!-- bench:begin NAME -->` and `<!-- bench:end NAME -->`. A
 script's block is its template (scripts/templates/NAME.md) with the `{placeholders}`
-filled; `tests/readme_bench.rs` checks that the README's block has the template's format
+filled; `tests/readme_bench.rs` checks that the block in docs/performance.md has the template's format
 (numbers masked), so the table's rows and columns live in the template alone.
 """
 

@@ -19,7 +19,7 @@ max |theta_SciPy - theta_mirror| on the grid, the time ratio, the date and the C
 
 Not part of CI. Needs: pip install scipy numpy sympy; a release build of mirror.
 Usage: python3 scripts/bench_scipy.py [--mirror target/release/mirror] [--rounds 3]
-       [--rtol 1e-9] [--markdown] [--update-readme README.md] [--out FILE.json]
+       [--rtol 1e-9] [--markdown] [--update-readme docs/performance.md] [--out FILE.json]
 """
 
 import argparse
@@ -116,8 +116,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--rtol", type=float, default=1e-9)
     ap.add_argument("--run-repeats", type=int, default=7, help="mirror's in-process repeats per round")
-    ap.add_argument("--markdown", action="store_true", help="print the README block")
-    ap.add_argument("--update-readme", metavar="README.md", help="rewrite the README's `scipy` block")
+    ap.add_argument("--markdown", action="store_true", help="print the performance page's block")
+    ap.add_argument("--update-readme", metavar="docs/performance.md", help="rewrite the `scipy` block of docs/performance.md")
     ap.add_argument("--out", help="also write the results as JSON")
     args = ap.parse_args()
     mirror = os.path.abspath(args.mirror)

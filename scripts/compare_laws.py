@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compares the control laws on the built-in rectangular device (README, "Control laws").
+"""Compares the control laws on the built-in rectangular device (docs/laws.md).
 
 For each law (`mirror laws`) it runs, with the release binary:
   * the four paper scenarios (`mirror simulate --law L --json ...`): max |θ − y_d|, peak V_ap,

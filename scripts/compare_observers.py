@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compares full-state feedback with output feedback (README, "Output feedback").
+"""Compares full-state feedback with output feedback (docs/observers.md).
 
 For each law (`mirror laws`) and each observer (none: θ, ω and V_ap measured; `--observer
 high_gain` or `--observer extended_state`: θ and V_ap measured, ω estimated), on the built-in

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The numbers of the README's `mirror tune` section, from the release binary.
+"""The numbers of docs/tuning.md, from the release binary.
 
   1. `mirror tune` with its defaults on the built-in rectangular device (θ and V_ap
      measured, extended-state observer at 3, 5, 8 × the law's rate; ±10 % in k and C0;

@@ -416,6 +416,17 @@ fn paper_writes_figures_and_table() {
         "figure title"
     );
     assert!(svg.contains("(b) tracking error") && svg.contains("(f) barrier errors"));
+    // The README shows this figure; its copy must be what `mirror paper` writes today.
+    let shown = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/img/fig6_scan_20ms.svg"
+    ))
+    .expect("docs/img/fig6_scan_20ms.svg");
+    assert!(
+        shown == svg,
+        "docs/img/fig6_scan_20ms.svg differs from what `mirror paper` writes; run \
+         scripts/readme-figure.sh"
+    );
     let help = stdout(&mirror(&["paper", "--help"]));
     assert!(
         help.contains("Figs. 5–7") && help.contains("fig5_bias_sweep.csv"),

@@ -1,4 +1,4 @@
-//! The README's Performance section is generated: every `<!-- bench:begin NAME -->` block
+//! The performance page (`docs/performance.md`) is generated: every `<!-- bench:begin NAME -->` block
 //! must be in the format of its generator (`mirror bench --markdown`, or a script's
 //! template under `scripts/templates/`), numbers aside. Nothing is measured here: the
 //! expected format is the rendering of a placeholder report.
@@ -11,7 +11,7 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 /// Every generated block in generator order: mirror bench's, then the scripts'.
 fn expected() -> Vec<(String, String)> {
     let mut v: Vec<(String, String)> = BenchReport::placeholder()
-        .markdown_blocks("target/release/mirror bench --update-readme README.md")
+        .markdown_blocks("target/release/mirror bench --update-readme docs/performance.md")
         .into_iter()
         .map(|(n, c)| (n.to_string(), c))
         .collect();
@@ -31,7 +31,7 @@ fn differences(readme: &str) -> Vec<String> {
 }
 
 fn readme() -> String {
-    std::fs::read_to_string(format!("{ROOT}/README.md")).expect("README.md")
+    std::fs::read_to_string(format!("{ROOT}/docs/performance.md")).expect("docs/performance.md")
 }
 
 #[test]
@@ -39,14 +39,14 @@ fn readme_bench_blocks_have_the_generators_format() {
     let d = differences(&readme());
     assert!(
         d.is_empty(),
-        "README.md's generated blocks differ from their generators' format (regenerate with \
-         `target/release/mirror bench --update-readme README.md` and the scripts' \
-         `--update-readme README.md`; do not edit them by hand):\n{}",
+        "docs/performance.md's generated blocks differ from their generators' format (regenerate with \
+         `target/release/mirror bench --update-readme docs/performance.md` and the scripts' \
+         `--update-readme docs/performance.md`; do not edit them by hand):\n{}",
         d.join("\n")
     );
 }
 
-/// The README with block `name`'s content passed through `f`.
+/// The performance page with block `name`'s content passed through `f`.
 fn tamper(name: &str, f: impl Fn(&str) -> String) -> String {
     let text = readme();
     let blocks = read_blocks(&text).expect("blocks");

@@ -1,5 +1,5 @@
 //! Generated blocks of a markdown file: `<!-- bench:begin NAME -->` … `<!-- bench:end NAME -->`,
-//! read, rewritten in place, and reduced to their format (numbers masked) for the README's
+//! read, rewritten in place, and reduced to their format (numbers masked) for the performance page's
 //! format check.
 //!
 //! A block is the lines between its two marker lines (each marker alone on its line; a line

@@ -1,6 +1,6 @@
-//! The report as the README's Performance section: named markdown blocks
+//! The report as the performance page (docs/performance.md): named markdown blocks
 //! (`mirror bench --markdown`, `--update-readme`), and a placeholder report whose rendering
-//! is the blocks' format for the README check (`tests/readme_bench.rs`).
+//! is the blocks' format for the performance-page check (`tests/readme_bench.rs`).
 
 use std::fmt::Write as _;
 
@@ -13,7 +13,7 @@ use super::{
 };
 use crate::builtin::rectangular;
 
-/// Blocks of the README written by the scripts, not by `mirror bench`: (block name, the
+/// Blocks of the performance page written by the scripts, not by `mirror bench`: (block name, the
 /// template the script fills, relative to the repository root).
 pub const SCRIPT_BLOCKS: [(&str, &str); 2] = [
     ("casadi", "scripts/templates/casadi.md"),
@@ -65,7 +65,7 @@ fn method(name: &str) -> String {
 }
 
 impl BenchReport {
-    /// Every block of the README's Performance section that `mirror bench` writes, in README
+    /// Every block of the performance page (docs/performance.md) that `mirror bench` writes, in page
     /// order: (block name, content); `command` is the command line named in the provenance
     /// line.
     pub fn markdown_blocks(&self, command: &str) -> Vec<(&'static str, String)> {
@@ -404,9 +404,9 @@ impl BenchReport {
     }
 
     /// A report of the default options' shape with made-up numbers: its blocks are the
-    /// format of the README's (`tests/readme_bench.rs`). Nothing is measured. Its rows follow
+    /// format of the performance page's (`tests/readme_bench.rs`). Nothing is measured. Its rows follow
     /// the measuring code: the integrator rows are `scan::unmeasured_rows`, the configurations
-    /// `scan::integrator_rows` measures, so a change there changes the README's format here
+    /// `scan::integrator_rows` measures, so a change there changes the performance page's format here
     /// too (and `mod.rs`'s test compares the two renderings).
     pub fn placeholder() -> BenchReport {
         let opts = BenchOptions {

@@ -225,7 +225,7 @@ fn unmeasured_row(c: &Config) -> IntegratorRow {
     }
 }
 
-/// The rows [`integrator_rows`] measures, labelled and unmeasured: the README's format.
+/// The rows [`integrator_rows`] measures, labelled and unmeasured: the performance page's format.
 pub(super) fn unmeasured_rows() -> Vec<IntegratorRow> {
     CONFIGS.iter().map(unmeasured_row).collect()
 }

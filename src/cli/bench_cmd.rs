@@ -25,11 +25,11 @@ pub struct BenchArgs {
     /// Also write the CSE-free control law as a Rust function to this file.
     #[arg(long, value_name = "FILE.rs")]
     emit_naive: Option<PathBuf>,
-    /// Print the README's Performance blocks (markdown, between `<!-- bench:begin NAME -->`
+    /// Print the performance page's blocks (docs/performance.md) (markdown, between `<!-- bench:begin NAME -->`
     /// and `<!-- bench:end NAME -->` markers).
     #[arg(long, conflicts_with = "json")]
     markdown: bool,
-    /// Rewrite the bench blocks of this markdown file (the README) in place; needs every
+    /// Rewrite the bench blocks of this markdown file (docs/performance.md) in place; needs every
     /// measurement (no --no-paper-process, --no-monte-carlo or smaller --max-terms).
     #[arg(long, value_name = "FILE.md", conflicts_with = "json")]
     update_readme: Option<PathBuf>,
@@ -65,7 +65,7 @@ pub fn run(args: &BenchArgs) -> Result<i32, CliError> {
         Some(path) => {
             if args.no_paper_process || args.no_monte_carlo || args.max_terms != 64 {
                 return Err(CliError::input(
-                    "error: --update-readme needs every measurement of the README's tables: drop --no-paper-process, --no-monte-carlo and --max-terms",
+                    "error: --update-readme needs every measurement of the performance tables: drop --no-paper-process, --no-monte-carlo and --max-terms",
                 ));
             }
             let text = read_markdown(path)?;
