@@ -856,7 +856,10 @@ fn plausibility_errors_and_warnings() {
     assert_eq!(o.status.code(), Some(2));
     let first = stderr(&o).lines().next().unwrap_or("").to_string();
     assert!(first.ends_with("(key `geometry.d`)"), "{first}");
-    assert!(first.contains("values are SI (m, not µm)"), "{first}");
+    assert!(
+        first.contains("`geometry.d` = 1.2e1 reads as µm"),
+        "{first}"
+    );
     // Unused names are warnings with their location; the design still passes.
     let unused = variant(
         &dir,

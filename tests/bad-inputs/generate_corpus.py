@@ -66,6 +66,12 @@ cases = {
  "omega_n_absurd_overflows_law": sub("omega_n = 26500.0", "omega_n = 1e29"),
  "bias_near_i64_max": sub("v_bias = 200.0", "v_bias = 9.2e18"),
  "gap_in_metres_not_microns": sub("d = 12e-6", "d = 12"),
+ # Unit slips found by the physics groups (issue 25): the key and the unit are named.
+ "all_lengths_in_micrometres": base.replace("W = 500e-6", "W = 500").replace("L = 230e-6", "L = 230").replace("l = 40e-6", "l = 40").replace("d = 12e-6", "d = 12"),
+ "length_in_micrometres_breaks_gamma": sub("L = 230e-6", "L = 230"),
+ "stiffness_in_millinewton_metres": sub("k = 3.9e-6", "k = 3.9e-3"),
+ "output_capacitance_in_nanofarads": sub("cp = 3.0e-7", "cp = 300.0"),
+ "permittivity_in_picofarads_per_metre": sub("eps = 8.85e-12", "eps = 8.85"),
  "theta_min_degrees_in_rad_key": sub("theta_min_deg = -0.2", "theta_min = -0.05"),
  "kappa1_degrees_as_rad": sub("kappa = [0.0035, 1.0, 25.0]", "kappa = [0.2, 1.0, 25.0]"),
  # Bounded work (issue 13, class 4): each must stop at a documented limit, quickly.

@@ -243,7 +243,8 @@ pub fn derive(spec: &DeviceSpec) -> Result<Design, Vec<DesignError>> {
 /// As [`derive()`], with series branches designed for unit roundoff `eps` (f32: 2⁻²⁴).
 pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignError>> {
     derive_inner(spec, eps).map_err(|es| {
-        es.into_iter()
+        let es: Vec<DesignError> = es
+            .into_iter()
             .map(|mut e| {
                 // Stages name γ by its shorthand key; an `[[electrode]]` layout writes it as
                 // the amplifier electrode's `gamma`.
@@ -255,7 +256,21 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
                 }
                 e
             })
-            .collect()
+            .collect();
+        // γ breaking down inside the range, or C0 not a capacitance, is often a length
+        // written in another unit: when a unit slip explains it, the slip is the culprit.
+        let model_keys = [
+            spec.capacitance.gamma.key.as_str(),
+            "capacitance.c0",
+            "operation.theta_max",
+            "operation.theta_min",
+        ];
+        match es.first() {
+            Some(first) if model_keys.contains(&first.key.as_str()) => {
+                crate::plausible::slip_error(spec, &first.message).map_or(es, |e| vec![e])
+            }
+            _ => es,
+        }
     })
 }
 

@@ -7,7 +7,10 @@ use mirror_symbolic::{Evaluator, Program};
 use crate::design::{Design, DesignError, GainSource, Params};
 use crate::spec::{DeviceSpec, InertiaInput};
 
+mod physics;
 mod warnings;
+
+pub use physics::{slip_error, unit_slips, Group, Physics, Probe, Slip};
 
 /// A state of the barrier domain at which the control law is not finite.
 #[derive(Clone, Debug, PartialEq)]
@@ -216,37 +219,6 @@ pub fn gamma_parameters(spec: &DeviceSpec) -> Vec<(&str, f64)> {
         .collect()
 }
 
-/// Among `params`, the one whose magnitude is farthest (in decades, more than 3) from the
-/// median magnitude of all of them, with that distance (none on a tie).
-fn outlier<'a>(params: &[(&'a str, f64)]) -> Option<(&'a str, f64, f64)> {
-    let logs: Vec<(&str, f64, f64)> = params
-        .iter()
-        .filter(|(_, v)| *v != 0.0 && v.is_finite())
-        .map(|&(n, v)| (n, v, v.abs().log10()))
-        .collect();
-    if logs.len() < 2 {
-        return None;
-    }
-    let mut all: Vec<f64> = logs.iter().map(|x| x.2).collect();
-    all.sort_by(f64::total_cmp);
-    let m = all.len();
-    let median = 0.5 * (all[(m - 1) / 2] + all[m / 2]);
-    let mut best: Option<(&str, f64, f64)> = None;
-    let mut tie = false;
-    for &(n, v, l) in &logs {
-        let dist = (l - median).abs();
-        match best {
-            Some(b) if dist == b.2 => tie = true,
-            Some(b) if dist < b.2 => {}
-            _ => {
-                best = Some((n, v, dist));
-                tie = false;
-            }
-        }
-    }
-    best.filter(|b| b.2 > 3.0 && !tie)
-}
-
 impl Design {
     fn error_at(&self, key: &str, message: String) -> DesignError {
         DesignError {
@@ -432,13 +404,13 @@ impl Design {
     }
 
     /// Values that cannot be what was meant, judged through what they do (a unit slip,
-    /// usually), at the key most likely at fault: a geometry so far off that holding θ_max
-    /// needs an absurd voltage, a θ_min the bias cannot reach, and a control law that is
+    /// usually), at the key most likely at fault: a physical group outside what micro-mirrors
+    /// have ([`Design::physics_error`]), a θ_min the bias cannot reach, and a control law that is
     /// not finite at admissible states (gains or states that overflow f64). Reported with
     /// the other failures, in file order.
     pub fn plausibility_errors(&self) -> Vec<DesignError> {
         let mut v = Vec::new();
-        if let Some(e) = self.geometry_scale_error() {
+        if let Some(e) = self.physics_error() {
             v.push(e);
         }
         if let Some(e) = self.theta_min_error() {
@@ -448,51 +420,6 @@ impl Design {
             v.push(self.law_error(s));
         }
         v
-    }
-
-    /// Holding θ_max on one electrode without bias needs V² = 2kθ/(C0 γ′(θ)); when that is
-    /// beyond any amplifier, the geometry (usually a length in µm written as m) or k is off.
-    fn geometry_scale_error(&self) -> Option<DesignError> {
-        let p = &self.params;
-        let dg = Evaluator::new(&self.family).eval_vec(&[p.theta_max])[1].abs();
-        let v_hold = (2.0 * p.k * p.theta_max / (p.c0 * dg)).sqrt();
-        if v_hold.is_finite() && v_hold <= MAX_PLAUSIBLE_VOLTAGE {
-            return None;
-        }
-        let params = gamma_parameters(&self.spec);
-        let list = params
-            .iter()
-            .map(|(n, v)| format!("{n} = {v:e}"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let what = format!(
-            "holding θ_max = {:.4}° statically needs {v_hold:.3e} V on one electrode \
-             (√(2kθ/(C0 γ′(θ))) with γ′(θ_max) = {dg:.3e}, C0 = {:e} F, k = {:e} N·m/rad), \
-             beyond any micro-mirror amplifier (> {MAX_PLAUSIBLE_VOLTAGE:e} V)",
-            p.theta_max.to_degrees(),
-            p.c0,
-            p.k
-        );
-        Some(match outlier(&params) {
-            Some((name, value, decades)) => self.error_at(
-                &format!("geometry.{name}"),
-                format!(
-                    "{what}: `{name}` = {value:e} is {decades:.0} decades off the other \
-                     parameters γ depends on ({list}); values are SI (m, not µm)"
-                ),
-            ),
-            None => self.error_at(
-                if params.is_empty() {
-                    "capacitance.gamma"
-                } else {
-                    "mechanics.k"
-                },
-                format!(
-                    "{what}: check the units (SI) of `mechanics.k`, C0 and the geometry \
-                     parameters γ depends on ({list})"
-                ),
-            ),
-        })
     }
 
     /// A θ_min in rad so far below 0 that even V_ap = 0 cannot hold it (the bias electrode

@@ -57,6 +57,7 @@ impl Design {
         }
         v.extend(self.unread_key_warnings());
         v.extend(self.physics_warnings());
+        v.extend(self.physics_group_warnings());
         for h in &spec.helpers {
             if !used.contains(h.name.as_str()) {
                 v.push(DesignError {
