@@ -40,7 +40,7 @@ def laws():
 
 
 def main():
-    print("| law | ω from | ±10 % k, C0: ok / tracking ok | worst max \\|z_i\\|/κ_i (z1, z2, z3) | worst steady-state error at 2.5° (rad) | θ noise 1e-7 rad at 1 MHz: ok / tracking ok | lowest sampling rate that tracks |")
+    print("| law | ω from | ±10 % k, C0 (4 corners and 32 samples): ok / tracking ok | worst max \\|z_i\\|/κ_i (z1, z2, z3) | worst steady-state error at 2.5° (rad) | θ noise 1e-7 rad at 1 MHz: ok / tracking ok | lowest sampling rate that tracks |")
     print("|---|---|---|---|---|---|---|")
     for law in laws():
         for name, flags in OBSERVERS:

@@ -1161,8 +1161,8 @@ fn progress_only_on_a_terminal_and_never_with_json() {
     let mut robust = SHORT_ROBUST.to_vec();
     robust.extend(["--require-ok", "0"]);
     let text = in_pty(&robust);
-    // The center run and the 2 samples.
-    assert!(text.contains("robust runs: 3/3"), "{text}");
+    // The 4 corners of the k, C0 box, the 2 samples and the center run.
+    assert!(text.contains("robust runs: 7/7"), "{text}");
     robust.push("--json");
     let text = in_pty(&robust);
     assert!(

@@ -48,6 +48,10 @@ fn json(args: &[&str]) -> Value {
     serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
 }
 
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
 fn arr(v: &Value) -> Vec<f64> {
     v.as_array()
         .unwrap_or_else(|| panic!("not an array: {v}"))
@@ -348,13 +352,14 @@ fn output_feedback_tracks_the_paper_scenarios_under_sensor_noise() {
     }
 }
 
-/// #15's firmware target: a design `mirror tune` finds at 100 kHz (`flatness_feedback` at
-/// 3 kHz, extended-state observer at 9 kHz, θ and V_ap measured, the rate declared so that u
-/// carries the zero-order-hold correction of the drive) tracks under ±10 % in k and C0 with
-/// θ noise 1e-7 rad and V_ap noise 0.01 V, with |z1| ≤ κ1/2 (tune's 16 samples: worst
-/// |z1|/κ1 0.48; here its first 4: 0.34).
+/// #15's firmware target: a design `mirror tune` once chose at 100 kHz (`flatness_feedback`
+/// at 3 kHz, extended-state observer at 9 kHz, θ and V_ap measured, the rate declared so
+/// that u carries the zero-order-hold correction of the drive), under ±10 % in k and C0 with
+/// θ noise 1e-7 rad and V_ap noise 0.01 V. Its random draws all track with |z1| ≤ κ1/2
+/// (here the first 4: 0.34), which is what tune saw; the corner k × 0.9, C0 × 1.1 overshoots
+/// the 2.5° hold by κ1 and leaves the range. Only the corners find it.
 #[test]
-fn the_tuned_100_khz_design_tracks_under_uncertainty_and_noise() {
+fn the_tuned_100_khz_design_tracks_its_draws_but_not_a_corner() {
     // `[controller]` is the built-in's last table: its keys, then the new tables, follow σ.
     let src = include_str!("../geometries/rectangular.toml").replace(
         "sigma = [0.5, 0.5]",
@@ -381,9 +386,22 @@ fn the_tuned_100_khz_design_tracks_under_uncertainty_and_noise() {
         "--json",
     ]);
     assert_eq!(v["settings"]["sample_rate_hz"].as_f64(), Some(1e5), "{v}");
-    assert_eq!(v["fraction_tracking_ok"].as_f64(), Some(1.0), "{v}");
-    let z = arr(&v["worst_max_z_over_kappa"]);
-    assert!(z[0] <= 0.5, "|z1|/κ1 = {}", z[0]);
+    let draws = v["rows"].as_array().expect("rows");
+    assert_eq!(draws.len(), 4);
+    for r in draws {
+        assert_eq!(r["tracking_ok"], true, "{r}");
+        assert!(arr(&r["max_z_over_kappa"])[0] <= 0.5, "{r}");
+    }
+    let corners = v["corner_rows"].as_array().expect("corner rows");
+    assert_eq!(corners.len(), 4);
+    for c in corners {
+        let bad = c["corner"] == "k−, c0+";
+        assert_eq!(c["tracking_ok"], !bad, "{c}");
+        if bad {
+            assert_eq!(c["stop_reason"], "theta_out_of_range", "{c}");
+        }
+    }
+    assert_eq!(v["fraction_tracking_ok"].as_f64(), Some(7.0 / 8.0), "{v}");
 }
 
 /// `[measurement]` noise keys: `mirror robust` adds the declared noise by default (and a
@@ -443,4 +461,75 @@ fn declared_sensor_noise_is_robust_s_default() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("measurement.noise_omega"), "{err}");
     assert!(err.contains("not measured"), "{err}");
+}
+
+/// Boxes are boxes: every corner of the tolerance box runs before the draws, each at
+/// scale·(1 ± tol) on its axes, and counts in the fractions; `--no-corners` skips them.
+/// Each hold of the set-points has its own steady-state error: at ±10 % in k and C0 the
+/// paper's law holds 2.5° with a quasi-static error far above the final 0° hold's.
+#[test]
+fn corners_run_first_and_every_hold_has_its_error() {
+    let v = json(&[
+        "robust",
+        "--samples",
+        "2",
+        "--k-tol",
+        "0.1",
+        "--c0-tol",
+        "0.05",
+        "--require-ok",
+        "0",
+        "--json",
+    ]);
+    assert_eq!(v["samples"], 2);
+    assert_eq!(v["corners"], 4);
+    let corners = v["corner_rows"].as_array().expect("corner rows");
+    let labels: Vec<&str> = corners
+        .iter()
+        .map(|c| c["corner"].as_str().unwrap())
+        .collect();
+    assert_eq!(labels, ["k−, c0−", "k+, c0−", "k−, c0+", "k+, c0+"]);
+    for c in corners {
+        let label = c["corner"].as_str().unwrap();
+        let k = if label.starts_with("k+") { 1.1 } else { 0.9 };
+        let c0 = if label.ends_with("c0+") { 1.05 } else { 0.95 };
+        assert!((f(&c["factors"]["k"]) - k).abs() < 1e-15, "{c}");
+        assert!((f(&c["factors"]["c0"]) - c0).abs() < 1e-15, "{c}");
+        assert_eq!(f(&c["factors"]["zeta"]), 1.0);
+        assert!(c["index"].is_null());
+    }
+    // The fractions count the corners: 6 judged runs, so multiples of 1/6.
+    let frac = f(&v["fraction_tracking_ok"]) * 6.0;
+    assert!((frac - frac.round()).abs() < 1e-12, "{v}");
+    // Holds at 0° (start), 2.5° and 0° (end), pooled by angle.
+    let holds = v["worst_hold_errors"].as_array().expect("hold errors");
+    let angles: Vec<f64> = holds.iter().map(|h| f(&h["angle_deg"])).collect();
+    assert_eq!(angles, [0.0, 2.5]);
+    let at = |deg: f64| {
+        holds
+            .iter()
+            .find(|h| f(&h["angle_deg"]) == deg)
+            .map(|h| f(&h["worst_mean_abs_error_rad"]))
+            .unwrap()
+    };
+    assert!(at(2.5) > 1e-5, "the 2.5° hold: {}", at(2.5));
+    assert!(at(2.5) > 1e3 * f(&v["worst_steady_state_error_rad"]), "{v}");
+    let no = json(&[
+        "robust",
+        "--samples",
+        "2",
+        "--k-tol",
+        "0.1",
+        "--c0-tol",
+        "0.05",
+        "--require-ok",
+        "0",
+        "--no-corners",
+        "--json",
+    ]);
+    assert_eq!(no["corners"], 0);
+    assert_eq!(
+        no["rows"], v["rows"],
+        "the draws do not depend on the corners"
+    );
 }

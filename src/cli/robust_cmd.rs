@@ -102,7 +102,12 @@ pub struct RobustArgs {
     /// with DP45).
     #[arg(long, value_enum, default_value_t = IntegratorKind::default())]
     integrator: IntegratorKind,
-    /// Exit 1 unless at least this fraction of the samples is ok (0 to 1; 0 never fails).
+    /// Skip the corners of the tolerance box (by default all 2^m of them run before the
+    /// random draws, m the number of parameters with a tolerance).
+    #[arg(long)]
+    no_corners: bool,
+    /// Exit 1 unless at least this fraction of the runs (corners and samples) is ok (0 to 1;
+    /// 0 never fails).
     #[arg(long, value_name = "FRACTION", default_value_t = 1.0)]
     require_ok: f64,
     /// Print the summary and the per-sample rows as JSON.
@@ -160,6 +165,7 @@ fn settings(
     s.sample_rate_hz = a.sample_rate_hz;
     s.vmax = a.vmax;
     s.integrator = a.integrator.get();
+    s.corners = !a.no_corners;
     if let Some(t) = a.threads {
         s.threads = t;
     }
@@ -248,8 +254,11 @@ pub fn run(a: &RobustArgs) -> Result<i32, CliError> {
     }
     if report.fraction_ok() < a.require_ok {
         return Err(CliError::failed(vec![format!(
-            "error: {} of {} samples ok (fraction {:.4}), below --require-ok {}",
+            "error: {} of {} runs ok ({} corners, {} samples; fraction {:.4}), below \
+             --require-ok {}",
             report.ok_count(),
+            report.judged(),
+            report.corners.len(),
             report.rows.len(),
             report.fraction_ok(),
             a.require_ok
@@ -266,8 +275,9 @@ fn pct(x: f64) -> String {
 fn print_text(r: &Report, label: &str) {
     let s = &r.settings;
     outln!(
-        "{} on {label} (nominal controller, interpreted), {} samples, seed {}",
+        "{} on {label} (nominal controller, interpreted), {} corners and {} samples, seed {}",
         s.scenario.description,
+        r.corners.len(),
         s.samples,
         s.seed
     );
@@ -317,11 +327,24 @@ fn print_text(r: &Report, label: &str) {
         c.max_z_over_kappa[1],
         c.max_z_over_kappa[2]
     );
+    if let Some(w) = r.worst_corner() {
+        let mask = w.corner.unwrap_or(0);
+        outln!(
+            "  corners ok           {}/{}; worst {} ({}), max |z_i|/κ_i [{:.3e}, {:.3e}, {:.3e}]",
+            r.corners.iter().filter(|c| c.ok).count(),
+            r.corners.len(),
+            s.corner_label(mask),
+            w.stop_reason,
+            w.max_z_over_kappa[0],
+            w.max_z_over_kappa[1],
+            w.max_z_over_kappa[2]
+        );
+    }
     outln!(
-        "  fraction ok          {:.4} ({}/{})",
+        "  fraction ok          {:.4} ({}/{}, corners and samples)",
         r.fraction_ok(),
         r.ok_count(),
-        r.rows.len()
+        r.judged()
     );
     outln!(
         "  fraction tracking ok {:.4} (completed, θ in range, |z1| < κ1)",
@@ -334,9 +357,21 @@ fn print_text(r: &Report, label: &str) {
         w[1],
         w[2]
     );
-    match r.worst_steady_state_error() {
-        Some(e) => outln!("  worst steady error   {e:.3e} rad"),
-        None => outln!("  worst steady error   – (no run completed)"),
+    let holds = r.worst_hold_errors();
+    if holds.is_empty() {
+        match r.worst_steady_state_error() {
+            Some(e) => outln!("  worst steady error   {e:.3e} rad (at the end)"),
+            None => outln!("  worst steady error   – (no run completed)"),
+        }
+    } else {
+        let list: Vec<String> = holds
+            .iter()
+            .map(|[y, e]| format!("{}° hold {e:.3e} rad", (y.to_degrees() * 1e4).round() / 1e4))
+            .collect();
+        outln!(
+            "  worst steady errors  {} (mean |θ − y_d| per hold)",
+            list.join("; ")
+        );
     }
     let reasons: Vec<String> = r
         .stop_reasons()
@@ -345,7 +380,7 @@ fn print_text(r: &Report, label: &str) {
         .collect();
     outln!("  stop reasons         {}", reasons.join(", "));
     if let Some(e) = std::iter::once(&r.center)
-        .chain(&r.rows)
+        .chain(r.all())
         .find_map(|row| row.error.as_ref())
     {
         outln!("  first run error      {e}");

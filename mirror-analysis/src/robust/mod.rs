@@ -13,6 +13,8 @@
 //!   sampled-data control (a zero-order hold on u at a fixed rate): inside an adaptive
 //!   integrator's right-hand side it would not be well defined.
 //! - **Amplifier limit.** [`SaturatedPlant`] clamps V_sp = u + V_B to [−V_max, V_max].
+//! - **Corners.** Every corner of the tolerance box runs before the draws (2^m runs for m
+//!   toleranced parameters), so a box's claim holds where the draws rarely go.
 //! - **Monte Carlo.** Every sample draws each factor uniformly in `scale·(1 ± tol)` from a
 //!   xoshiro256** stream seeded by (seed, sample index) through splitmix64, so a sample is
 //!   reproducible on its own and the result order does not depend on the thread schedule.
@@ -26,7 +28,7 @@ mod wrappers;
 
 pub use perturb::{has_gap, perturbed_spec, Factors};
 pub use random::{noise_seed, splitmix64, Rng};
-pub use sample::{final_hold, SampleRow, Study};
+pub use sample::{final_hold, Job, SampleRow, Study};
 pub use settings::Settings;
 pub use summary::Report;
 pub use wrappers::{NoisyController, SaturatedPlant};
@@ -45,8 +47,9 @@ pub const NPARAMS: usize = PARAMS.len();
 /// Sampling rate used when noise is on and no rate is given, in Hz.
 pub const DEFAULT_NOISE_RATE_HZ: f64 = 1e6;
 
-/// Runs the center run and every sample on `settings.threads` threads (results in index
-/// order, independent of the schedule); `progress(done, total)` is called after each job.
+/// Runs every corner of the box, every random draw and the center run on
+/// `settings.threads` threads (results in order, independent of the schedule);
+/// `progress(done, total)` is called after each job.
 pub fn run(
     nominal: &Design,
     settings: &Settings,
@@ -60,8 +63,19 @@ pub fn run(
         ));
     }
     let study = Study { nominal, settings };
+    let corners = settings.corner_count();
     let n = settings.samples;
-    let total = n + 1; // job n is the center run
+    // Jobs: the corners, then the draws, then the center run.
+    let total = corners + n + 1;
+    let job_of = |j: usize| {
+        if j < corners {
+            Job::Corner(j as u32)
+        } else if j < corners + n {
+            Job::Draw(j - corners)
+        } else {
+            Job::Center
+        }
+    };
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let slots: Mutex<Vec<Option<SampleRow>>> = Mutex::new(vec![None; total]);
@@ -75,8 +89,7 @@ pub fn run(
                     if job >= total {
                         break;
                     }
-                    let index = (job < n).then_some(job);
-                    let row = study.run_sample(&ctrl, index);
+                    let row = study.run_sample(&ctrl, job_of(job));
                     if let Ok(mut s) = slots.lock() {
                         s[job] = Some(row);
                     }
@@ -92,9 +105,11 @@ pub fn run(
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| "a worker thread did not finish its sample".to_string())?;
     let center = rows.pop().ok_or("no center run")?;
+    let draws = rows.split_off(corners);
     Ok(Report {
         settings: settings.clone(),
         center,
-        rows,
+        corners: rows,
+        rows: draws,
     })
 }

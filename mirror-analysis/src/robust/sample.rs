@@ -14,8 +14,11 @@ use crate::paper::{Scenario, ScenarioReference};
 /// The outcome of one perturbed run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SampleRow {
-    /// Sample index, or `None` for the center run (factors = scale, no tolerance).
+    /// Sample index, or `None` for the center run (factors = scale, no tolerance) and for a
+    /// corner.
     pub index: Option<usize>,
+    /// The corner of the box ([`Settings::corner_factors`]), for a corner run.
+    pub corner: Option<u32>,
     /// The plant factors on [`PARAMS`].
     pub factors: Factors,
     /// The seed of the measurement-noise stream.
@@ -43,6 +46,9 @@ pub struct SampleRow {
     /// Mean |θ − y_d| over the final hold of a set-point reference, or |θ − y_d| at the end of
     /// a scan, in rad; `None` when the run ended early.
     pub steady_state_error: Option<f64>,
+    /// Per hold of a set-point reference, in time order: the held angle (rad) and the mean
+    /// |θ − y_d| over the hold (rad); empty for a scan or a run that ended early.
+    pub hold_errors: Vec<[f64; 2]>,
     /// Commanded V_sp = u + V_B range (before any amplifier limit), in V.
     pub vsp_range: [f64; 2],
     /// Whether the commanded V_sp exceeded the amplifier limit.
@@ -52,9 +58,10 @@ pub struct SampleRow {
 }
 
 impl SampleRow {
-    fn failed(index: Option<usize>, factors: Factors, seed: u64, reason: &str, e: String) -> Self {
+    fn failed(job: Job, factors: Factors, seed: u64, reason: &str, e: String) -> Self {
         SampleRow {
-            index,
+            index: job.index(),
+            corner: job.corner(),
             factors,
             noise_seed: seed,
             ok: false,
@@ -67,14 +74,15 @@ impl SampleRow {
             theta_range: [f64::NAN; 2],
             max_abs_error: f64::NAN,
             steady_state_error: None,
+            hold_errors: Vec::new(),
             vsp_range: [f64::NAN; 2],
             saturated: false,
             violated: vec!["run"],
         }
     }
 
-    /// The row as JSON (NaN → null).
-    pub fn to_json(&self) -> Value {
+    /// The row as JSON (NaN → null); `settings` names the corner.
+    pub fn to_json(&self, settings: &Settings) -> Value {
         let factors: serde_json::Map<String, Value> = PARAMS
             .iter()
             .zip(self.factors)
@@ -82,6 +90,7 @@ impl SampleRow {
             .collect();
         json!({
             "index": self.index,
+            "corner": self.corner.map(|m| settings.corner_label(m)),
             "factors": factors,
             "noise_seed": self.noise_seed,
             "ok": self.ok,
@@ -94,6 +103,10 @@ impl SampleRow {
             "theta_range_rad": self.theta_range.map(num),
             "max_abs_error_rad": num(self.max_abs_error),
             "steady_state_error_rad": self.steady_state_error,
+            "hold_errors": self.hold_errors.iter().map(|[y, e]| json!({
+                "angle_deg": y.to_degrees(),
+                "mean_abs_error_rad": e,
+            })).collect::<Vec<_>>(),
             "vsp_range_v": self.vsp_range.map(num),
             "saturated": self.saturated,
             "violated": self.violated,
@@ -109,6 +122,19 @@ pub(super) fn num(v: f64) -> Value {
     }
 }
 
+/// The holds of a set-point reference, in time order: `[t0, t1, angle]` (none for a scan).
+pub fn holds(scenario: &Scenario) -> Vec<[f64; 3]> {
+    match &scenario.reference {
+        ScenarioReference::Setpoint(sp) => sp
+            .segments()
+            .iter()
+            .filter(|s| s.y_start == s.y_end && s.t_end > s.t_start)
+            .map(|s| [s.t_start, s.t_end, s.y_end])
+            .collect(),
+        ScenarioReference::Scan(_) => Vec::new(),
+    }
+}
+
 /// The window `[t0, t1]` of the final hold of a set-point reference, if it ends with one.
 pub fn final_hold(scenario: &Scenario) -> Option<[f64; 2]> {
     match &scenario.reference {
@@ -118,6 +144,35 @@ pub fn final_hold(scenario: &Scenario) -> Option<[f64; 2]> {
             .filter(|s| s.y_start == s.y_end && s.t_end > s.t_start)
             .map(|s| [s.t_start, s.t_end]),
         ScenarioReference::Scan(_) => None,
+    }
+}
+
+/// One run of a study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Job {
+    /// A corner of the box, by its mask ([`Settings::corner_factors`]).
+    Corner(u32),
+    /// A random draw, by its index ([`Settings::sample_factors`]).
+    Draw(usize),
+    /// The center (factors = scale).
+    Center,
+}
+
+impl Job {
+    /// The draw's index.
+    pub fn index(self) -> Option<usize> {
+        match self {
+            Job::Draw(i) => Some(i),
+            _ => None,
+        }
+    }
+
+    /// The corner's mask.
+    pub fn corner(self) -> Option<u32> {
+        match self {
+            Job::Corner(m) => Some(m),
+            _ => None,
+        }
     }
 }
 
@@ -144,16 +199,21 @@ impl Study<'_> {
         })
     }
 
-    /// Runs sample `index` (`None`: the center run) with the nominal controller `ctrl`.
-    pub fn run_sample(&self, ctrl: &InterpretedDevice, index: Option<usize>) -> SampleRow {
+    /// Runs `job` with the nominal controller `ctrl`.
+    pub fn run_sample(&self, ctrl: &InterpretedDevice, job: Job) -> SampleRow {
         let s = self.settings;
-        let (factors, nseed) = match index {
-            Some(i) => (s.sample_factors(i as u64), noise_seed(s.seed, i as u64)),
-            None => (s.scale, noise_seed(s.seed, u64::MAX)),
+        let (factors, nseed) = match job {
+            Job::Draw(i) => (s.sample_factors(i as u64), noise_seed(s.seed, i as u64)),
+            // Corners draw their noise from streams of their own, past every draw's.
+            Job::Corner(m) => (
+                s.corner_factors(m),
+                noise_seed(s.seed, u64::MAX - 1 - u64::from(m)),
+            ),
+            Job::Center => (s.scale, noise_seed(s.seed, u64::MAX)),
         };
         let plant_design = match self.plant_design(&factors) {
             Ok(d) => d,
-            Err(e) => return SampleRow::failed(index, factors, nseed, "design_error", e),
+            Err(e) => return SampleRow::failed(job, factors, nseed, "design_error", e),
         };
         let plant_dev;
         let plant: &InterpretedDevice = match &plant_design {
@@ -170,6 +230,8 @@ impl Study<'_> {
         let sat = SaturatedPlant::new(plant, vmax);
         let noisy = NoisyController::new(ctrl, s.noise, nseed);
         let hold = final_hold(&s.scenario);
+        let windows = holds(&s.scenario);
+        let mut per_hold = vec![(0.0, 0u64); windows.len()];
         let (mut sum, mut n, mut last) = (0.0, 0u64, f64::NAN);
         let mut obs = |x: &Sample| {
             let e = (x.theta - x.yd).abs();
@@ -180,6 +242,13 @@ impl Study<'_> {
                     n += 1;
                 }
             }
+            if let Some(i) = windows
+                .iter()
+                .position(|w| x.t >= w[0] - 1e-12 && x.t <= w[1] + 1e-12)
+            {
+                per_hold[i].0 += e;
+                per_hold[i].1 += 1;
+            }
         };
         let r = match simulate_loop(&sat, &noisy, &s.scenario.reference, &opts, &mut obs) {
             Ok(r) => r,
@@ -188,7 +257,7 @@ impl Study<'_> {
                     SimError::PrechargeInfeasible { .. } => "precharge_infeasible",
                     SimError::InvalidOptions(_) => "invalid_options",
                 };
-                return SampleRow::failed(index, factors, nseed, reason, e.to_string());
+                return SampleRow::failed(job, factors, nseed, reason, e.to_string());
             }
         };
         let m = &r.metrics;
@@ -215,6 +284,16 @@ impl Study<'_> {
         } else {
             last.is_finite().then_some(last)
         };
+        let hold_errors = if completed {
+            windows
+                .iter()
+                .zip(&per_hold)
+                .filter(|(_, (_, k))| *k > 0)
+                .map(|(w, (sum, k))| [w[2], sum / *k as f64])
+                .collect()
+        } else {
+            Vec::new()
+        };
         let vb = p.v_bias;
         let vsp_range = [m.u.min + vb, m.u.max + vb];
         // A run that stopped before its first checked time still started somewhere: its θ
@@ -224,7 +303,8 @@ impl Study<'_> {
         let max_z_over_kappa: [f64; 3] = std::array::from_fn(|i| m.max_z_over_kappa[i].max(z0[i]));
         let theta_range = [m.theta.min.min(r.x0[0]), m.theta.max.max(r.x0[0])];
         SampleRow {
-            index,
+            index: job.index(),
+            corner: job.corner(),
             factors,
             noise_seed: nseed,
             ok,
@@ -237,6 +317,7 @@ impl Study<'_> {
             theta_range,
             max_abs_error: m.max_abs_error,
             steady_state_error: steady,
+            hold_errors,
             saturated: vsp_range[0] < -vmax || vsp_range[1] > vmax,
             vsp_range,
             violated,

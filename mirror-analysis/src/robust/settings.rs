@@ -34,6 +34,8 @@ pub struct Settings {
     pub threads: usize,
     /// Integrator of the continuous closed loop.
     pub integrator: Integrator,
+    /// Whether every corner of the tolerance box runs before the random draws.
+    pub corners: bool,
 }
 
 impl Settings {
@@ -52,6 +54,7 @@ impl Settings {
             vmax: None,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             integrator: Integrator::default(),
+            corners: true,
         }
     }
 
@@ -137,6 +140,47 @@ impl Settings {
         f
     }
 
+    /// The parameters with a tolerance, in [`PARAMS`] order: the axes of the box.
+    pub fn box_axes(&self) -> Vec<usize> {
+        (0..NPARAMS).filter(|&i| self.tol[i] > 0.0).collect()
+    }
+
+    /// How many corners run: 2^m for m toleranced parameters (none without tolerances or
+    /// with corners off).
+    pub fn corner_count(&self) -> usize {
+        let m = self.box_axes().len();
+        if self.corners && m > 0 {
+            1 << m
+        } else {
+            0
+        }
+    }
+
+    /// The factors of corner `mask`: bit j of `mask` set puts the j-th axis
+    /// ([`Settings::box_axes`]) at `scale·(1 + tol)`, clear at `scale·(1 − tol)`; the other
+    /// parameters at their scale.
+    pub fn corner_factors(&self, mask: u32) -> Factors {
+        let mut f = self.scale;
+        for (j, &i) in self.box_axes().iter().enumerate() {
+            let sign = if mask >> j & 1 == 1 { 1.0 } else { -1.0 };
+            f[i] = self.scale[i] * (1.0 + sign * self.tol[i]);
+        }
+        f
+    }
+
+    /// Corner `mask` in words: `k−, c0+`.
+    pub fn corner_label(&self, mask: u32) -> String {
+        self.box_axes()
+            .iter()
+            .enumerate()
+            .map(|(j, &i)| {
+                let sign = if mask >> j & 1 == 1 { '+' } else { '−' };
+                format!("{}{sign}", PARAMS[i])
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// The run options (pre-charged start, the device's θ range, 10 µs samples, sampled mode
     /// when a rate is set or noise is on).
     pub fn run_options(&self, theta_range: [f64; 2]) -> RunOptions {
@@ -163,6 +207,7 @@ impl Settings {
             "scenario": self.scenario.description,
             "duration_s": self.scenario.duration,
             "samples": self.samples,
+            "corners": self.corner_count(),
             "seed": self.seed,
             "tolerances": tol,
             "scale": scale,

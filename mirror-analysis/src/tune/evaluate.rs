@@ -124,11 +124,10 @@ impl Evaluation {
         screened_out: bool,
     ) -> Self {
         let worst = report.worst_max_z_over_kappa();
-        let worst_abs = finite_max(report.rows.iter().map(|r| r.max_abs_error));
+        let worst_abs = finite_max(report.all().map(|r| r.max_abs_error));
         let peak_u = finite_max(
             report
-                .rows
-                .iter()
+                .all()
                 .flat_map(|r| r.vsp_range)
                 .map(|v| (v - v_bias).abs()),
         );
@@ -141,7 +140,7 @@ impl Evaluation {
         Evaluation {
             rate_hz,
             candidate,
-            samples: report.rows.len(),
+            samples: report.judged(),
             screened_out,
             fraction_ok: report.fraction_ok(),
             fraction_tracking_ok: tracking,

@@ -257,8 +257,8 @@ fn prepare(
     Ok((design, s))
 }
 
-/// Stage 1, the screening: one sample of the Monte Carlo (sample 0 of the full run). With
-/// `--samples 1` it is the full run.
+/// Stage 1, the screening: one sample of the Monte Carlo (sample 0 of the full run, no
+/// corners). With `--samples 1` and no tolerances it is the full run.
 pub fn screen(
     source: &Source,
     candidate: &Candidate,
@@ -266,8 +266,9 @@ pub fn screen(
     settings: &TuneSettings,
 ) -> Result<Evaluation, String> {
     let (design, mut s) = prepare(source, candidate, rate_hz, settings)?;
-    let full = s.samples == 1;
+    let full = s.samples == 1 && s.corner_count() == 0;
     s.samples = 1;
+    s.corners = false;
     let r = robust::run(&design, &s, &|_, _| {})?;
     let req = &settings.requirement;
     Ok(Evaluation::from_report(
@@ -280,8 +281,8 @@ pub fn screen(
     ))
 }
 
-/// Stage 2, the verification: the full Monte Carlo, exactly what `mirror robust` runs on the
-/// written design.
+/// Stage 2, the verification: the full Monte Carlo with every corner of the box, exactly
+/// what `mirror robust` runs on the written design.
 pub fn verify(
     source: &Source,
     candidate: &Candidate,
