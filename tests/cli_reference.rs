@@ -110,12 +110,21 @@ fn relative_links(text: &str) -> Vec<String> {
 fn every_relative_link_of_the_docs_resolves() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut pages = vec![root.join("README.md"), root.join("ARCHITECTURE.md")];
-    for e in std::fs::read_dir(root.join("docs"))
-        .expect("docs/")
-        .flatten()
-    {
-        if e.path().extension().is_some_and(|x| x == "md") {
-            pages.push(e.path());
+    // docs/ and its folders (docs/decisions/), in a fixed order.
+    let mut dirs = vec![root.join("docs")];
+    while let Some(dir) = dirs.pop() {
+        let mut entries: Vec<_> = std::fs::read_dir(&dir)
+            .expect("a docs folder")
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "md") {
+                pages.push(p);
+            }
         }
     }
     let mut broken = Vec::new();
