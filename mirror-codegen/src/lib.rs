@@ -35,6 +35,7 @@
 
 pub mod actuator;
 pub mod builder;
+pub mod c_module;
 pub mod checks;
 pub mod design;
 pub mod diagnose;
@@ -53,6 +54,7 @@ pub mod strict_feedback;
 pub mod write;
 
 pub use builder::{write_if_changed, BuildError, Builder};
+pub use c_module::{emit_c_module, CModule};
 pub use design::{derive, derive_with, Design, DesignError};
 pub use diagnostic::Diagnostic;
 pub use explain::explain;

@@ -606,7 +606,7 @@ fn radius_doc(design: &Design, opts: &ModuleOptions) -> TokenStream {
 }
 
 /// The doc comment of `gamma_family`: the spec's γ and, if any, its series branch.
-fn family_doc(design: &Design) -> String {
+pub(crate) fn family_doc(design: &Design) -> String {
     // Spec text reaches doc comments only through `doc_text` / `doc_code`.
     let gamma_src = doc_code(&design.spec.capacitance.gamma.text);
     match design.branch_at_zero() {

@@ -214,7 +214,7 @@ pub fn literal(c: f64, float: FloatTy) -> TokenStream {
 /// Shortest round-trip digits of a positive finite value, written plainly for moderate
 /// exponents (`0.5`, `1234.0`, `0.00012`, from 1e-4 below 1e16) and in scientific form otherwise (`1.2e-5`,
 /// `6.02e23`). `sci` is the `{:e}` rendering (`d.ddde±x`), which is shortest round-trip.
-fn decimal(sci: &str) -> String {
+pub(crate) fn decimal(sci: &str) -> String {
     let (mant, exp) = sci.split_once('e').expect("{:e} has an exponent");
     let exp: i32 = exp.parse().expect("{:e} exponent is an integer");
     let digits: String = mant.chars().filter(|c| *c != '.').collect();

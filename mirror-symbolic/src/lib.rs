@@ -39,6 +39,7 @@
 pub mod diff;
 pub mod doc;
 pub mod emit;
+pub mod emit_c;
 pub mod eval;
 pub mod family;
 pub mod graph;
@@ -50,6 +51,7 @@ pub mod series;
 
 pub use doc::{doc_attrs, doc_code, doc_text};
 pub use emit::{emit_expr, emit_fn, format_items, literal, EmitOptions, FloatTy, MathLib};
+pub use emit_c::{c_comment, c_literal, c_prototype, c_type, emit_c_fn, CEmitOptions};
 pub use eval::Evaluator;
 pub use family::{design_kernel, family_program, KernelDesign};
 pub use graph::{FnId, Graph, Node, NodeId, SymbolId};

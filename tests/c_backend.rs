@@ -1,0 +1,371 @@
+//! The C back end (`mirror generate --lang c`, `mirror_codegen::emit_c_module`): every
+//! built-in device under every law it derives with, in double and float, compiled with gcc
+//! at `-std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wdouble-promotion` and run on
+//! random states over the range. Every output of every function is compared with mirror's
+//! evaluator on the same inputs: double bit-identical; float finite wherever the evaluator
+//! is, with no double math function in its object.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use mirror::codegen::spec::{builtin_devices, parse_spec};
+use mirror::codegen::{derive_for, emit_c_module, laws, Design, ModuleOptions};
+use mirror::symbolic::{c_literal, Evaluator, FloatTy, Program};
+
+/// Random states per function.
+const STATES: usize = 2000;
+
+const FLAGS: [&str; 8] = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Werror",
+    "-Wconversion",
+    "-Wdouble-promotion",
+    "-O2",
+];
+
+/// splitmix64: reproducible inputs without a dependency.
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+}
+
+/// One input vector for `program` of `design`: θ over the range, V_ap near its static
+/// value, the reference near θ, the controller's states near their initial values.
+fn inputs(design: &Design, program: &Program, rng: &mut Rng) -> Vec<f64> {
+    let p = &design.params;
+    let theta = rng.range(p.theta_min, p.theta_max);
+    let mut st = Evaluator::new(&design.static_vap2);
+    let v2 = st.eval_vec(&[theta])[0];
+    let vap = if v2.is_finite() && v2 > 0.0 {
+        v2.sqrt()
+    } else {
+        p.v_bias.max(1.0)
+    };
+    let states: BTreeMap<&str, f64> = design
+        .controller_states
+        .iter()
+        .map(|s| (s.name.as_str(), s.initial))
+        .collect();
+    program
+        .inputs
+        .iter()
+        .map(|name| match name.as_str() {
+            "theta" => theta,
+            "omega" => rng.range(-20.0, 20.0),
+            "vap" => vap + rng.range(-5.0, 5.0),
+            "vsp" => rng.range(0.0, 400.0),
+            "yd" => theta + rng.range(-0.5, 0.5) * p.kappa[0],
+            "yd1" => rng.range(-7.0, 7.0),
+            "yd2" => rng.range(-2e3, 2e3),
+            "yd3" => rng.range(-7e5, 7e5),
+            "dt" => 1e-5,
+            other => {
+                let x0 = states.get(other).copied().unwrap_or(0.0);
+                let spread = if x0 == 0.0 { 1e-6 } else { 0.01 * x0.abs() };
+                x0 + rng.range(-spread, spread)
+            }
+        })
+        .collect()
+}
+
+/// The functions of the C module with their programs (the order of `emit_c_module`).
+fn functions(design: &Design) -> Vec<(&'static str, &Program)> {
+    let mut v = vec![
+        ("gamma_family", &design.family),
+        ("plant_rhs", &design.plant),
+        ("controller", &design.controller),
+        ("lyapunov", &design.lyapunov),
+    ];
+    if let Some(p) = &design.controller_state {
+        v.push(("controller_state", p));
+    }
+    if let Some(p) = &design.controller_step {
+        v.push(("controller_sample", p));
+    }
+    if let Some(p) = &design.derivatives.plant {
+        v.push(("plant_jacobian", p));
+    }
+    if let Some(p) = &design.derivatives.law {
+        v.push(("control_gradient", p));
+    }
+    v
+}
+
+fn gcc(args: &[&str], dir: &Path) {
+    let o = Command::new("gcc")
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("gcc runs (it is Rust's linker on this platform)");
+    assert!(
+        o.status.success(),
+        "gcc {args:?} failed:\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Compiles the module and a harness that prints every output of every function on
+/// `cases` (per function: its input vectors) as `%a`; returns the outputs.
+fn run_c(design: &Design, float: FloatTy, cases: &[Vec<Vec<f64>>], dir: &Path) -> Vec<Vec<f64>> {
+    let c = emit_c_module(design, float, true);
+    let name = &design.spec.name;
+    std::fs::write(dir.join(&c.header_name), &c.header).expect("write the header");
+    std::fs::write(dir.join(format!("{name}.c")), &c.source).expect("write the source");
+    let ty = if float == FloatTy::F64 {
+        "double"
+    } else {
+        "float"
+    };
+    let mut h = format!("#include <stdio.h>\n#include \"{}\"\n\n", c.header_name);
+    let fns = functions(design);
+    for ((f, p), inputs) in fns.iter().zip(cases) {
+        let _ = writeln!(
+            h,
+            "static const {ty} in_{f}[{}][{}] = {{",
+            inputs.len(),
+            p.inputs.len().max(1)
+        );
+        for row in inputs {
+            let vals: Vec<String> = row.iter().map(|&x| c_literal(x, float)).collect();
+            let _ = writeln!(h, "    {{ {} }},", vals.join(", "));
+        }
+        h.push_str("};\n");
+    }
+    h.push_str("\nint main(void)\n{\n    int i;\n");
+    for ((f, p), inputs) in fns.iter().zip(cases) {
+        let n = p.outputs.len();
+        let args: Vec<String> = (0..p.inputs.len())
+            .map(|k| format!("in_{f}[i][{k}]"))
+            .collect();
+        let _ = writeln!(
+            h,
+            "    for (i = 0; i < {}; i++) {{\n        {ty} out[{n}];\n        int k;\n        \
+             {name}_{f}({}{}out);\n        for (k = 0; k < {n}; k++) printf(\"%a \", (double)out[k]);\n        \
+             printf(\"\\n\");\n    }}",
+            inputs.len(),
+            args.join(", "),
+            if args.is_empty() { "" } else { ", " }
+        );
+    }
+    h.push_str("    return 0;\n}\n");
+    std::fs::write(dir.join("harness.c"), h).expect("write the harness");
+    let mut args: Vec<&str> = FLAGS.to_vec();
+    let src = format!("{name}.c");
+    args.extend(["-c", &src, "-o", "module.o"]);
+    gcc(&args, dir);
+    let mut args: Vec<&str> = FLAGS.to_vec();
+    args.extend(["harness.c", "module.o", "-lm", "-o", "harness"]);
+    gcc(&args, dir);
+    if float == FloatTy::F32 {
+        let nm = Command::new("nm")
+            .args(["-u", "module.o"])
+            .current_dir(dir)
+            .output();
+        if let Ok(o) = nm {
+            let syms = String::from_utf8_lossy(&o.stdout);
+            for s in syms.split_whitespace().filter(|s| *s != "U") {
+                assert!(
+                    s.ends_with('f'),
+                    "{name} (float) calls the double function {s}"
+                );
+            }
+        }
+    }
+    let o = Command::new(dir.join("harness"))
+        .output()
+        .expect("the harness runs");
+    assert!(o.status.success());
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.split_whitespace().map(parse_hex).collect())
+        .collect()
+}
+
+/// A `%a` hex float (`0x1.8p+1`, `-0x0p+0`, `inf`, `nan`).
+fn parse_hex(s: &str) -> f64 {
+    let (neg, t) = s.strip_prefix('-').map_or((false, s), |t| (true, t));
+    let v = match t {
+        "inf" => f64::INFINITY,
+        "nan" => f64::NAN,
+        _ => {
+            let t = t.strip_prefix("0x").expect("hex float");
+            let (m, e) = t.split_once('p').expect("exponent");
+            let (int, frac) = m.split_once('.').unwrap_or((m, ""));
+            let mut v = u64::from_str_radix(int, 16).expect("hex digits") as f64;
+            let mut scale = 1.0 / 16.0;
+            for c in frac.chars() {
+                v += f64::from(c.to_digit(16).expect("hex digit")) * scale;
+                scale /= 16.0;
+            }
+            v * 2f64.powi(e.parse::<i32>().expect("exponent"))
+        }
+    };
+    if neg {
+        -v
+    } else {
+        v
+    }
+}
+
+/// Every built-in under every law it derives with, for `float`: the worst disagreement with
+/// the evaluator in ulps of the output (per function), over `STATES` random states.
+fn compare(float: FloatTy) -> Vec<String> {
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c_backend_{float:?}"));
+    let mut report = Vec::new();
+    for (dev, text) in builtin_devices() {
+        for law in laws() {
+            let mut spec = parse_spec(text).expect("built-in parses");
+            spec.controller.law = law.name();
+            let opts = ModuleOptions {
+                float,
+                ..ModuleOptions::default()
+            };
+            let Ok(design) = derive_for(&spec, &opts) else {
+                continue;
+            };
+            if !design.failure_errors().is_empty() {
+                continue;
+            }
+            let dir = root.join(format!("{dev}_{}", law.name()));
+            std::fs::create_dir_all(&dir).expect("scratch folder");
+            let mut rng = Rng(0x5eed);
+            let fns = functions(&design);
+            let cases: Vec<Vec<Vec<f64>>> = fns
+                .iter()
+                .map(|(_, p)| (0..STATES).map(|_| inputs(&design, p, &mut rng)).collect())
+                .collect();
+            let got = run_c(&design, float, &cases, &dir);
+            let mut line = 0;
+            for ((f, p), inputs) in fns.iter().zip(&cases) {
+                let mut ev = Evaluator::new(p);
+                let mut worst = 0.0f64;
+                let mut lost = 0usize;
+                for x in inputs {
+                    let x: Vec<f64> = match float {
+                        FloatTy::F64 => x.clone(),
+                        FloatTy::F32 => x.iter().map(|&v| f64::from(v as f32)).collect(),
+                    };
+                    let want = ev.eval_vec(&x);
+                    let c = &got[line];
+                    line += 1;
+                    assert_eq!(c.len(), want.len(), "{dev}/{} {f}", law.name());
+                    for (a, b) in c.iter().zip(&want) {
+                        if a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()) {
+                            continue;
+                        }
+                        if b.is_finite() && !a.is_finite() {
+                            lost += 1;
+                        }
+                        let ulp = match float {
+                            FloatTy::F64 => f64::EPSILON * b.abs().max(f64::MIN_POSITIVE),
+                            FloatTy::F32 => f64::from(f32::EPSILON) * b.abs().max(1e-30),
+                        };
+                        worst = worst.max((a - b).abs() / ulp);
+                    }
+                }
+                report.push((format!("{dev}/{}/{f}", law.name()), worst, lost));
+            }
+        }
+    }
+    assert!(report.len() >= 16, "too few functions compared: {report:?}");
+    report
+        .into_iter()
+        .map(|(k, w, lost)| {
+            if lost > 0 {
+                format!("{k}: {w:.3e} ulp, {lost} outputs not finite where the evaluator's are")
+            } else {
+                format!("{k}: {w:.3e} ulp")
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn double_c_is_bit_identical_to_the_evaluator() {
+    let report = compare(FloatTy::F64);
+    let off: Vec<&String> = report
+        .iter()
+        .filter(|l| !l.contains(": 0.000e0 ulp"))
+        .collect();
+    assert!(off.is_empty(), "not bit-identical:\n{}", report.join("\n"));
+}
+
+/// Float: clean under `-Wdouble-promotion -Werror`, no double math symbol in the object
+/// (`run_c` checks both), and finite wherever the double evaluator is. The distance from the
+/// double evaluator (printed with `--nocapture`) is f32 arithmetic on the same operations,
+/// large in relative terms where an output is a difference of large terms (ω̇ of the plant).
+#[test]
+fn float_c_builds_without_double_and_stays_finite() {
+    let report = compare(FloatTy::F32);
+    println!("{}", report.join("\n"));
+    let lost: Vec<&String> = report.iter().filter(|l| l.contains("not finite")).collect();
+    assert!(
+        lost.is_empty(),
+        "{}",
+        lost.iter()
+            .map(|s| s.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}
+
+/// `examples/c-firmware/main.c` (its Makefile's program) builds against the generated module
+/// at the same flags and moves the simulated mirror to its target.
+#[test]
+fn the_c_firmware_example_builds_and_tracks() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_firmware_example");
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    let (_, text) = builtin_devices()[0];
+    let design = derive_for(
+        &parse_spec(text).expect("parses"),
+        &ModuleOptions::default(),
+    )
+    .expect("the built-in derives");
+    let c = emit_c_module(&design, FloatTy::F64, true);
+    std::fs::write(dir.join(&c.header_name), &c.header).expect("header");
+    std::fs::write(dir.join("rectangular.c"), &c.source).expect("source");
+    let main = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/c-firmware/main.c");
+    let mut args: Vec<&str> = FLAGS.to_vec();
+    args.extend(["-I.", main, "rectangular.c", "-lm", "-o", "firmware"]);
+    gcc(&args, &dir);
+    let o = Command::new(dir.join("firmware")).output().expect("runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+}
+
+/// The generated C of the paper's device, as a reviewer reads it in a diff: the header
+/// whole, and the source's controller.
+#[test]
+fn the_rectangular_c_module_snapshot() {
+    let (_, text) = builtin_devices()[0];
+    let design = derive_for(
+        &parse_spec(text).expect("parses"),
+        &ModuleOptions::default(),
+    )
+    .expect("the built-in derives");
+    let c = emit_c_module(&design, FloatTy::F64, true);
+    insta::assert_snapshot!("rectangular_c_header", c.header);
+    let start = c
+        .source
+        .find("void rectangular_controller(")
+        .expect("the controller");
+    let start = c.source[..start].rfind("/*").expect("its comment");
+    let end = start + c.source[start..].find("\n}\n").expect("its end") + 3;
+    insta::assert_snapshot!("rectangular_c_controller", &c.source[start..end]);
+}
