@@ -268,3 +268,54 @@ fn the_adaptive_law_is_linearised_with_its_estimates_at_rest() {
         );
     }
 }
+
+/// `mirror linearize --predict-rate` on the nominal plant, and `mirror robust` at 0.85× and
+/// 1.15× the rate it predicts: the sampled loop loses tracking just below the prediction and
+/// tracks just above, for the paper's law and the flatness baseline on two built-ins.
+#[test]
+fn the_predicted_lowest_rate_is_where_robust_stops_tracking() {
+    let bin = env!("CARGO_BIN_EXE_mirror");
+    let run = |args: &[&str]| -> serde_json::Value {
+        let o = std::process::Command::new(bin)
+            .args(args)
+            .output()
+            .expect("mirror runs");
+        serde_json::from_slice(&o.stdout)
+            .unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&o.stderr)))
+    };
+    for device in ["rectangular", "parallel_plate"] {
+        for law in ["barrier_backstepping", "flatness_feedback"] {
+            let base = ["--device", device, "--law", law];
+            let mut args = vec!["linearize", "--predict-rate", "--json"];
+            args.extend(base);
+            let rate = run(&args)["predicted_min_sample_rate_hz"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{device}/{law}: no predicted rate"));
+            for (factor, tracks) in [(0.85, false), (1.15, true)] {
+                let f = format!("{}", (rate * factor).round());
+                let mut args = vec![
+                    "robust",
+                    "--samples",
+                    "1",
+                    "--k-tol",
+                    "0",
+                    "--c0-tol",
+                    "0",
+                    "--require-ok",
+                    "0",
+                    "--json",
+                    "--sample-rate-hz",
+                    &f,
+                ];
+                args.extend(base);
+                let v = run(&args);
+                assert_eq!(
+                    v["fraction_tracking_ok"].as_f64() == Some(1.0),
+                    tracks,
+                    "{device}/{law}: predicted {rate:.4e} Hz, robust at {f} Hz: {}",
+                    v["center"]
+                );
+            }
+        }
+    }
+}

@@ -113,6 +113,12 @@ fn controller_equilibrium<L: LoopController + ?Sized>(
         for i in 0..n {
             xc[i] += step[i];
         }
+        // Converged in the state: the residual may stay at the rounding of the rates'
+        // terms (a high-gain observer's ω̂̇ sums torques of 1e7 rad/s² that cancel at rest),
+        // far above 1e-12 of the states' scale, while Newton no longer moves the state.
+        if (0..n).all(|i| step[i].abs() <= 1e-12 * ctrl.state_scale(i).max(xc[i].abs())) {
+            return Ok(xc);
+        }
     }
     Err("no equilibrium of the law's internal states within 50 Newton steps".into())
 }
@@ -367,4 +373,98 @@ pub fn margins(lin: &Linearization, w_lo: f64, w_hi: f64, n: usize) -> Margins {
         mt,
         response,
     }
+}
+
+/// The sampled loop at period `period` (s), as mirror runs it: u computed from the sampled
+/// state and held (zero-order hold), the law's internal states advanced by one classical RK4
+/// step with the measurement held; `delay` applies each u one sample late (a computation
+/// delay of one period). Returns the discrete closed-loop matrix on [x, x_c] (and the held
+/// u when `delay`); the loop is stable when its spectral radius is below 1.
+///
+/// The plant is discretised exactly: Φ = e^{AT} and Γ = ∫₀ᵀ e^{As} ds·B from the exponential
+/// of [[A, B], [0, 0]]·T. The RK4 step of the linearised ẋ_c = H_c x_c + H_x x with x held is
+/// x_c ↦ P x_c + Q x, P = Σ_{k≤4} (H_c T)ᵏ/k!, Q = T·Σ_{k≤3} (H_c T)ᵏ/(k + 1)!·H_x.
+pub fn sampled_loop(lin: &Linearization, period: f64, delay: bool) -> DMatrix<f64> {
+    let t = period;
+    let mut aug = DMatrix::zeros(4, 4);
+    aug.view_mut((0, 0), (3, 3)).copy_from(&(&lin.a * t));
+    aug.view_mut((0, 3), (3, 1)).copy_from(&(&lin.b * t));
+    let e = aug.exp();
+    let phi = e.view((0, 0), (3, 3)).into_owned();
+    let gamma = e.view((0, 3), (3, 1)).into_owned();
+    let nc = lin.h_c.nrows();
+    let m = &lin.h_c * t;
+    let id = DMatrix::<f64>::identity(nc, nc);
+    let (mut p, mut q) = (id.clone(), id.clone());
+    let mut term = id;
+    let mut fact = 1.0;
+    for k in 1..=4 {
+        term = &term * &m;
+        fact *= k as f64;
+        p += &term / fact;
+        if k <= 3 {
+            q += &term / (fact * (k + 1) as f64);
+        }
+    }
+    let q = (q * &lin.h_x) * t;
+    let n = 3 + nc + usize::from(delay);
+    let mut cl = DMatrix::zeros(n, n);
+    // x_{k+1} = Φ x_k + Γ u, u = K_x x_k + K_c x_c,k (or the u held from the sample before).
+    cl.view_mut((0, 0), (3, 3)).copy_from(&phi);
+    if delay {
+        cl.view_mut((0, n - 1), (3, 1)).copy_from(&gamma);
+        cl.view_mut((n - 1, 0), (1, 3)).copy_from(&lin.k_x);
+        cl.view_mut((n - 1, 3), (1, nc)).copy_from(&lin.k_c);
+    } else {
+        cl.view_mut((0, 0), (3, 3))
+            .copy_from(&(&phi + &gamma * &lin.k_x));
+        cl.view_mut((0, 3), (3, nc)).copy_from(&(&gamma * &lin.k_c));
+    }
+    cl.view_mut((3, 0), (nc, 3)).copy_from(&q);
+    cl.view_mut((3, 3), (nc, nc)).copy_from(&p);
+    cl
+}
+
+/// The largest |λ| of a square matrix (0 for an empty one).
+pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
+    poles(m).iter().map(|c| c.norm()).fold(0.0, f64::max)
+}
+
+/// The lowest sample rate (Hz) at which the sampled loop ([`sampled_loop`]) is stable at
+/// every operating point, for a design derived at each rate it tries: `derive_at(rate)`
+/// returns the linearisations of the design made for that rate (the drive's hold
+/// correction depends on it). Bisected on a log scale between `lo` and `hi` to 1 %; `None`
+/// when the loop is unstable even at `hi`, `Some(lo)` when it is stable at `lo` already.
+///
+/// # Errors
+///
+/// The first error `derive_at` returns.
+pub fn predicted_min_rate(
+    derive_at: &dyn Fn(f64) -> Result<Vec<Linearization>, String>,
+    lo: f64,
+    hi: f64,
+    delay: bool,
+) -> Result<Option<f64>, String> {
+    let stable = |rate: f64| -> Result<bool, String> {
+        let lins = derive_at(rate)?;
+        Ok(lins
+            .iter()
+            .all(|l| spectral_radius(&sampled_loop(l, 1.0 / rate, delay)) < 1.0))
+    };
+    if !stable(hi)? {
+        return Ok(None);
+    }
+    if stable(lo)? {
+        return Ok(Some(lo));
+    }
+    let (mut a, mut b) = (lo.ln(), hi.ln());
+    while b - a > 0.01 {
+        let m = 0.5 * (a + b);
+        if stable(m.exp())? {
+            b = m;
+        } else {
+            a = m;
+        }
+    }
+    Ok(Some(b.exp()))
 }

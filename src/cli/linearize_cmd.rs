@@ -25,6 +25,36 @@ pub struct LinearizeArgs {
     /// magnitude,phase_deg` of L(jω), the loop broken at the plant input).
     #[arg(long, value_name = "FILE.csv")]
     bode: Option<std::path::PathBuf>,
+    /// Also predict the lowest sample rate at which the sampled loop is stable at every
+    /// point: zero-order hold on u, the law's states advanced by one RK4 step a sample, the
+    /// design made for each rate tried (bisected between 1 kHz and 100 MHz).
+    #[arg(long)]
+    predict_rate: bool,
+    /// With --predict-rate: apply each u one sample late (a computation delay of a period).
+    #[arg(long, requires = "predict_rate")]
+    computation_delay: bool,
+}
+
+/// The lowest stable sample rate of the device's sampled loop, from designs made for each
+/// rate tried ([`mirror::linearize::predicted_min_rate`]).
+fn predict_rate(a: &LinearizeArgs) -> Result<Option<f64>, CliError> {
+    let src = super::device::load_source(&a.device)?;
+    let label = src.label.clone();
+    let derive_at = |rate: f64| -> Result<Vec<Linearization>, String> {
+        let mut spec = src.spec.clone();
+        spec.controller.sample_rate_hz = Some(rate);
+        let design = mirror::codegen::derive(&spec).map_err(|es| {
+            es.first()
+                .map_or_else(|| "the design fails".to_string(), |e| e.message.clone())
+        })?;
+        let dev = mirror::codegen::InterpretedDevice::new(&design);
+        operating_points(&design, a.points)
+            .iter()
+            .map(|&(t, v)| linearize(&dev, &dev, t, v))
+            .collect()
+    };
+    mirror::linearize::predicted_min_rate(&derive_at, 1e3, 1e8, a.computation_delay)
+        .map_err(|e| CliError::input(format!("{label}: error: {e}")))
 }
 
 /// The frequency grid of the margins: 1 to 1e9 rad/s, 40 points a decade.
@@ -82,6 +112,11 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
         .map(|&(t, v)| linearize(&dev, &dev, t, v))
         .collect::<Result<_, _>>()
         .map_err(|e| CliError::input(format!("{}: error: {e}", dev.label)))?;
+    let predicted = if a.predict_rate {
+        Some(predict_rate(a)?)
+    } else {
+        None
+    };
     let margins: Vec<Margins> = lins
         .iter()
         .map(|l| mirror::linearize::margins(l, GRID.0, GRID.1, GRID.2))
@@ -118,12 +153,17 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
                 v
             })
             .collect();
-        print_json(&json!({
+        let mut doc = json!({
             "device": dev.design.spec.name,
             "law": dev.design.law,
             "backend": dev.backend_name(),
             "points": points,
-        }));
+        });
+        if let Some(p) = predicted {
+            doc["predicted_min_sample_rate_hz"] = json!(p);
+            doc["computation_delay"] = json!(a.computation_delay);
+        }
+        print_json(&doc);
         return Ok(0);
     }
     outln!(
@@ -178,6 +218,19 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
             m.ms,
             m.mt
         );
+    }
+    if let Some(p) = predicted {
+        let how = if a.computation_delay {
+            "zero-order hold, one sample of computation delay"
+        } else {
+            "zero-order hold"
+        };
+        match p {
+            Some(r) => outln!(
+                "  sampled loop    stable at every point from {r:.3e} Hz ({how}, the law's states by one RK4 step a sample)"
+            ),
+            None => outln!("  sampled loop    unstable at some point up to 1e8 Hz ({how})"),
+        }
     }
     Ok(0)
 }
