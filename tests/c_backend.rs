@@ -3,7 +3,7 @@
 //! at `-std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wdouble-promotion` and run on
 //! random states over the range. Every output of every function is compared with mirror's
 //! evaluator on the same inputs: double bit-identical; float finite wherever the evaluator
-//! is, with no double math function in its object.
+//! is, γ…γ‴ within the built-ins' f32 bounds, with no double math function in its object.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -16,6 +16,10 @@ use mirror::symbolic::{c_literal, Evaluator, FloatTy, Program};
 
 /// Random states per function.
 const STATES: usize = 2000;
+
+/// The f32 bounds of the built-ins' γ…γ‴ (`tests/no-std/tests/f32_accuracy.rs`), relative,
+/// in units of 2⁻²⁴.
+const F32_ULPS: [f64; 4] = [16.0, 128.0, 1024.0, 8192.0];
 
 const FLAGS: [&str; 8] = [
     "-std=c99",
@@ -257,6 +261,8 @@ fn compare(float: FloatTy) -> Vec<String> {
                 let mut ev = Evaluator::new(p);
                 let mut worst = 0.0f64;
                 let mut lost = 0usize;
+                // γ…γ‴ per order, relative to the f64 value, in units of 2⁻²⁴ (float only).
+                let mut family = [0.0f64; 4];
                 for x in inputs {
                     let x: Vec<f64> = match float {
                         FloatTy::F64 => x.clone(),
@@ -266,6 +272,13 @@ fn compare(float: FloatTy) -> Vec<String> {
                     let c = &got[line];
                     line += 1;
                     assert_eq!(c.len(), want.len(), "{dev}/{} {f}", law.name());
+                    if *f == "gamma_family" && float == FloatTy::F32 {
+                        for m in 0..4 {
+                            let rel = ((c[m] - want[m]) / want[m]).abs() / 2f64.powi(-24);
+                            family[m] =
+                                family[m].max(if rel.is_nan() { f64::INFINITY } else { rel });
+                        }
+                    }
                     for (a, b) in c.iter().zip(&want) {
                         if a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()) {
                             continue;
@@ -278,6 +291,17 @@ fn compare(float: FloatTy) -> Vec<String> {
                             FloatTy::F32 => f64::from(f32::EPSILON) * b.abs().max(1e-30),
                         };
                         worst = worst.max((a - b).abs() / ulp);
+                    }
+                }
+                if *f == "gamma_family" && float == FloatTy::F32 {
+                    for m in 0..4 {
+                        assert!(
+                            family[m] <= F32_ULPS[m],
+                            "{dev}/{}: float γ^({m}) off by {:.0} × 2⁻²⁴ (bound {})",
+                            law.name(),
+                            family[m],
+                            F32_ULPS[m]
+                        );
                     }
                 }
                 report.push((format!("{dev}/{}/{f}", law.name()), worst, lost));
@@ -308,7 +332,8 @@ fn double_c_is_bit_identical_to_the_evaluator() {
 }
 
 /// Float: clean under `-Wdouble-promotion -Werror`, no double math symbol in the object
-/// (`run_c` checks both), and finite wherever the double evaluator is. The distance from the
+/// (`run_c` checks both), finite wherever the double evaluator is, and γ…γ‴ within the
+/// built-ins' f32 bounds of the double value. The distance from the
 /// double evaluator (printed with `--nocapture`) is f32 arithmetic on the same operations,
 /// large in relative terms where an output is a difference of large terms (ω̇ of the plant).
 #[test]
@@ -368,4 +393,33 @@ fn the_rectangular_c_module_snapshot() {
     let start = c.source[..start].rfind("/*").expect("its comment");
     let end = start + c.source[start..].find("\n}\n").expect("its end") + 3;
     insta::assert_snapshot!("rectangular_c_controller", &c.source[start..end]);
+}
+
+/// The Builder writes the same C (`.lang(Lang::C)`): a header and a source per device.
+#[test]
+fn the_builder_writes_the_c_module() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_builder");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = mirror::codegen::Builder::new()
+        .device(format!("{root}/geometries/rectangular.toml"))
+        .device(format!("{root}/geometries/parallel_plate.toml"))
+        .lang(mirror::codegen::Lang::C)
+        .cargo_directives(false)
+        .out_dir(&dir)
+        .compile()
+        .expect("the Builder writes C");
+    assert_eq!(out, dir);
+    for (name, text) in builtin_devices().iter().take(2) {
+        let design = derive_for(
+            &parse_spec(text).expect("parses"),
+            &ModuleOptions::default(),
+        )
+        .expect("derives");
+        let c = emit_c_module(&design, FloatTy::F64, true);
+        let read = |f: String| {
+            std::fs::read_to_string(dir.join(&f)).unwrap_or_else(|e| panic!("{f}: {e}"))
+        };
+        assert_eq!(read(format!("{name}.h")), c.header);
+        assert_eq!(read(format!("{name}.c")), c.source);
+    }
 }

@@ -64,7 +64,8 @@ struct Device {
 
 /// Device `index` of `family`: the geometry and γ of the family, the rest drawn.
 fn device(family: &'static str, index: u64) -> Device {
-    let mut r = Rng(0x200 + index * 7919 + FAMILIES.iter().position(|f| *f == family).unwrap() as u64);
+    let mut r =
+        Rng(0x200 + index * 7919 + FAMILIES.iter().position(|f| *f == family).unwrap() as u64);
     let um = 1e-6;
     let d = r.range(2.0, 30.0) * um;
     let l = r.range(100.0, 1000.0) * um;
@@ -77,7 +78,8 @@ fn device(family: &'static str, index: u64) -> Device {
             (
                 format!("W = {w:e}\na = {a:e}\nb = {b:e}\nd = {d:e}\neps = 8.85e-12\n"),
                 String::new(),
-                "d / ((b - a) * sin(theta)) * ln((d - a * sin(theta)) / (d - b * sin(theta)))".to_string(),
+                "d / ((b - a) * sin(theta)) * ln((d - a * sin(theta)) / (d - b * sin(theta)))"
+                    .to_string(),
                 "eps * W * (b - a) / d".to_string(),
                 b,
                 0.5 * (a + b),
@@ -199,7 +201,8 @@ enum Outcome {
 }
 
 fn judge(dev: &Device) -> Outcome {
-    let spec = parse_spec(&dev.text).unwrap_or_else(|e| panic!("{}: {e:?}\n{}", dev.name, dev.text));
+    let spec =
+        parse_spec(&dev.text).unwrap_or_else(|e| panic!("{}: {e:?}\n{}", dev.name, dev.text));
     let design = match derive(&spec) {
         Ok(d) => d,
         Err(es) => return Outcome::Refused(format!("{}: {}", es[0].key, es[0].message)),
@@ -222,7 +225,11 @@ fn judge(dev: &Device) -> Outcome {
         if !c.ok {
             return Outcome::Broke(format!(
                 "{}: {} ({}), max |z_i|/κ_i {:?}, violated {:?}",
-                sc.name, c.stop_reason, c.error.clone().unwrap_or_default(), c.max_z_over_kappa, c.violated
+                sc.name,
+                c.stop_reason,
+                c.error.clone().unwrap_or_default(),
+                c.max_z_over_kappa,
+                c.violated
             ));
         }
     }
@@ -242,18 +249,31 @@ fn zoo(per_family: u64) {
             std::fs::write(&path, &dev.text).expect("write the spec");
             match judge(&dev) {
                 Outcome::Held => held += 1,
-                Outcome::Refused(why) => refused.push(format!("{} ({}): {why}", path.display(), dev.family)),
+                Outcome::Refused(why) => {
+                    refused.push(format!("{} ({}): {why}", path.display(), dev.family))
+                }
                 Outcome::Broke(why) => broke.push(format!("{}: {why}", path.display())),
             }
         }
     }
     let total = FAMILIES.len() as u64 * per_family;
-    println!("{held} of {total} devices held every constraint; {} refused by check:", refused.len());
+    println!(
+        "{held} of {total} devices held every constraint; {} refused by check:",
+        refused.len()
+    );
     for r in &refused {
         println!("  {r}");
     }
-    assert!(broke.is_empty(), "check passed, the law broke a constraint it claims:\n{}", broke.join("\n"));
-    assert!(2 * held >= total as usize, "only {held} of {total} devices passed check:\n{}", refused.join("\n"));
+    assert!(
+        broke.is_empty(),
+        "check passed, the law broke a constraint it claims:\n{}",
+        broke.join("\n")
+    );
+    assert!(
+        2 * held >= total as usize,
+        "only {held} of {total} devices passed check:\n{}",
+        refused.join("\n")
+    );
 }
 
 #[test]

@@ -64,6 +64,16 @@ impl fmt::Debug for BuildError {
 
 impl std::error::Error for BuildError {}
 
+/// The language the [`Builder`] writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Lang {
+    /// One Rust file with a module per device (default).
+    #[default]
+    Rust,
+    /// C99: a header `<name>.h` and a source `<name>.c` per device ([`crate::emit_c_module`]).
+    C,
+}
+
 /// Generates device modules at build time (prost-build style).
 #[derive(Clone, Debug)]
 pub struct Builder {
@@ -72,6 +82,7 @@ pub struct Builder {
     file_name: String,
     options: ModuleOptions,
     cargo_directives: bool,
+    lang: Lang,
 }
 
 impl Default for Builder {
@@ -89,7 +100,15 @@ impl Builder {
             file_name: "mirror_devices.rs".into(),
             options: ModuleOptions::default(),
             cargo_directives: true,
+            lang: Lang::Rust,
         }
+    }
+
+    /// Writes Rust (default) or C99 ([`Lang`]); with C, [`Builder::compile`] writes a header
+    /// and a source per device into the output directory and `file_name` is not used.
+    pub fn lang(mut self, lang: Lang) -> Self {
+        self.lang = lang;
+        self
     }
 
     /// Adds a device spec (TOML), relative to the crate root when run from build.rs.
@@ -148,10 +167,10 @@ impl Builder {
         self
     }
 
-    /// The generated source, without writing it.
-    pub fn generate(&self) -> Result<String, BuildError> {
+    /// The designs of the devices, in order, or every diagnostic of those that fail.
+    fn designs(&self) -> Result<Vec<crate::Design>, BuildError> {
         let mut diagnostics = Vec::new();
-        let mut items = Vec::new();
+        let mut designs = Vec::new();
         let mut names: Vec<String> = Vec::new();
         for path in &self.devices {
             if self.cargo_directives {
@@ -184,7 +203,7 @@ impl Builder {
                         diagnostics.extend(fails.iter().map(|f| f.diagnostic(&shown)));
                         continue;
                     }
-                    items.push(module_tokens(&d, &self.options));
+                    designs.push(d);
                 }
                 Err(es) => diagnostics.extend(es.iter().map(|e| e.diagnostic(&shown))),
             }
@@ -192,23 +211,54 @@ impl Builder {
         if !diagnostics.is_empty() {
             return Err(BuildError { diagnostics });
         }
+        Ok(designs)
+    }
+
+    /// The generated Rust source, without writing it.
+    pub fn generate(&self) -> Result<String, BuildError> {
+        let items: Vec<_> = self
+            .designs()?
+            .iter()
+            .map(|d| module_tokens(d, &self.options))
+            .collect();
         let file = quote::quote!(#(#items)*);
         mirror_symbolic::format_items(&file)
             .map_err(|e| BuildError::one(format!("generated code does not parse (a bug): {e}")))
     }
 
-    /// Generates and writes the file (only when its content changed); returns its path.
+    /// The generated C of every device, without writing it ([`crate::emit_c_module`]).
+    pub fn generate_c(&self) -> Result<Vec<crate::CModule>, BuildError> {
+        Ok(self
+            .designs()?
+            .iter()
+            .map(|d| crate::emit_c_module(d, self.options.float, self.options.derivatives))
+            .collect())
+    }
+
+    /// Generates and writes the file (only when its content changed); returns its path. With
+    /// [`Lang::C`], writes `<name>.h` and `<name>.c` per device and returns the directory.
     pub fn compile(self) -> Result<PathBuf, BuildError> {
-        let src = self.generate()?;
         let dir = match &self.out_dir {
             Some(d) => d.clone(),
             None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| {
                 BuildError::one("OUT_DIR is not set: call .out_dir(..) outside build scripts")
             })?),
         };
-        let path = dir.join(&self.file_name);
         let inputs: Vec<&Path> = self.devices.iter().map(PathBuf::as_path).collect();
-        write_if_changed_from(&path, &src, &inputs).map_err(|e| BuildError::one(e.to_string()))?;
+        let write = |path: &Path, text: &str| {
+            write_if_changed_from(path, text, &inputs).map_err(|e| BuildError::one(e.to_string()))
+        };
+        if self.lang == Lang::C {
+            for c in self.generate_c()? {
+                write(&dir.join(&c.header_name), &c.header)?;
+                let source = c.header_name.trim_end_matches(".h").to_string() + ".c";
+                write(&dir.join(source), &c.source)?;
+            }
+            return Ok(dir);
+        }
+        let src = self.generate()?;
+        let path = dir.join(&self.file_name);
+        write(&path, &src)?;
         Ok(path)
     }
 }

@@ -53,7 +53,7 @@ pub mod statics;
 pub mod strict_feedback;
 pub mod write;
 
-pub use builder::{write_if_changed, BuildError, Builder};
+pub use builder::{write_if_changed, BuildError, Builder, Lang};
 pub use c_module::{emit_c_module, CModule};
 pub use design::{derive, derive_with, Design, DesignError};
 pub use diagnostic::Diagnostic;
