@@ -46,6 +46,7 @@ fn figures(dir: &Path) -> Vec<PathBuf> {
         "--plot",
         &p("stopped.svg"),
     ]);
+    mirror(&["linearize", "--points", "3", "--bode-plot", &p("bode.svg")]);
     mirror(&[
         "analyze",
         "--plot",
@@ -81,7 +82,7 @@ fn figures(dir: &Path) -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|x| x == "svg"))
         .collect();
     all.sort();
-    assert_eq!(all.len(), 10, "{all:?}");
+    assert_eq!(all.len(), 11, "{all:?}");
     all
 }
 

@@ -468,3 +468,40 @@ pub fn predicted_min_rate(
     }
     Ok(Some(b.exp()))
 }
+
+/// The loop's Bode diagram as an SVG: (a) |L(jω)| on a log scale with |L| = 1 dashed, (b) its
+/// phase in degrees (unwrapped along ω) with −180° dashed, one curve per operating point,
+/// against log10 ω. The loop is broken at the plant input, as in [`margins`].
+pub fn bode_svg(title: &str, lins: &[Linearization], margins: &[Margins]) -> String {
+    use mirror_runtime::plot::{figure_svg, Panel};
+    let x_label = "log10(ω / (rad/s))";
+    let mut mag = Panel::new("(a) loop gain |L(jω)| (log scale)", x_label, "|L|")
+        .log_y()
+        .with_hline(1.0, "|L| = 1");
+    let mut phase =
+        Panel::new("(b) loop phase", x_label, "phase (deg)").with_hline(-180.0, "−180°");
+    for (l, m) in lins.iter().zip(margins) {
+        let label = format!("θ* = {:.3}°", l.theta.to_degrees());
+        let mut pts_mag = Vec::with_capacity(m.response.len());
+        let mut pts_phase = Vec::with_capacity(m.response.len());
+        let mut last: Option<f64> = None;
+        for (w, v) in &m.response {
+            let x = w.log10();
+            pts_mag.push((x, v.norm()));
+            let mut p = v.im.atan2(v.re).to_degrees();
+            if let Some(q) = last {
+                p += 360.0 * ((q - p) / 360.0).round();
+            }
+            last = Some(p);
+            pts_phase.push((x, p));
+        }
+        mag = mag.with(label.clone(), pts_mag);
+        phase = phase.with(label, pts_phase);
+    }
+    figure_svg(title, &[mag, phase], (2, 1), (900, 800)).unwrap_or_else(|e| {
+        format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"600\" height=\"60\"><text x=\"10\" y=\"30\">cannot draw the Bode diagram: {}</text></svg>",
+            e.0.replace('&', "&amp;").replace('<', "&lt;")
+        )
+    })
+}

@@ -25,6 +25,9 @@ pub struct LinearizeArgs {
     /// magnitude,phase_deg` of L(jω), the loop broken at the plant input).
     #[arg(long, value_name = "FILE.csv")]
     bode: Option<std::path::PathBuf>,
+    /// Write the loop's Bode diagram (|L(jω)| and its phase, one curve per point) as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    bode_plot: Option<std::path::PathBuf>,
     /// Also predict the lowest sample rate at which the sampled loop is stable at every
     /// point: zero-order hold on u, the law's states advanced by one RK4 step a sample, the
     /// design made for each rate tried (bisected between 1 kHz and 100 MHz).
@@ -98,7 +101,13 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
     if a.points == 0 {
         return Err(CliError::input("error: --points must be at least 1"));
     }
-    super::check_outputs(&[("--bode", a.bode.as_deref())], &a.device.inputs())?;
+    super::check_outputs(
+        &[
+            ("--bode", a.bode.as_deref()),
+            ("--bode-plot", a.bode_plot.as_deref()),
+        ],
+        &a.device.inputs(),
+    )?;
     let dev = load(&a.device)?;
     let points = operating_points(&dev.design, a.points);
     if points.is_empty() {
@@ -121,20 +130,7 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
         .iter()
         .map(|l| mirror::linearize::margins(l, GRID.0, GRID.1, GRID.2))
         .collect();
-    if let Some(p) = &a.bode {
-        let mut csv = String::from("theta_rad,omega_rad_s,magnitude,phase_deg\n");
-        for (l, m) in lins.iter().zip(&margins) {
-            for (w, v) in &m.response {
-                csv.push_str(&format!(
-                    "{},{w},{},{}\n",
-                    l.theta,
-                    v.norm(),
-                    v.im.atan2(v.re).to_degrees()
-                ));
-            }
-        }
-        super::write_output(p, csv.as_bytes(), &a.device.inputs())?;
-    }
+    write_bode(a, &dev, &lins, &margins)?;
     if a.json {
         let points: Vec<_> = lins
             .iter()
@@ -233,4 +229,37 @@ pub fn run(a: &LinearizeArgs) -> Result<i32, CliError> {
         }
     }
     Ok(0)
+}
+
+/// Writes `--bode` (the loop's frequency response as CSV) and `--bode-plot` (its Bode
+/// diagram as SVG), when asked.
+fn write_bode(
+    a: &LinearizeArgs,
+    dev: &super::device::Loaded,
+    lins: &[Linearization],
+    margins: &[Margins],
+) -> Result<(), CliError> {
+    if let Some(p) = &a.bode {
+        let mut csv = String::from("theta_rad,omega_rad_s,magnitude,phase_deg\n");
+        for (l, m) in lins.iter().zip(margins) {
+            for (w, v) in &m.response {
+                csv.push_str(&format!(
+                    "{},{w},{},{}\n",
+                    l.theta,
+                    v.norm(),
+                    v.im.atan2(v.re).to_degrees()
+                ));
+            }
+        }
+        super::write_output(p, csv.as_bytes(), &a.device.inputs())?;
+    }
+    if let Some(p) = &a.bode_plot {
+        let title = format!(
+            "{} ({} law): loop broken at the plant input",
+            dev.design.spec.name, dev.design.law
+        );
+        let svg = mirror::linearize::bode_svg(&title, lins, margins);
+        super::write_output(p, svg.as_bytes(), &a.device.inputs())?;
+    }
+    Ok(())
 }
