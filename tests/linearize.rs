@@ -319,3 +319,77 @@ fn the_predicted_lowest_rate_is_where_robust_stops_tracking() {
         }
     }
 }
+
+/// The linear plant's frequency response against the nonlinear plant: from rest at an
+/// operating point, V_sp = V_sp* + δ·sin ωt with δ = 1e-3·V_sp*, integrated (RK4, steps of
+/// at most 1 µs and 1/100 of a period) until the transient has decayed (3 ms, about 16 of
+/// the mechanical time constants 1/(ζω_n)), then θ − θ* fitted with a·sin ωt + b·cos ωt + c
+/// over two periods. |G(jω)| and its phase, G = C(jωI − A)⁻¹B with C = [1, 0, 0], match
+/// within 1 % and 1° at ten frequencies from 1e3 to 3e5 rad/s, at two stable points.
+#[test]
+fn the_linear_plant_matches_a_small_sinusoid_through_the_nonlinear_plant() {
+    use nalgebra::Complex;
+    let d = design("rectangular");
+    let dev = InterpretedDevice::new(&d);
+    let mut st = Evaluator::new(&d.static_vap2);
+    for theta in [0.0, 0.5f64.to_radians()] {
+        let vap = st.eval_vec(&[theta])[0].sqrt();
+        let lin = linearize(&dev, &dev, theta, vap).expect("linearises");
+        // The plant alone at V_sp* = V_ap*: the amplifier holds V_ap at rest.
+        let vsp0 = vap;
+        let delta = 1e-3 * vsp0;
+        for k in 0..10 {
+            let w = 1e3 * 300f64.powf(k as f64 / 9.0);
+            // G(jω) from the linearisation.
+            let n = 3;
+            let m = DMatrix::from_fn(n, n, |i, j| {
+                let diag = if i == j {
+                    Complex::new(0.0, w)
+                } else {
+                    Complex::new(0.0, 0.0)
+                };
+                diag - Complex::new(lin.a[(i, j)], 0.0)
+            });
+            let b = DMatrix::from_fn(n, 1, |i, _| Complex::new(lin.b[(i, 0)], 0.0));
+            let x = m.lu().solve(&b).expect("jω is not a pole");
+            let g = x[(0, 0)];
+            // The nonlinear plant, from rest at the operating point.
+            let period = std::f64::consts::TAU / w;
+            let settle = 3e-3;
+            let t_end = settle + 2.0 * period;
+            let h = (1e-6f64).min(period / 100.0);
+            let steps = (t_end / h).ceil() as u64;
+            let (mut ss, mut sc, mut s1) = (Vec::new(), Vec::new(), Vec::new());
+            let mut ys = Vec::new();
+            let f = |t: f64, y: &[f64; 3]| dev.rhs(y, vsp0 + delta * (w * t).sin());
+            let on = |t: f64, y: &[f64; 3]| {
+                if t >= settle {
+                    ss.push((w * t).sin());
+                    sc.push((w * t).cos());
+                    s1.push(1.0);
+                    ys.push(y[0] - theta);
+                }
+            };
+            mirror_runtime::integrate::rk4_integrate(f, 0.0, [theta, 0.0, vap], t_end, steps, on)
+                .expect("the plant integrates");
+            // Least squares θ − θ* = a sin + b cos + c.
+            let rows = ys.len();
+            let a_m = DMatrix::from_fn(rows, 3, |i, j| [ss[i], sc[i], s1[i]][j]);
+            let y_v = DMatrix::from_fn(rows, 1, |i, _| ys[i]);
+            let coef = (a_m.transpose() * &a_m)
+                .lu()
+                .solve(&(a_m.transpose() * y_v))
+                .expect("the fit");
+            let measured = Complex::new(coef[0], coef[1]) / delta;
+            let mag_err = (measured.norm() / g.norm() - 1.0).abs();
+            let phase_err = ((measured / g).arg()).to_degrees().abs();
+            assert!(
+                mag_err < 0.01 && phase_err < 1.0,
+                "θ* = {theta:e}, ω = {w:.3e} rad/s: |G| {:.5e} vs {:.5e} ({:.2} %), phase off {phase_err:.3}°",
+                measured.norm(),
+                g.norm(),
+                100.0 * mag_err
+            );
+        }
+    }
+}
