@@ -423,3 +423,84 @@ fn the_builder_writes_the_c_module() {
         assert_eq!(read(format!("{name}.c")), c.source);
     }
 }
+
+/// The float C for a Cortex-M4F: every built-in under every law cross-compiles with
+/// `arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard` at the same
+/// `-Werror` flags, and the object calls no double-precision helper (`__aeabi_d*`) and no
+/// double math function: everything runs on the single-precision FPU. Skipped (with a note)
+/// when the cross compiler is missing, unless `MIRROR_REQUIRE_ARM_GCC` is set (`.ci/run`
+/// sets it under CI after installing Debian's `gcc-arm-none-eabi`).
+#[test]
+fn float_c_builds_for_a_cortex_m4f_without_double() {
+    let have = Command::new("arm-none-eabi-gcc")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        assert!(
+            std::env::var_os("MIRROR_REQUIRE_ARM_GCC").is_none(),
+            "MIRROR_REQUIRE_ARM_GCC is set but arm-none-eabi-gcc is missing"
+        );
+        eprintln!("note: arm-none-eabi-gcc not found; the Cortex-M4F build of the C is skipped");
+        return;
+    }
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_cortex_m4f");
+    let mut built = 0;
+    for (dev, text) in builtin_devices() {
+        for law in laws() {
+            let mut spec = parse_spec(text).expect("built-in parses");
+            spec.controller.law = law.name();
+            let opts = ModuleOptions {
+                float: FloatTy::F32,
+                ..ModuleOptions::default()
+            };
+            let Ok(design) = derive_for(&spec, &opts) else {
+                continue;
+            };
+            if !design.failure_errors().is_empty() {
+                continue;
+            }
+            let dir = root.join(format!("{dev}_{}", law.name()));
+            std::fs::create_dir_all(&dir).expect("scratch folder");
+            let c = emit_c_module(&design, FloatTy::F32, true);
+            std::fs::write(dir.join(&c.header_name), &c.header).expect("header");
+            std::fs::write(dir.join("module.c"), &c.source).expect("source");
+            let mut args: Vec<&str> = FLAGS.to_vec();
+            args.extend([
+                "-mcpu=cortex-m4",
+                "-mfpu=fpv4-sp-d16",
+                "-mfloat-abi=hard",
+                "-c",
+                "module.c",
+                "-o",
+                "module.o",
+            ]);
+            let o = Command::new("arm-none-eabi-gcc")
+                .args(&args)
+                .current_dir(&dir)
+                .output()
+                .expect("runs");
+            assert!(
+                o.status.success(),
+                "{dev}/{}: {}",
+                law.name(),
+                String::from_utf8_lossy(&o.stderr)
+            );
+            let nm = Command::new("arm-none-eabi-nm")
+                .args(["-u", "module.o"])
+                .current_dir(&dir)
+                .output()
+                .expect("arm-none-eabi-nm runs");
+            let syms = String::from_utf8_lossy(&nm.stdout);
+            for s in syms.split_whitespace().filter(|s| *s != "U") {
+                assert!(
+                    !s.starts_with("__aeabi_d") && s.ends_with('f'),
+                    "{dev}/{} (float, Cortex-M4F) calls {s}: double precision on a single-precision FPU",
+                    law.name()
+                );
+            }
+            built += 1;
+        }
+    }
+    assert!(built >= 8, "only {built} modules built");
+}
