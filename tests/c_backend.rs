@@ -2,7 +2,8 @@
 //! built-in device under every law it derives with, in double and float, compiled with gcc
 //! at `-std=c99 -Wall -Wextra -Wpedantic -Werror -Wconversion -Wdouble-promotion` and run on
 //! random states over the range. Every output of every function is compared with mirror's
-//! evaluator on the same inputs: double bit-identical; float finite wherever the evaluator
+//! evaluator on the same inputs, and the paper's law's γ family, plant and controller with
+//! the compiled Rust built-ins: double bit-identical; float finite wherever the evaluator
 //! is, γ…γ‴ within the built-ins' f32 bounds, with no double math function in its object.
 
 use std::collections::BTreeMap;
@@ -20,6 +21,10 @@ const STATES: usize = 2000;
 /// The f32 bounds of the built-ins' γ…γ‴ (`tests/no-std/tests/f32_accuracy.rs`), relative,
 /// in units of 2⁻²⁴.
 const F32_ULPS: [f64; 4] = [16.0, 128.0, 1024.0, 8192.0];
+
+/// The f32 bound of a static law's u (`tests/no-std/tests/f32_accuracy.rs`): |u₃₂ − u| ≤
+/// `LAW_C`·u₃₂·(|u| + S).
+const LAW_C: f64 = 16.0;
 
 const FLAGS: [&str; 8] = [
     "-std=c99",
@@ -174,6 +179,25 @@ fn run_c(design: &Design, float: FloatTy, cases: &[Vec<Vec<f64>>], dir: &Path) -
     let src = format!("{name}.c");
     args.extend(["-c", &src, "-o", "module.o"]);
     gcc(&args, dir);
+    // clang too, where it is installed: the same flags, the module alone.
+    if Command::new("clang")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+    {
+        let mut args: Vec<&str> = FLAGS.to_vec();
+        args.extend(["-c", &src, "-o", "module_clang.o"]);
+        let o = Command::new("clang")
+            .args(&args)
+            .current_dir(dir)
+            .output()
+            .expect("clang runs");
+        assert!(
+            o.status.success(),
+            "clang {args:?} failed:\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
     let mut args: Vec<&str> = FLAGS.to_vec();
     args.extend(["harness.c", "module.o", "-lm", "-o", "harness"]);
     gcc(&args, dir);
@@ -200,6 +224,22 @@ fn run_c(design: &Design, float: FloatTy, cases: &[Vec<Vec<f64>>], dir: &Path) -
         .lines()
         .map(|l| l.split_whitespace().map(parse_hex).collect())
         .collect()
+}
+
+/// The compiled Rust built-in's outputs of function `f` (the paper's law) at `x`, where the
+/// built-in's traits expose them: the γ family, the plant and the controller.
+fn compiled(dev: &str, f: &str, x: &[f64]) -> Option<Vec<f64>> {
+    use mirror_runtime::{Controller, Plant};
+    let b = mirror::builtin::get(dev)?;
+    match f {
+        "gamma_family" => Some((b.gamma_family)(x[0]).to_vec()),
+        "plant_rhs" => Some(b.rhs(&[x[0], x[1], x[2]], x[3]).to_vec()),
+        "controller" => {
+            let o = b.control(&[x[0], x[1], x[2]], &[x[3], x[4], x[5], x[6]]);
+            Some(vec![o.u, o.z[0], o.z[1], o.z[2], o.alpha2])
+        }
+        _ => None,
+    }
 }
 
 /// A `%a` hex float (`0x1.8p+1`, `-0x0p+0`, `inf`, `nan`).
@@ -229,8 +269,8 @@ fn parse_hex(s: &str) -> f64 {
 }
 
 /// Every built-in under every law it derives with, for `float`: the worst disagreement with
-/// the evaluator in ulps of the output (per function), over `STATES` random states.
-fn compare(float: FloatTy) -> Vec<String> {
+/// the evaluator in ulps of the output (per function), over `states` random states.
+fn compare(float: FloatTy, states: usize) -> Vec<String> {
     let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c_backend_{float:?}"));
     let mut report = Vec::new();
     for (dev, text) in builtin_devices() {
@@ -253,7 +293,7 @@ fn compare(float: FloatTy) -> Vec<String> {
             let fns = functions(&design);
             let cases: Vec<Vec<Vec<f64>>> = fns
                 .iter()
-                .map(|(_, p)| (0..STATES).map(|_| inputs(&design, p, &mut rng)).collect())
+                .map(|(_, p)| (0..states).map(|_| inputs(&design, p, &mut rng)).collect())
                 .collect();
             let got = run_c(&design, float, &cases, &dir);
             let mut line = 0;
@@ -263,6 +303,18 @@ fn compare(float: FloatTy) -> Vec<String> {
                 let mut lost = 0usize;
                 // γ…γ‴ per order, relative to the f64 value, in units of 2⁻²⁴ (float only).
                 let mut family = [0.0f64; 4];
+                // The paper's law's u against u₃₂·(|u| + S) (float only), S the law's
+                // absolute condition number Σ|x_i ∂u/∂x_i| from its gradient program: the
+                // bound the built-ins' f32 modules are held to (stated for that law).
+                let mut law_c = 0.0f64;
+                let gradient = (*f == "controller"
+                    && float == FloatTy::F32
+                    && law.name() == "barrier_backstepping"
+                    && design.controller_states.is_empty()
+                    && design.measured == [true; 3])
+                    .then_some(design.derivatives.law.as_ref())
+                    .flatten();
+                let mut grad_ev = gradient.map(Evaluator::new);
                 for x in inputs {
                     let x: Vec<f64> = match float {
                         FloatTy::F64 => x.clone(),
@@ -270,8 +322,27 @@ fn compare(float: FloatTy) -> Vec<String> {
                     };
                     let want = ev.eval_vec(&x);
                     let c = &got[line];
+                    // The paper's law in double: the compiled Rust built-in too, bit for bit.
+                    if float == FloatTy::F64 && law.name() == "barrier_backstepping" {
+                        let rust = compiled(dev, f, &x);
+                        if let Some(r) = rust {
+                            for (k, (a, b)) in c.iter().zip(&r).enumerate() {
+                                assert!(
+                                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                                    "{dev} {f}[{k}] at {x:?}: C {a:e}, Rust module {b:e}"
+                                );
+                            }
+                        }
+                    }
                     line += 1;
                     assert_eq!(c.len(), want.len(), "{dev}/{} {f}", law.name());
+                    if let Some(ev) = grad_ev.as_mut() {
+                        let g = ev.eval_vec(&x);
+                        let cond: f64 = x.iter().zip(&g[1..]).map(|(xi, gi)| (xi * gi).abs()).sum();
+                        let u32_ = 2f64.powi(-24);
+                        let c_u = (c[0] - want[0]).abs() / (u32_ * (want[0].abs() + cond));
+                        law_c = law_c.max(if c_u.is_nan() { f64::INFINITY } else { c_u });
+                    }
                     if *f == "gamma_family" && float == FloatTy::F32 {
                         for m in 0..4 {
                             let rel = ((c[m] - want[m]) / want[m]).abs() / 2f64.powi(-24);
@@ -304,6 +375,11 @@ fn compare(float: FloatTy) -> Vec<String> {
                         );
                     }
                 }
+                assert!(
+                    law_c <= LAW_C,
+                    "{dev}/{}: float u off by {law_c:.2} × u₃₂·(|u| + S) (bound {LAW_C})",
+                    law.name()
+                );
                 report.push((format!("{dev}/{}/{f}", law.name()), worst, lost));
             }
         }
@@ -323,7 +399,7 @@ fn compare(float: FloatTy) -> Vec<String> {
 
 #[test]
 fn double_c_is_bit_identical_to_the_evaluator() {
-    let report = compare(FloatTy::F64);
+    let report = compare(FloatTy::F64, STATES);
     let off: Vec<&String> = report
         .iter()
         .filter(|l| !l.contains(": 0.000e0 ulp"))
@@ -332,13 +408,13 @@ fn double_c_is_bit_identical_to_the_evaluator() {
 }
 
 /// Float: clean under `-Wdouble-promotion -Werror`, no double math symbol in the object
-/// (`run_c` checks both), finite wherever the double evaluator is, and γ…γ‴ within the
-/// built-ins' f32 bounds of the double value. The distance from the
+/// (`run_c` checks both), finite wherever the double evaluator is, γ…γ‴ within the
+/// built-ins' f32 bounds of the double value, and the paper's law's u within its f32 bound. The distance from the
 /// double evaluator (printed with `--nocapture`) is f32 arithmetic on the same operations,
 /// large in relative terms where an output is a difference of large terms (ω̇ of the plant).
 #[test]
 fn float_c_builds_without_double_and_stays_finite() {
-    let report = compare(FloatTy::F32);
+    let report = compare(FloatTy::F32, STATES);
     println!("{}", report.join("\n"));
     let lost: Vec<&String> = report.iter().filter(|l| l.contains("not finite")).collect();
     assert!(
@@ -503,4 +579,17 @@ fn float_c_builds_for_a_cortex_m4f_without_double() {
         }
     }
     assert!(built >= 8, "only {built} modules built");
+}
+
+/// The double C on 10⁴ random states per function, every built-in and law: bit-identical
+/// to the evaluator (`scripts/c_backend_full.sh`; the default run uses 2 000).
+#[test]
+#[ignore = "10⁴ states per function: scripts/c_backend_full.sh"]
+fn double_c_is_bit_identical_on_ten_thousand_states() {
+    let report = compare(FloatTy::F64, 10_000);
+    let off: Vec<&String> = report
+        .iter()
+        .filter(|l| !l.contains(": 0.000e0 ulp"))
+        .collect();
+    assert!(off.is_empty(), "not bit-identical:\n{}", report.join("\n"));
 }
