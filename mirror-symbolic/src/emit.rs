@@ -11,8 +11,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::eval::{live_lets, op_operands, read_regs};
-use crate::program::{Block, Guard, Op, Operand, Program, ESTRIN_FROM};
+use crate::eval::{live_lets, read_regs, used_inputs};
+use crate::program::{powi_plan, Block, Guard, Op, Operand, PowiFactor, Program, ESTRIN_FROM};
 
 /// The floating-point type of the emitted code.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -574,52 +574,37 @@ impl<'p> Cx<'p> {
     }
 
     /// `a^n` as the multiplication chain of compiler-rt's `__powidf2` (so it matches
-    /// `powi`): temporaries `{reg}_p{k}` for the squarings; returns the final expression.
+    /// `powi`, [`powi_plan`]): temporaries `{reg}_p{k}`; returns the final expression.
     fn powi_chain(&self, dst: u32, a: Operand, n: i32, out: &mut Vec<TokenStream>) -> TokenStream {
         if n == 0 {
             return self.one();
         }
-        let mut e = n.unsigned_abs();
-        let mut tmp = 0u32;
-        let mut fresh = |out: &mut Vec<TokenStream>, rhs: TokenStream| -> TokenStream {
-            let t = format_ident!("{}{}_p{}", self.prefix, dst, tmp);
-            tmp += 1;
-            out.push(quote!(let #t = #rhs;));
-            quote!(#t)
-        };
-        let mut base = self.operand(a);
-        let mut acc: Option<TokenStream> = None;
-        // Whether the result is a product (needs parentheses under `1 / …`).
-        let (result, product) = loop {
-            if e & 1 == 1 {
-                let last = e >> 1 == 0;
-                let (v, product) = match acc {
-                    None => (base.clone(), false),
-                    Some(r) if last => (quote!(#r * #base), true),
-                    Some(r) => (fresh(out, quote!(#r * #base)), false),
-                };
-                if last {
-                    break (v, product);
-                }
-                acc = Some(v);
+        let plan = powi_plan(n);
+        let base = self.operand(a);
+        let name = |k: usize| format_ident!("{}{}_p{}", self.prefix, dst, k);
+        let factor = |f: PowiFactor| match f {
+            PowiFactor::Base => base.clone(),
+            PowiFactor::Temp(k) => {
+                let t = name(k);
+                quote!(#t)
             }
-            e >>= 1;
-            let square = quote!(#base * #base);
-            if e == 1 && acc.is_none() {
-                break (square, true);
-            }
-            base = fresh(out, square);
         };
-        match (n < 0, product) {
+        for (k, &(x, y)) in plan.temps.iter().enumerate() {
+            let (t, x, y) = (name(k), factor(x), factor(y));
+            out.push(quote!(let #t = #x * #y;));
+        }
+        let result = match plan.result {
+            (x, None) => factor(x),
+            (x, Some(y)) => {
+                let (x, y) = (factor(x), factor(y));
+                quote!(#x * #y)
+            }
+        };
+        let one = self.one();
+        match (plan.reciprocal, plan.result.1.is_some()) {
             (false, _) => result,
-            (true, false) => {
-                let one = self.one();
-                quote!(#one / #result)
-            }
-            (true, true) => {
-                let one = self.one();
-                quote!(#one / (#result))
-            }
+            (true, false) => quote!(#one / #result),
+            (true, true) => quote!(#one / (#result)),
         }
     }
 
@@ -647,37 +632,9 @@ impl<'p> Cx<'p> {
         }
     }
 
-    /// The inputs read anywhere (live lets, outputs, guards).
-    fn used_inputs(&self) -> BTreeSet<u32> {
-        let mut used = BTreeSet::new();
-        let p = self.program;
-        for v in &p.variants {
-            used.insert(v.guard.input);
-        }
-        for b in p.variants.iter().map(|v| &v.block).chain([&p.fallback]) {
-            let live = live_lets(b);
-            for (l, &is_live) in b.lets.iter().zip(&live) {
-                if !is_live {
-                    continue;
-                }
-                for o in op_operands(&l.op) {
-                    if let Operand::Input(i) = o {
-                        used.insert(i);
-                    }
-                }
-            }
-            for o in &b.outputs {
-                if let Operand::Input(i) = o {
-                    used.insert(*i);
-                }
-            }
-        }
-        used
-    }
-
     /// The statements of the function body (without braces).
     fn body(&self) -> TokenStream {
-        let used = self.used_inputs();
+        let used = used_inputs(self.program);
         let silence = self
             .inputs
             .iter()

@@ -13,8 +13,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
 use crate::emit::{decimal, FloatTy};
-use crate::eval::{live_lets, op_operands, read_regs};
-use crate::program::{Block, Guard, Op, Operand, Program, ESTRIN_FROM};
+use crate::eval::{live_lets, read_regs, used_inputs};
+use crate::program::{powi_plan, Block, Guard, Op, Operand, PowiFactor, Program, ESTRIN_FROM};
 
 /// How to emit a program as C.
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
@@ -319,45 +319,34 @@ impl<'p> Cx<'p> {
         let _ = writeln!(s, "{indent}}}");
     }
 
-    /// `a^n` as the multiplication chain of the Rust emitter's `powi_chain` (compiler-rt's
-    /// `__powidf2`): temporaries `{reg}_p{k}` for the squarings; returns the final expression.
+    /// `a^n` as the multiplication chain of compiler-rt's `__powidf2` ([`powi_plan`], as the
+    /// Rust emitter writes it): temporaries `{reg}_p{k}`; returns the final expression.
     fn powi_chain(&self, dst: u32, a: Operand, n: i32, indent: &str, s: &mut String) -> String {
         let one = self.lit(1.0);
         if n == 0 {
             return one;
         }
         let ty = self.ty();
-        let mut e = n.unsigned_abs();
-        let mut tmp = 0u32;
-        let mut fresh = |s: &mut String, rhs: String| -> String {
-            let t = format!("{}{dst}_p{tmp}", self.prefix);
-            tmp += 1;
-            let _ = writeln!(s, "{indent}const {ty} {t} = {rhs};");
-            t
+        let plan = powi_plan(n);
+        let base = self.operand(a);
+        let factor = |f: PowiFactor| match f {
+            PowiFactor::Base => base.clone(),
+            PowiFactor::Temp(k) => format!("{}{dst}_p{k}", self.prefix),
         };
-        let mut base = self.operand(a);
-        let mut acc: Option<String> = None;
-        let (result, product) = loop {
-            if e & 1 == 1 {
-                let last = e >> 1 == 0;
-                let (v, product) = match acc {
-                    None => (base.clone(), false),
-                    Some(r) if last => (format!("{r} * {base}"), true),
-                    Some(r) => (fresh(s, format!("{r} * {base}")), false),
-                };
-                if last {
-                    break (v, product);
-                }
-                acc = Some(v);
-            }
-            e >>= 1;
-            let square = format!("{base} * {base}");
-            if e == 1 && acc.is_none() {
-                break (square, true);
-            }
-            base = fresh(s, square);
+        for (k, &(x, y)) in plan.temps.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "{indent}const {ty} {}{dst}_p{k} = {} * {};",
+                self.prefix,
+                factor(x),
+                factor(y)
+            );
+        }
+        let result = match plan.result {
+            (x, None) => factor(x),
+            (x, Some(y)) => format!("{} * {}", factor(x), factor(y)),
         };
-        match (n < 0, product) {
+        match (plan.reciprocal, plan.result.1.is_some()) {
             (false, _) => result,
             (true, false) => format!("{one} / {result}"),
             (true, true) => format!("{one} / ({result})"),
@@ -378,36 +367,9 @@ impl<'p> Cx<'p> {
         }
     }
 
-    /// The inputs read anywhere (live lets, outputs, guards).
-    fn used_inputs(&self) -> BTreeSet<u32> {
-        let mut used = BTreeSet::new();
-        let p = self.program;
-        for v in &p.variants {
-            used.insert(v.guard.input);
-        }
-        for b in p.variants.iter().map(|v| &v.block).chain([&p.fallback]) {
-            let live = live_lets(b);
-            for (l, &is_live) in b.lets.iter().zip(&live) {
-                if is_live {
-                    for o in op_operands(&l.op) {
-                        if let Operand::Input(i) = o {
-                            used.insert(i);
-                        }
-                    }
-                }
-            }
-            for o in &b.outputs {
-                if let Operand::Input(i) = o {
-                    used.insert(*i);
-                }
-            }
-        }
-        used
-    }
-
     /// The function body: unused inputs voided, the series variants, the fallback.
     fn body(&self, s: &mut String) {
-        let used = self.used_inputs();
+        let used = used_inputs(self.program);
         for (k, i) in self.inputs.iter().enumerate() {
             if !used.contains(&(k as u32)) {
                 let _ = writeln!(s, "    (void){i};");

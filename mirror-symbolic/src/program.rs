@@ -179,6 +179,66 @@ pub enum Op {
     SinCos(Operand),
 }
 
+/// A factor of a [`powi_plan`]: the base a, or one of the plan's earlier products.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PowiFactor {
+    /// The base a.
+    Base,
+    /// The plan's `temps[k]`.
+    Temp(usize),
+}
+
+/// a^n (n ≠ 0) as the multiplication chain of compiler-rt's `__powidf2`, which `powi`
+/// computes: the emitters write it out where they have no `powi` (C, `libm`), so that every
+/// back end multiplies alike.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PowiPlan {
+    /// Temporaries in order, each the product of two factors.
+    pub temps: Vec<(PowiFactor, PowiFactor)>,
+    /// a^|n|: one factor, or the product of two.
+    pub result: (PowiFactor, Option<PowiFactor>),
+    /// Whether n < 0 (the result is then 1 / a^|n|).
+    pub reciprocal: bool,
+}
+
+/// The [`PowiPlan`] of a^n.
+///
+/// # Panics
+///
+/// If `n` is 0 (a⁰ = 1 needs no plan).
+pub fn powi_plan(n: i32) -> PowiPlan {
+    assert!(n != 0, "powi_plan: a^0 is 1");
+    let mut e = n.unsigned_abs();
+    let mut temps = Vec::new();
+    let mut base = PowiFactor::Base;
+    let mut acc: Option<PowiFactor> = None;
+    let result = loop {
+        if e & 1 == 1 {
+            let last = e >> 1 == 0;
+            match acc {
+                None if last => break (base, None),
+                None => acc = Some(base),
+                Some(r) if last => break (r, Some(base)),
+                Some(r) => {
+                    temps.push((r, base));
+                    acc = Some(PowiFactor::Temp(temps.len() - 1));
+                }
+            }
+        }
+        e >>= 1;
+        if e == 1 && acc.is_none() {
+            break (base, Some(base));
+        }
+        temps.push((base, base));
+        base = PowiFactor::Temp(temps.len() - 1);
+    };
+    PowiPlan {
+        temps,
+        result,
+        reciprocal: n < 0,
+    }
+}
+
 /// The coefficient count from which an [`Op::Poly`] is evaluated by Estrin's scheme.
 pub const ESTRIN_FROM: usize = 5;
 
@@ -447,5 +507,43 @@ impl Block {
             }
         }
         c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{powi_plan, PowiFactor};
+
+    /// The plan multiplied out equals `powi` (compiler-rt's `__powidf2` at a run-time
+    /// exponent) bit for bit, for every n in ±1…±40 and a spread of bases.
+    #[test]
+    fn powi_plan_multiplies_as_powi_does() {
+        for n in (-40..=40).filter(|&n| n != 0) {
+            let plan = powi_plan(n);
+            for x in [0.7f64, 1.3, -2.1, 1e-3, 3.7e2, 0.999_999, -1.000_001] {
+                let mut temps: Vec<f64> = Vec::new();
+                let f = |t: &[f64], p: PowiFactor| match p {
+                    PowiFactor::Base => x,
+                    PowiFactor::Temp(k) => t[k],
+                };
+                for &(a, b) in &plan.temps {
+                    let v = f(&temps, a) * f(&temps, b);
+                    temps.push(v);
+                }
+                let mut v = match plan.result {
+                    (a, None) => f(&temps, a),
+                    (a, Some(b)) => f(&temps, a) * f(&temps, b),
+                };
+                if plan.reciprocal {
+                    v = 1.0 / v;
+                }
+                let want = x.powi(std::hint::black_box(n));
+                assert_eq!(
+                    v.to_bits(),
+                    want.to_bits(),
+                    "{x}^{n}: {v:e} vs powi {want:e}"
+                );
+            }
+        }
     }
 }

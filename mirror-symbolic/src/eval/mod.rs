@@ -259,6 +259,29 @@ pub(crate) fn op_operands(op: &Op) -> impl Iterator<Item = Operand> {
     std::iter::once(a).chain(b)
 }
 
+/// The inputs a program reads anywhere: its guards, its blocks' live lets and outputs (the
+/// emitters silence the others).
+pub(crate) fn used_inputs(p: &crate::program::Program) -> std::collections::BTreeSet<u32> {
+    let mut used: std::collections::BTreeSet<u32> =
+        p.variants.iter().map(|v| v.guard.input).collect();
+    for b in p.variants.iter().map(|v| &v.block).chain([&p.fallback]) {
+        let live = live_lets(b);
+        let read = b
+            .lets
+            .iter()
+            .zip(&live)
+            .filter(|(_, &is_live)| is_live)
+            .flat_map(|(l, _)| op_operands(&l.op))
+            .chain(b.outputs.iter().copied());
+        for o in read {
+            if let Operand::Input(i) = o {
+                used.insert(i);
+            }
+        }
+    }
+    used
+}
+
 /// Which lets of a block contribute to its outputs (a backward liveness pass).
 pub(crate) fn live_lets(block: &Block) -> Vec<bool> {
     live(block).0
