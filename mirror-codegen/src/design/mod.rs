@@ -267,7 +267,8 @@ pub fn derive_with(spec: &DeviceSpec, eps: f64) -> Result<Design, Vec<DesignErro
         ];
         match es.first() {
             Some(first) if model_keys.contains(&first.key.as_str()) => {
-                crate::plausible::slip_error(spec, &first.message).map_or(es, |e| vec![e])
+                let probe = crate::plausible::Probe::new(spec);
+                crate::plausible::slip_error(spec, &probe, &first.message).map_or(es, |e| vec![e])
             }
             _ => es,
         }

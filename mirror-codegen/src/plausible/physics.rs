@@ -479,10 +479,10 @@ pub fn unit_slips(spec: &DeviceSpec) -> Vec<Slip> {
     out.into_iter().map(|(s, ..)| s).collect()
 }
 
-/// When `spec` is not sound and a unit slip explains it, the error at the slip's key: `what`
-/// (what went wrong, in words) followed by the slip.
-pub fn slip_error(spec: &DeviceSpec, what: &str) -> Option<DesignError> {
-    if Probe::new(spec).sound() {
+/// When `spec` (whose probe is `probe`) is not sound and a unit slip explains it, the error
+/// at the slip's key: `what` (what went wrong, in words) followed by the slip.
+pub fn slip_error(spec: &DeviceSpec, probe: &Probe, what: &str) -> Option<DesignError> {
+    if probe.sound() {
         return None;
     }
     let slip = unit_slips(spec).into_iter().next()?;
@@ -518,7 +518,7 @@ impl Design {
                 PROBE_POINTS + 1,
                 self.params.v_bias
             );
-            return slip_error(&self.spec, &what);
+            return slip_error(&self.spec, &probe, &what);
         };
         let others: Vec<String> = bad[1..].iter().map(|g| g.what.clone()).collect();
         let also = if others.is_empty() {
@@ -531,7 +531,7 @@ impl Design {
             first.what,
             first.window_text(first.error)
         );
-        slip_error(&self.spec, &what).or_else(|| {
+        slip_error(&self.spec, &probe, &what).or_else(|| {
             Some(self.error_at(
                 first.key,
                 format!(
