@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use mirror::codegen::spec::{builtin_devices, parse_spec};
-use mirror::codegen::{derive_for, emit_c_module, laws, Design, ModuleOptions};
+use mirror::codegen::{c_functions, derive_for, emit_c_module, laws, Design, ModuleOptions};
+use mirror::robust::Rng;
 use mirror::symbolic::{c_literal, Evaluator, FloatTy, Program};
 
 /// Random states per function.
@@ -37,29 +38,16 @@ const FLAGS: [&str; 8] = [
     "-O2",
 ];
 
-/// splitmix64: reproducible inputs without a dependency.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
+/// A uniform draw in [lo, hi) from the robustness study's seeded stream.
+fn range(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.uniform()
 }
 
 /// One input vector for `program` of `design`: θ over the range, V_ap near its static
 /// value, the reference near θ, the controller's states near their initial values.
 fn inputs(design: &Design, program: &Program, rng: &mut Rng) -> Vec<f64> {
     let p = &design.params;
-    let theta = rng.range(p.theta_min, p.theta_max);
+    let theta = range(rng, p.theta_min, p.theta_max);
     let mut st = Evaluator::new(&design.static_vap2);
     let v2 = st.eval_vec(&[theta])[0];
     let vap = if v2.is_finite() && v2 > 0.0 {
@@ -77,44 +65,26 @@ fn inputs(design: &Design, program: &Program, rng: &mut Rng) -> Vec<f64> {
         .iter()
         .map(|name| match name.as_str() {
             "theta" => theta,
-            "omega" => rng.range(-20.0, 20.0),
-            "vap" => vap + rng.range(-5.0, 5.0),
-            "vsp" => rng.range(0.0, 400.0),
-            "yd" => theta + rng.range(-0.5, 0.5) * p.kappa[0],
-            "yd1" => rng.range(-7.0, 7.0),
-            "yd2" => rng.range(-2e3, 2e3),
-            "yd3" => rng.range(-7e5, 7e5),
+            "omega" => range(rng, -20.0, 20.0),
+            "vap" => vap + range(rng, -5.0, 5.0),
+            "vsp" => range(rng, 0.0, 400.0),
+            "yd" => theta + range(rng, -0.5, 0.5) * p.kappa[0],
+            "yd1" => range(rng, -7.0, 7.0),
+            "yd2" => range(rng, -2e3, 2e3),
+            "yd3" => range(rng, -7e5, 7e5),
             "dt" => 1e-5,
             other => {
                 let x0 = states.get(other).copied().unwrap_or(0.0);
                 let spread = if x0 == 0.0 { 1e-6 } else { 0.01 * x0.abs() };
-                x0 + rng.range(-spread, spread)
+                x0 + range(rng, -spread, spread)
             }
         })
         .collect()
 }
 
-/// The functions of the C module with their programs (the order of `emit_c_module`).
+/// The functions of the C module with their programs, in its order.
 fn functions(design: &Design) -> Vec<(&'static str, &Program)> {
-    let mut v = vec![
-        ("gamma_family", &design.family),
-        ("plant_rhs", &design.plant),
-        ("controller", &design.controller),
-        ("lyapunov", &design.lyapunov),
-    ];
-    if let Some(p) = &design.controller_state {
-        v.push(("controller_state", p));
-    }
-    if let Some(p) = &design.controller_step {
-        v.push(("controller_sample", p));
-    }
-    if let Some(p) = &design.derivatives.plant {
-        v.push(("plant_jacobian", p));
-    }
-    if let Some(p) = &design.derivatives.law {
-        v.push(("control_gradient", p));
-    }
-    v
+    c_functions(design, true)
 }
 
 fn gcc(args: &[&str], dir: &Path) {
@@ -242,6 +212,27 @@ fn compiled(dev: &str, f: &str, x: &[f64]) -> Option<Vec<f64>> {
     }
 }
 
+/// Every built-in under every law that derives and passes its checks, in `float`.
+fn designs(float: FloatTy) -> Vec<(&'static str, &'static str, Design)> {
+    let mut v = Vec::new();
+    for (dev, text) in builtin_devices() {
+        for law in laws() {
+            let mut spec = parse_spec(text).expect("built-in parses");
+            spec.controller.law = law.name();
+            let opts = ModuleOptions {
+                float,
+                ..ModuleOptions::default()
+            };
+            if let Ok(design) = derive_for(&spec, &opts) {
+                if design.failure_errors().is_empty() {
+                    v.push((*dev, law.name(), design));
+                }
+            }
+        }
+    }
+    v
+}
+
 /// A `%a` hex float (`0x1.8p+1`, `-0x0p+0`, `inf`, `nan`).
 fn parse_hex(s: &str) -> f64 {
     let (neg, t) = s.strip_prefix('-').map_or((false, s), |t| (true, t));
@@ -273,115 +264,100 @@ fn parse_hex(s: &str) -> f64 {
 fn compare(float: FloatTy, states: usize) -> Vec<String> {
     let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("c_backend_{float:?}"));
     let mut report = Vec::new();
-    for (dev, text) in builtin_devices() {
-        for law in laws() {
-            let mut spec = parse_spec(text).expect("built-in parses");
-            spec.controller.law = law.name();
-            let opts = ModuleOptions {
-                float,
-                ..ModuleOptions::default()
-            };
-            let Ok(design) = derive_for(&spec, &opts) else {
-                continue;
-            };
-            if !design.failure_errors().is_empty() {
-                continue;
-            }
-            let dir = root.join(format!("{dev}_{}", law.name()));
-            std::fs::create_dir_all(&dir).expect("scratch folder");
-            let mut rng = Rng(0x5eed);
-            let fns = functions(&design);
-            let cases: Vec<Vec<Vec<f64>>> = fns
-                .iter()
-                .map(|(_, p)| (0..states).map(|_| inputs(&design, p, &mut rng)).collect())
-                .collect();
-            let got = run_c(&design, float, &cases, &dir);
-            let mut line = 0;
-            for ((f, p), inputs) in fns.iter().zip(&cases) {
-                let mut ev = Evaluator::new(p);
-                let mut worst = 0.0f64;
-                let mut lost = 0usize;
-                // γ…γ‴ per order, relative to the f64 value, in units of 2⁻²⁴ (float only).
-                let mut family = [0.0f64; 4];
-                // The paper's law's u against u₃₂·(|u| + S) (float only), S the law's
-                // absolute condition number Σ|x_i ∂u/∂x_i| from its gradient program: the
-                // bound the built-ins' f32 modules are held to (stated for that law).
-                let mut law_c = 0.0f64;
-                let gradient = (*f == "controller"
-                    && float == FloatTy::F32
-                    && law.name() == "barrier_backstepping"
-                    && design.controller_states.is_empty()
-                    && design.measured == [true; 3])
-                    .then_some(design.derivatives.law.as_ref())
-                    .flatten();
-                let mut grad_ev = gradient.map(Evaluator::new);
-                for x in inputs {
-                    let x: Vec<f64> = match float {
-                        FloatTy::F64 => x.clone(),
-                        FloatTy::F32 => x.iter().map(|&v| f64::from(v as f32)).collect(),
-                    };
-                    let want = ev.eval_vec(&x);
-                    let c = &got[line];
-                    // The paper's law in double: the compiled Rust built-in too, bit for bit.
-                    if float == FloatTy::F64 && law.name() == "barrier_backstepping" {
-                        let rust = compiled(dev, f, &x);
-                        if let Some(r) = rust {
-                            for (k, (a, b)) in c.iter().zip(&r).enumerate() {
-                                assert!(
-                                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
-                                    "{dev} {f}[{k}] at {x:?}: C {a:e}, Rust module {b:e}"
-                                );
-                            }
+    for (dev, law, design) in designs(float) {
+        let dir = root.join(format!("{dev}_{law}"));
+        std::fs::create_dir_all(&dir).expect("scratch folder");
+        let mut rng = Rng::new(0x5eed);
+        let fns = functions(&design);
+        let cases: Vec<Vec<Vec<f64>>> = fns
+            .iter()
+            .map(|(_, p)| (0..states).map(|_| inputs(&design, p, &mut rng)).collect())
+            .collect();
+        let got = run_c(&design, float, &cases, &dir);
+        let mut line = 0;
+        for ((f, p), inputs) in fns.iter().zip(&cases) {
+            let mut ev = Evaluator::new(p);
+            let mut worst = 0.0f64;
+            let mut lost = 0usize;
+            // γ…γ‴ per order, relative to the f64 value, in units of 2⁻²⁴ (float only).
+            let mut family = [0.0f64; 4];
+            // The paper's law's u against u₃₂·(|u| + S) (float only), S the law's
+            // absolute condition number Σ|x_i ∂u/∂x_i| from its gradient program: the
+            // bound the built-ins' f32 modules are held to (stated for that law).
+            let mut law_c = 0.0f64;
+            let gradient = (*f == "controller"
+                && float == FloatTy::F32
+                && law == "barrier_backstepping"
+                && design.controller_states.is_empty()
+                && design.measured == [true; 3])
+                .then_some(design.derivatives.law.as_ref())
+                .flatten();
+            let mut grad_ev = gradient.map(Evaluator::new);
+            for x in inputs {
+                let x: Vec<f64> = match float {
+                    FloatTy::F64 => x.clone(),
+                    FloatTy::F32 => x.iter().map(|&v| f64::from(v as f32)).collect(),
+                };
+                let want = ev.eval_vec(&x);
+                let c = &got[line];
+                // The paper's law in double: the compiled Rust built-in too, bit for bit.
+                if float == FloatTy::F64 && law == "barrier_backstepping" {
+                    let rust = compiled(dev, f, &x);
+                    if let Some(r) = rust {
+                        for (k, (a, b)) in c.iter().zip(&r).enumerate() {
+                            assert!(
+                                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                                "{dev} {f}[{k}] at {x:?}: C {a:e}, Rust module {b:e}"
+                            );
                         }
                     }
-                    line += 1;
-                    assert_eq!(c.len(), want.len(), "{dev}/{} {f}", law.name());
-                    if let Some(ev) = grad_ev.as_mut() {
-                        let g = ev.eval_vec(&x);
-                        let cond: f64 = x.iter().zip(&g[1..]).map(|(xi, gi)| (xi * gi).abs()).sum();
-                        let u32_ = 2f64.powi(-24);
-                        let c_u = (c[0] - want[0]).abs() / (u32_ * (want[0].abs() + cond));
-                        law_c = law_c.max(if c_u.is_nan() { f64::INFINITY } else { c_u });
-                    }
-                    if *f == "gamma_family" && float == FloatTy::F32 {
-                        for m in 0..4 {
-                            let rel = ((c[m] - want[m]) / want[m]).abs() / 2f64.powi(-24);
-                            family[m] =
-                                family[m].max(if rel.is_nan() { f64::INFINITY } else { rel });
-                        }
-                    }
-                    for (a, b) in c.iter().zip(&want) {
-                        if a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()) {
-                            continue;
-                        }
-                        if b.is_finite() && !a.is_finite() {
-                            lost += 1;
-                        }
-                        let ulp = match float {
-                            FloatTy::F64 => f64::EPSILON * b.abs().max(f64::MIN_POSITIVE),
-                            FloatTy::F32 => f64::from(f32::EPSILON) * b.abs().max(1e-30),
-                        };
-                        worst = worst.max((a - b).abs() / ulp);
-                    }
+                }
+                line += 1;
+                assert_eq!(c.len(), want.len(), "{dev}/{} {f}", law);
+                if let Some(ev) = grad_ev.as_mut() {
+                    let g = ev.eval_vec(&x);
+                    let cond: f64 = x.iter().zip(&g[1..]).map(|(xi, gi)| (xi * gi).abs()).sum();
+                    let u32_ = 2f64.powi(-24);
+                    let c_u = (c[0] - want[0]).abs() / (u32_ * (want[0].abs() + cond));
+                    law_c = law_c.max(if c_u.is_nan() { f64::INFINITY } else { c_u });
                 }
                 if *f == "gamma_family" && float == FloatTy::F32 {
                     for m in 0..4 {
-                        assert!(
-                            family[m] <= F32_ULPS[m],
-                            "{dev}/{}: float γ^({m}) off by {:.0} × 2⁻²⁴ (bound {})",
-                            law.name(),
-                            family[m],
-                            F32_ULPS[m]
-                        );
+                        let rel = ((c[m] - want[m]) / want[m]).abs() / 2f64.powi(-24);
+                        family[m] = family[m].max(if rel.is_nan() { f64::INFINITY } else { rel });
                     }
                 }
-                assert!(
-                    law_c <= LAW_C,
-                    "{dev}/{}: float u off by {law_c:.2} × u₃₂·(|u| + S) (bound {LAW_C})",
-                    law.name()
-                );
-                report.push((format!("{dev}/{}/{f}", law.name()), worst, lost));
+                for (a, b) in c.iter().zip(&want) {
+                    if a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()) {
+                        continue;
+                    }
+                    if b.is_finite() && !a.is_finite() {
+                        lost += 1;
+                    }
+                    let ulp = match float {
+                        FloatTy::F64 => f64::EPSILON * b.abs().max(f64::MIN_POSITIVE),
+                        FloatTy::F32 => f64::from(f32::EPSILON) * b.abs().max(1e-30),
+                    };
+                    worst = worst.max((a - b).abs() / ulp);
+                }
             }
+            if *f == "gamma_family" && float == FloatTy::F32 {
+                for m in 0..4 {
+                    assert!(
+                        family[m] <= F32_ULPS[m],
+                        "{dev}/{}: float γ^({m}) off by {:.0} × 2⁻²⁴ (bound {})",
+                        law,
+                        family[m],
+                        F32_ULPS[m]
+                    );
+                }
+            }
+            assert!(
+                law_c <= LAW_C,
+                "{dev}/{}: float u off by {law_c:.2} × u₃₂·(|u| + S) (bound {LAW_C})",
+                law
+            );
+            report.push((format!("{dev}/{}/{f}", law), worst, lost));
         }
     }
     assert!(report.len() >= 16, "too few functions compared: {report:?}");
@@ -522,61 +498,47 @@ fn float_c_builds_for_a_cortex_m4f_without_double() {
     }
     let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_cortex_m4f");
     let mut built = 0;
-    for (dev, text) in builtin_devices() {
-        for law in laws() {
-            let mut spec = parse_spec(text).expect("built-in parses");
-            spec.controller.law = law.name();
-            let opts = ModuleOptions {
-                float: FloatTy::F32,
-                ..ModuleOptions::default()
-            };
-            let Ok(design) = derive_for(&spec, &opts) else {
-                continue;
-            };
-            if !design.failure_errors().is_empty() {
-                continue;
-            }
-            let dir = root.join(format!("{dev}_{}", law.name()));
-            std::fs::create_dir_all(&dir).expect("scratch folder");
-            let c = emit_c_module(&design, FloatTy::F32, true);
-            std::fs::write(dir.join(&c.header_name), &c.header).expect("header");
-            std::fs::write(dir.join("module.c"), &c.source).expect("source");
-            let mut args: Vec<&str> = FLAGS.to_vec();
-            args.extend([
-                "-mcpu=cortex-m4",
-                "-mfpu=fpv4-sp-d16",
-                "-mfloat-abi=hard",
-                "-c",
-                "module.c",
-                "-o",
-                "module.o",
-            ]);
-            let o = Command::new("arm-none-eabi-gcc")
-                .args(&args)
-                .current_dir(&dir)
-                .output()
-                .expect("runs");
+    for (dev, law, design) in designs(FloatTy::F32) {
+        let dir = root.join(format!("{dev}_{law}"));
+        std::fs::create_dir_all(&dir).expect("scratch folder");
+        let c = emit_c_module(&design, FloatTy::F32, true);
+        std::fs::write(dir.join(&c.header_name), &c.header).expect("header");
+        std::fs::write(dir.join("module.c"), &c.source).expect("source");
+        let mut args: Vec<&str> = FLAGS.to_vec();
+        args.extend([
+            "-mcpu=cortex-m4",
+            "-mfpu=fpv4-sp-d16",
+            "-mfloat-abi=hard",
+            "-c",
+            "module.c",
+            "-o",
+            "module.o",
+        ]);
+        let o = Command::new("arm-none-eabi-gcc")
+            .args(&args)
+            .current_dir(&dir)
+            .output()
+            .expect("runs");
+        assert!(
+            o.status.success(),
+            "{dev}/{}: {}",
+            law,
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let nm = Command::new("arm-none-eabi-nm")
+            .args(["-u", "module.o"])
+            .current_dir(&dir)
+            .output()
+            .expect("arm-none-eabi-nm runs");
+        let syms = String::from_utf8_lossy(&nm.stdout);
+        for s in syms.split_whitespace().filter(|s| *s != "U") {
             assert!(
-                o.status.success(),
-                "{dev}/{}: {}",
-                law.name(),
-                String::from_utf8_lossy(&o.stderr)
+                !s.starts_with("__aeabi_d") && s.ends_with('f'),
+                "{dev}/{} (float, Cortex-M4F) calls {s}: double precision on a single-precision FPU",
+                law
             );
-            let nm = Command::new("arm-none-eabi-nm")
-                .args(["-u", "module.o"])
-                .current_dir(&dir)
-                .output()
-                .expect("arm-none-eabi-nm runs");
-            let syms = String::from_utf8_lossy(&nm.stdout);
-            for s in syms.split_whitespace().filter(|s| *s != "U") {
-                assert!(
-                    !s.starts_with("__aeabi_d") && s.ends_with('f'),
-                    "{dev}/{} (float, Cortex-M4F) calls {s}: double precision on a single-precision FPU",
-                    law.name()
-                );
-            }
-            built += 1;
         }
+        built += 1;
     }
     assert!(built >= 8, "only {built} modules built");
 }

@@ -19,29 +19,21 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use mirror::analysis::paper::Scenario;
-use mirror::analysis::robust::{self, Settings};
+use mirror::analysis::robust::{self, Rng, Settings};
 use mirror_codegen::{derive, parse_spec};
 
-/// splitmix64, seeded per device: each device is reproducible on its own.
-struct Rng(u64);
+/// Draws from the robustness study's seeded stream, one per device: each device is
+/// reproducible on its own.
+struct Draws(Rng);
 
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-
+impl Draws {
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
+        lo + (hi - lo) * self.0.uniform()
     }
 
     /// Log-uniform in [lo, hi].
     fn log_range(&mut self, lo: f64, hi: f64) -> f64 {
-        (lo.ln() + (hi.ln() - lo.ln()) * self.uniform()).exp()
+        (lo.ln() + (hi.ln() - lo.ln()) * self.0.uniform()).exp()
     }
 }
 
@@ -64,8 +56,9 @@ struct Device {
 
 /// Device `index` of `family`: the geometry and γ of the family, the rest drawn.
 fn device(family: &'static str, index: u64) -> Device {
-    let mut r =
-        Rng(0x200 + index * 7919 + FAMILIES.iter().position(|f| *f == family).unwrap() as u64);
+    let mut r = Draws(Rng::new(
+        0x200 + index * 7919 + FAMILIES.iter().position(|f| *f == family).unwrap() as u64,
+    ));
     let um = 1e-6;
     let d = r.range(2.0, 30.0) * um;
     let l = r.range(100.0, 1000.0) * um;

@@ -101,6 +101,18 @@ fn functions(design: &Design, derivatives: bool) -> Vec<CFn<'_>> {
     v
 }
 
+/// The functions of the C module, in its order: each name (after the device prefix) and
+/// the program it prints.
+pub fn c_functions(
+    design: &Design,
+    derivatives: bool,
+) -> Vec<(&'static str, &mirror_symbolic::Program)> {
+    functions(design, derivatives)
+        .into_iter()
+        .map(|f| (f.name, f.program))
+        .collect()
+}
+
 /// The constants of the module: (name after the prefix, values, doc); one value is a scalar.
 fn constants(design: &Design) -> Vec<(&'static str, Vec<f64>, &'static str)> {
     let p = &design.params;

@@ -54,7 +54,7 @@ pub mod strict_feedback;
 pub mod write;
 
 pub use builder::{write_if_changed, BuildError, Builder, Lang};
-pub use c_module::{emit_c_module, CModule};
+pub use c_module::{c_functions, emit_c_module, CModule};
 pub use design::{derive, derive_with, Design, DesignError};
 pub use diagnostic::Diagnostic;
 pub use explain::explain;
