@@ -469,7 +469,7 @@ fn declared_sensor_noise_is_robust_s_default() {
 /// paper's law holds 2.5° with a quasi-static error far above the final 0° hold's.
 #[test]
 fn corners_run_first_and_every_hold_has_its_error() {
-    let v = json(&[
+    let args = [
         "robust",
         "--samples",
         "2",
@@ -480,7 +480,8 @@ fn corners_run_first_and_every_hold_has_its_error() {
         "--require-ok",
         "0",
         "--json",
-    ]);
+    ];
+    let v = json(&args);
     assert_eq!(v["samples"], 2);
     assert_eq!(v["corners"], 4);
     let corners = v["corner_rows"].as_array().expect("corner rows");
@@ -514,19 +515,7 @@ fn corners_run_first_and_every_hold_has_its_error() {
     };
     assert!(at(2.5) > 1e-5, "the 2.5° hold: {}", at(2.5));
     assert!(at(2.5) > 1e3 * f(&v["worst_steady_state_error_rad"]), "{v}");
-    let no = json(&[
-        "robust",
-        "--samples",
-        "2",
-        "--k-tol",
-        "0.1",
-        "--c0-tol",
-        "0.05",
-        "--require-ok",
-        "0",
-        "--no-corners",
-        "--json",
-    ]);
+    let no = json(&[&args[..], &["--no-corners"]].concat());
     assert_eq!(no["corners"], 0);
     assert_eq!(
         no["rows"], v["rows"],
