@@ -87,15 +87,25 @@ fn functions(design: &Design) -> Vec<(&'static str, &Program)> {
     c_functions(design, true)
 }
 
-fn gcc(args: &[&str], dir: &Path) {
-    let o = Command::new("gcc")
+/// Whether `compiler --version` runs.
+fn have(compiler: &str) -> bool {
+    Command::new(compiler)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// Runs the C compiler `compiler` with `args` in `dir`, asserting that it succeeds.
+fn cc(compiler: &str, args: &[&str], dir: &Path) {
+    let o = Command::new(compiler)
         .args(args)
         .current_dir(dir)
         .output()
-        .expect("gcc runs (it is Rust's linker on this platform)");
+        .unwrap_or_else(|e| panic!("{compiler} does not run: {e}"));
     assert!(
         o.status.success(),
-        "gcc {args:?} failed:\n{}",
+        "{compiler} {args:?} in {} failed:\n{}",
+        dir.display(),
         String::from_utf8_lossy(&o.stderr)
     );
 }
@@ -148,29 +158,16 @@ fn run_c(design: &Design, float: FloatTy, cases: &[Vec<Vec<f64>>], dir: &Path) -
     let mut args: Vec<&str> = FLAGS.to_vec();
     let src = format!("{name}.c");
     args.extend(["-c", &src, "-o", "module.o"]);
-    gcc(&args, dir);
+    cc("gcc", &args, dir);
     // clang too, where it is installed: the same flags, the module alone.
-    if Command::new("clang")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success())
-    {
+    if have("clang") {
         let mut args: Vec<&str> = FLAGS.to_vec();
         args.extend(["-c", &src, "-o", "module_clang.o"]);
-        let o = Command::new("clang")
-            .args(&args)
-            .current_dir(dir)
-            .output()
-            .expect("clang runs");
-        assert!(
-            o.status.success(),
-            "clang {args:?} failed:\n{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        cc("clang", &args, dir);
     }
     let mut args: Vec<&str> = FLAGS.to_vec();
     args.extend(["harness.c", "module.o", "-lm", "-o", "harness"]);
-    gcc(&args, dir);
+    cc("gcc", &args, dir);
     if float == FloatTy::F32 {
         let nm = Command::new("nm")
             .args(["-u", "module.o"])
@@ -421,7 +418,7 @@ fn the_c_firmware_example_builds_and_tracks() {
     let main = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/c-firmware/main.c");
     let mut args: Vec<&str> = FLAGS.to_vec();
     args.extend(["-I.", main, "rectangular.c", "-lm", "-o", "firmware"]);
-    gcc(&args, &dir);
+    cc("gcc", &args, &dir);
     let o = Command::new(dir.join("firmware")).output().expect("runs");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 }
@@ -484,11 +481,7 @@ fn the_builder_writes_the_c_module() {
 /// sets it under CI after installing Debian's `gcc-arm-none-eabi`).
 #[test]
 fn float_c_builds_for_a_cortex_m4f_without_double() {
-    let have = Command::new("arm-none-eabi-gcc")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have {
+    if !have("arm-none-eabi-gcc") {
         assert!(
             std::env::var_os("MIRROR_REQUIRE_ARM_GCC").is_none(),
             "MIRROR_REQUIRE_ARM_GCC is set but arm-none-eabi-gcc is missing"
@@ -514,17 +507,7 @@ fn float_c_builds_for_a_cortex_m4f_without_double() {
             "-o",
             "module.o",
         ]);
-        let o = Command::new("arm-none-eabi-gcc")
-            .args(&args)
-            .current_dir(&dir)
-            .output()
-            .expect("runs");
-        assert!(
-            o.status.success(),
-            "{dev}/{}: {}",
-            law,
-            String::from_utf8_lossy(&o.stderr)
-        );
+        cc("arm-none-eabi-gcc", &args, &dir);
         let nm = Command::new("arm-none-eabi-nm")
             .args(["-u", "module.o"])
             .current_dir(&dir)
